@@ -25,6 +25,7 @@ struct BenchArgs {
   std::string size = "64x2048";
   int threads = 1;
   std::string backend = "native";
+  std::string precision = "fp32";
   int runs = 10;
   int warmup = 2;
   bool json = false;
@@ -76,7 +77,12 @@ void run_bench(const BenchArgs& a) {
     fail(e.what());
   }
   core::nn::EngineConfig cfg;
-  cfg.backend = *core::nn::backend_from_name(a.backend);  // CLI11 checked the name
+  cfg.backend = *core::nn::backend_from_name(a.backend);  // CLI11 checked the names
+  cfg.precision = *core::nn::precision_from_name(a.precision);
+  // Random weights have no calibration: give them one on synthetic scans, as a real model
+  // gets from `lidar-denoise quantize`.
+  if (cfg.precision == core::nn::Precision::kInt8 && a.random_weights)
+    weights = core::nn::calibrate_on_synthetic_scans(weights, geometry);
   cfg.threads = a.threads;
   cfg.geometry = geometry;
   std::unique_ptr<core::nn::Engine> engine;
@@ -128,6 +134,7 @@ void run_bench(const BenchArgs& a) {
 
   nlohmann::json report;
   report["backend"] = core::nn::to_string(cfg.backend);
+  report["precision"] = core::nn::to_string(cfg.precision);
   report["threads"] = a.threads;
   report["size"] = a.size;
   report["weights"] = a.random_weights ? "random" : a.model;
@@ -143,8 +150,9 @@ void run_bench(const BenchArgs& a) {
     std::cout << report.dump() << "\n";
     return;
   }
-  std::printf("4DenoiseNet %s, backend %s, %d thread(s), %d runs after %d warm-up\n", a.size.c_str(),
-              report["backend"].get<std::string>().c_str(), a.threads, a.runs, a.warmup);
+  std::printf("4DenoiseNet %s, backend %s, %s, %d thread(s), %d runs after %d warm-up\n",
+              a.size.c_str(), report["backend"].get<std::string>().c_str(), a.precision.c_str(),
+              a.threads, a.runs, a.warmup);
   std::printf("  forward: median %.1f ms, min %.1f ms, max %.1f ms\n", report["ms_median"].get<double>(),
               report["ms_min"].get<double>(), report["ms_max"].get<double>());
   std::printf("  stages (median ms):");
@@ -166,6 +174,11 @@ void add_bench_command(CLI::App& app) {
                   "Convolution backend: native (own AVX-512 kernels, no allocation), onednn, portable")
       ->check(CLI::IsMember({"portable", "onednn", "native"}))
       ->default_val("native");
+  cmd->add_option("--precision", args->precision,
+                  "fp32, or int8 (a model made by `lidar-denoise quantize`; random weights are "
+                  "calibrated on synthetic scans)")
+      ->check(CLI::IsMember({"fp32", "int8"}))
+      ->default_val("fp32");
   cmd->add_option("--runs", args->runs, "Timed runs (median reported)")->default_val(10);
   cmd->add_option("--warmup", args->warmup, "Untimed warm-up runs")->default_val(2);
   cmd->add_flag("--json", args->json, "One JSON object on stdout");

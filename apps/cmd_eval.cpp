@@ -18,23 +18,10 @@ namespace ldn::apps {
 
 void add_eval_command(CLI::App& app);
 
-namespace {
-
-namespace ds = ldn::core::dataset;
-
-struct EvalArgs {
-  ds::EvalOptions options;
-  std::string frames;
-  std::string layout = "auto";
-  std::string collision_rule = "nearest";
-  int snow_label = -1;
-  bool json = false;
-};
-
-// "30-39" or "30": an inclusive range of frame numbers.
-std::pair<std::uint32_t, std::uint32_t> parse_frames(const std::string& text) {
+std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& text,
+                                                         const std::string& what) {
   const auto bad = [&] {
-    return std::invalid_argument("eval: --frames '" + text + "': expected A-B or A (frame numbers)");
+    return std::invalid_argument(what + " '" + text + "': expected A-B or A (frame numbers)");
   };
   const auto number = [&](const std::string& s) {
     if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
@@ -50,6 +37,22 @@ std::pair<std::uint32_t, std::uint32_t> parse_frames(const std::string& text) {
   if (b < a) throw bad();
   return {a, b};
 }
+
+namespace {
+
+namespace ds = ldn::core::dataset;
+
+struct EvalArgs {
+  ds::EvalOptions options;
+  std::string frames;
+  std::string layout = "auto";
+  std::string collision_rule = "nearest";
+  std::string precision = "fp32";
+  int snow_label = -1;
+  bool json = false;
+};
+
+// "30-39" or "30": an inclusive range of frame numbers.
 
 // A ratio or a number with `digits` decimals, "n/a" when undefined.
 std::string fixed(const std::optional<double>& v, int digits = 3) {
@@ -103,6 +106,10 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--threads", args->options.threads, "4dn: engine threads")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  cmd->add_option("--precision", args->precision,
+                  "4dn: fp32, or int8 (needs a model made by `lidar-denoise quantize`)")
+      ->check(CLI::IsMember({"fp32", "int8"}))
+      ->capture_default_str();
   cmd->add_option("--threshold", args->options.snow_threshold, "4dn: P(snow) threshold")
       ->check(CLI::Range(0.0f, 1.0f))
       ->capture_default_str();
@@ -139,7 +146,8 @@ void add_eval_command(CLI::App& app) {
   cmd->add_flag("--json", args->json, "Print the result as JSON on stdout");
   cmd->callback([args] {
     ds::EvalOptions options = args->options;
-    if (!args->frames.empty()) options.frames = parse_frames(args->frames);
+    if (!args->frames.empty()) options.frames = parse_frame_range(args->frames, "eval: --frames");
+    options.precision = *core::nn::precision_from_name(args->precision);  // CLI11 checked it
     if (args->snow_label >= 0) options.snow_label = static_cast<std::uint16_t>(args->snow_label);
     if (args->layout == "semantickitti") options.layout = ds::Layout::kSemanticKitti;
     if (args->layout == "snowykitti") options.layout = ds::Layout::kSnowyKitti;

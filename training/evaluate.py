@@ -1,6 +1,7 @@
 """The acceptance table of a shipped model: `lidar-denoise eval` over the SnowyKITTI dev frames
 30-39 (validation only) with and without 1 cm range jitter, and over simulated test sets of
-light / medium / heavy snowfall, for the model and the classical filters.
+light / medium / heavy snowfall, for the model and the classical filters. `--precision int8`
+scores an int8 model (`lidar-denoise quantize`) instead of the float one.
 
   /usr/bin/python3 training/evaluate.py --cli build/lidar-denoise \
       --model models/4denoisenet-hdl64.safetensors \
@@ -23,10 +24,13 @@ import time
 FILTERS = ("4dn", "dror", "dsor", "lior", "freespace", "freespace+dror")
 
 
+PRECISION = "fp32"  # of the 4dn runs (--precision)
+
+
 def run_eval(cli: str, dataset: str, filt: str, model: str, extra: list) -> dict:
     cmd = [cli, "eval", "--dataset", dataset, "--filter", filt, "--json", *extra]
     if filt == "4dn":
-        cmd += ["--model", model, "--threads", "2"]
+        cmd += ["--model", model, "--threads", "2", "--precision", PRECISION]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"evaluate: {' '.join(cmd)} failed: {proc.stderr.strip()}")
@@ -56,10 +60,14 @@ def main(argv=None) -> int:
     p.add_argument("--dev", default=None, help="SnowyKITTI dev dataset (frames 30-39 are scored)")
     p.add_argument("--test", default=None, help="OUT/test of make_training_data.py")
     p.add_argument("--filters", default=",".join(FILTERS))
+    p.add_argument("--precision", default="fp32", choices=("fp32", "int8"),
+                   help="of the 4dn runs; int8 needs a model made by `lidar-denoise quantize`")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
+    global PRECISION
+    PRECISION = args.precision
     filters = args.filters.split(",")
-    table = {"model": args.model, "dev": {}, "test": {}}
+    table = {"model": args.model, "precision": args.precision, "dev": {}, "test": {}}
     t0 = time.time()
     if args.dev:
         print("## SnowyKITTI dev frames 30-39 (validation only)\n")

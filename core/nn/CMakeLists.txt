@@ -27,6 +27,10 @@ add_library(ldn_nn
   src/kernels/avx512/conv_avx512.cpp
   src/kernels/ref/ops_ref.cpp
   src/kernels/onednn/conv_onednn.cpp
+  src/kernels/onednn/conv_onednn_int8.cpp
+  src/kernels/ref/qconv_ref.cpp
+  src/kernels/avx512/qconv_vnni.cpp
+  src/quantization.cpp
 )
 target_include_directories(ldn_nn
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
@@ -39,5 +43,7 @@ target_compile_definitions(ldn_nn PRIVATE EIGEN_DONT_PARALLELIZE)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen's
 # GEMM kernels are inlined (avx512fintrin.h '__Y'); nothing in our code is uninitialised.
 set_source_files_properties(src/kernels/ref/conv_ref.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
-# The same false positive in the AVX-512 gather/div intrinsics of the kNN kernel.
-set_source_files_properties(src/kernels/avx512/knn_avx512.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+# The same false positive in the AVX-512 gather/div intrinsics of the kNN kernel and in the
+# conversion intrinsics of the VNNI kernel.
+set_source_files_properties(src/kernels/avx512/knn_avx512.cpp src/kernels/avx512/qconv_vnni.cpp
+  PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)

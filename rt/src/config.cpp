@@ -275,8 +275,8 @@ void parse_filter(const Section& s, FilterConfig& c, const std::filesystem::path
   s.read_path("model", c.model, base);
   const int precision = s.read_choice("precision", {"int8", "bf16", "fp32"});
   if (precision >= 0) c.precision = static_cast<Precision>(precision);
-  if (c.precision != Precision::kFp32) {
-    s.fail(s.key_path("precision"), "only fp32 is available in this build");
+  if (c.precision == Precision::kBf16) {
+    s.fail(s.key_path("precision"), "bf16 is not available in this build (use fp32 or int8)");
   }
   // Same order as EngineBackend.
   const int backend = s.read_choice("backend", {"onednn", "portable", "native"});

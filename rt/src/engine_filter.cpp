@@ -9,11 +9,17 @@ namespace ldn::rt {
 namespace {
 
 core::nn::Weights load(const FilterConfig& config) {
+  core::nn::Weights weights;
   try {
-    return core::nn::load_weights(config.model);
+    weights = core::nn::load_weights(config.model);
   } catch (const std::exception& e) {
     throw std::runtime_error(std::string("filter.model: ") + e.what());
   }
+  if (config.precision == Precision::kInt8 && !weights.quantized())
+    throw std::runtime_error("filter.model: " + config.model.string() +
+                             " is a float model; filter.precision int8 needs one made by "
+                             "`lidar-denoise quantize`");
+  return weights;
 }
 
 }  // namespace
@@ -28,6 +34,8 @@ void EngineFilter::prepare(const core::RangeImageGeometry& geometry) {
   ec.backend = config_.backend == EngineBackend::kPortable ? core::nn::Backend::kPortable
                : config_.backend == EngineBackend::kNative ? core::nn::Backend::kNative
                                                            : core::nn::Backend::kOnednn;
+  ec.precision = config_.precision == Precision::kInt8 ? core::nn::Precision::kInt8
+                                                       : core::nn::Precision::kFp32;
   ec.geometry = {geometry.rows, geometry.cols, 1};
   ec.snow_threshold = static_cast<float>(config_.threshold);
   try {

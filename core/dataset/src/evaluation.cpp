@@ -64,15 +64,15 @@ class ClassicalPredictor final : public Predictor {
 
 class NetworkPredictor final : public Predictor {
  public:
-  NetworkPredictor(const std::filesystem::path& model, const RangeImageGeometry& g, int threads,
-                   float threshold)
-      : threshold_(threshold) {
-    const nn::Weights weights = nn::load_weights(model);
+  NetworkPredictor(const EvalOptions& o, const RangeImageGeometry& g) : threshold_(o.snow_threshold) {
+    const nn::Weights weights = nn::load_weights(o.model);
     nn::EngineConfig config;
     config.geometry = g;
-    config.threads = threads;
-    config.snow_threshold = threshold;
+    config.threads = o.threads;
+    config.snow_threshold = o.snow_threshold;
+    config.precision = o.precision;
     engine_ = nn::Engine::create(weights, config);
+    if (o.activation_observer) engine_->set_activation_observer(o.activation_observer);
   }
   void reset() override { engine_->reset(); }
   void observe(const RangeImage& scan) override { run(scan); }
@@ -252,8 +252,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   if (options.filter == "4dn") {
     if (options.model.empty())
       throw std::invalid_argument("eval: --filter 4dn needs --model FILE (safetensors weights)");
-    predictor = std::make_unique<NetworkPredictor>(options.model, geometry, options.threads,
-                                                   options.snow_threshold);
+    predictor = std::make_unique<NetworkPredictor>(options, geometry);
   } else {
     filters::FilterSettings settings;
     for (const std::string& assignment : options.filter_settings)

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <map>
 #include <stdexcept>
+#include <type_traits>
 
 #include "kernels/kernels.hpp"
 #include "kernels/knn.hpp"
@@ -21,6 +22,9 @@ namespace ldn::core::nn {
 
 using detail::ConvKernel;
 using detail::ConvSpec;
+using detail::QConvKernel;
+using detail::QConvSpec;
+using detail::QTensorView;
 using detail::TensorView;
 
 const char* to_string(Backend b) noexcept {
@@ -38,6 +42,14 @@ const char* to_string(Backend b) noexcept {
 std::optional<Backend> backend_from_name(std::string_view name) noexcept {
   for (const Backend b : {Backend::kPortable, Backend::kOnednn, Backend::kNative})
     if (name == to_string(b)) return b;
+  return std::nullopt;
+}
+
+const char* to_string(Precision p) noexcept { return p == Precision::kInt8 ? "int8" : "fp32"; }
+
+std::optional<Precision> precision_from_name(std::string_view name) noexcept {
+  for (const Precision p : {Precision::kFp32, Precision::kInt8})
+    if (name == to_string(p)) return p;
   return std::nullopt;
 }
 
@@ -74,10 +86,14 @@ struct LayerStep {
 
 struct ConvLayers {
   std::vector<LayerStep> steps;
-  void run(ThreadPool& pool) noexcept {
+  void run(ThreadPool& pool, const ActivationObserver& observer) noexcept {
     for (auto& step : steps) {
       if (step.conv) {
         step.conv->run();
+        if (observer) {
+          const TensorView& d = step.dst;
+          observer(step.name, d.data, d.h, d.w, d.c, d.ld);
+        }
         continue;
       }
       const TensorView& s = step.src;
@@ -87,6 +103,19 @@ struct ConvLayers {
           for (int x = 0; x < s.w; ++x) std::memcpy(d.at(y, x), s.at(y, x), sizeof(float) * s.c);
       });
     }
+  }
+};
+
+// The int8 counterpart: convolutions only (concatenations are always written in place).
+struct QLayerStep {
+  std::string name;
+  std::unique_ptr<QConvKernel> conv;
+};
+
+struct QConvLayers {
+  std::vector<QLayerStep> steps;
+  void run() noexcept {
+    for (auto& step : steps) step.conv->run();
   }
 };
 
@@ -121,6 +150,16 @@ struct Engine::Impl {
   // dense skip of resBlock1.
   TensorView a1, a2, a3, b1, b2, b3, u1, u2, u3, skip1_dense;
   bool dense_only = false;
+  ActivationObserver observer;
+
+  // int8 (precision kInt8): u8 activations mirroring the float views above. Of the float
+  // views only input, knn_s/knn_t (kNN output before quantization), down/pre_down
+  // (dequantized for the attention) and att (its output before quantization) are used.
+  bool int8 = false;
+  QConvLayers q_resBlock1, q_resBlock_pre, q_resBlock7, q_upBlock6;
+  QTensorView q_knn_s, q_knn_t, q_cat1, q_up_cat, q_skip1, q_down, q_cat_pre, q_skip_pre,
+      q_pre_down, q_att, q_cat7, q_bottom, q_ucat, q_up;
+  ActivationQuant aq_knn_s, aq_knn_t, aq_skip1, aq_skip_pre, aq_att, aq_up;
   float* att_spatial = nullptr;   // [h*w]
   float* att_channel = nullptr;   // [64]
   double* att_partial = nullptr;  // [threads][64]
@@ -135,11 +174,13 @@ struct Engine::Impl {
   std::size_t arena_no_reuse = 0;
 
   void forward(const RangeImage& image) noexcept;
+  void forward_int8(const RangeImage& image) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
   void knn_block(const TensorView& cur, const TensorView& prev) noexcept;
   void pool_rows(const TensorView& src, const TensorView& dst) noexcept;
   void attention_block() noexcept;
-  void logits_softmax() noexcept;
+  template <class T>
+  void logits_softmax(const detail::BasicTensorView<T>& up, ActivationQuant quant) noexcept;
 };
 
 namespace {
@@ -151,6 +192,15 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
   if (e.config.backend == Backend::kNative && detail::conv_avx512_available())
     return detail::make_avx512_conv(spec, h, w, *e.pool);
   return detail::make_ref_conv(spec, h, w, *e.pool);
+}
+
+std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& spec, int h, int w,
+                                        const QTensorView& src, const QTensorView& dst) {
+  if (e.config.backend == Backend::kOnednn)
+    return detail::make_onednn_qconv(spec, h, w, src.ld, dst.ld, e.config.threads);
+  if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
+    return detail::make_vnni_qconv(spec, h, w, *e.pool);
+  return detail::make_ref_qconv(spec, h, w, *e.pool);
 }
 
 ConvSpec conv_spec(const Weights& wt, const std::string& name, int in_c, int out_c, int k, int dil,
@@ -200,8 +250,14 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   if (!(config.snow_threshold >= 0.0f && config.snow_threshold <= 1.0f))
     throw std::invalid_argument("engine: snow_threshold must be in [0, 1]");
 
+  const bool int8 = config.precision == Precision::kInt8;
+  if (int8 && !weights.quantized())
+    throw std::invalid_argument(
+        "engine: precision int8 needs a quantized weight file (made by `lidar-denoise quantize`)");
+
   auto e = std::make_unique<Impl>();
   e->config = config;
+  e->int8 = int8;
   e->H = static_cast<int>(g.rows);
   e->W = static_cast<int>(g.cols);
   e->h = e->H / 2;
@@ -246,31 +302,43 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     }
     return P.add(name, floats * sizeof(float), first, last);
   };
+  // Tensors of the float convolutions only; an int8 engine has u8 ones instead (below).
+  auto add_fp32 = [&](const char* name, std::size_t floats, int first, int last) {
+    return int8 ? -1 : add(name, floats, first, last);
+  };
+  auto add_u8 = [&](const char* name, std::size_t bytes, int first, int last) {
+    if (!int8) return -1;
+    if (keep) {
+      first = 0;
+      last = ArenaPlanner::kForever;
+    }
+    return P.add(name, bytes, first, last);
+  };
   const int forever = ArenaPlanner::kForever;
   const int id_in0 = add("input0", full * 4, 0, forever);
   const int id_in1 = add("input1", full * 4, 0, forever);
   const int id_knn_s = add("knn.spatial", full * 32, kStepKnn, kStepResBlock1);
   const int id_knn_t = add("knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
-  const int id_cat1 = add("resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
-  const int id_up_cat = add("upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
+  const int id_cat1 = add_fp32("resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
+  const int id_up_cat = add_fp32("upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
   const int id_down = add("resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_cat_pre = add("resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
-  const int id_skip_pre = add("resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
+  const int id_cat_pre = add_fp32("resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
+  const int id_skip_pre = add_fp32("resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
   const int id_pre_down = add("resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
   const int id_att = add("attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
   const int id_att_spatial = add("attentionBlock.spatial", half, kStepAttention, kStepAttention);
   const int id_att_channel = add("attentionBlock.channel", 64, 0, forever);
   const int id_att_partial =
       P.add("attentionBlock.partial", sizeof(double) * 64 * config.threads, 0, forever);
-  const int id_cat7 = add("resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
-  const int id_bottom = add("resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
-  const int id_ucat = add("upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
-  const int id_up = add("upBlock6.out", full * 32, kStepUpBlock6, kStepHead);
+  const int id_cat7 = add_fp32("resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
+  const int id_bottom = add_fp32("resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
+  const int id_ucat = add_fp32("upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
+  const int id_up = add_fp32("upBlock6.out", full * 32, kStepUpBlock6, kStepHead);
   const int id_logits = add("logits", full * 3, kStepHead, kStepHead);
   const int id_probs = P.add("probabilities", full * 3 * sizeof(float), 0, forever);
   const int id_labels = P.add("labels", full, 0, forever);
   int id_a[3] = {-1, -1, -1}, id_b[3] = {-1, -1, -1}, id_u[3] = {-1, -1, -1}, id_skip1_dense = -1;
-  if (config.backend == Backend::kOnednn) {
+  if (config.backend == Backend::kOnednn && !int8) {
     for (int i = 0; i < 3; ++i) {
       id_a[i] = add("resBlock.resA", full * 64, kStepResBlock1, kStepResBlockPre);
       id_b[i] = add("resBlock7.resA", half * 128, kStepResBlock7, kStepResBlock7);
@@ -278,6 +346,20 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     }
     id_skip1_dense = add("resBlock1.skip.dense", full * 64, kStepResBlock1, kStepResBlock1);
   }
+
+  const int id_q_knn_s = add_u8("q.knn.spatial", full * 32, kStepKnn, kStepResBlock1);
+  const int id_q_knn_t = add_u8("q.knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
+  const int id_q_cat1 = add_u8("q.resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
+  const int id_q_up_cat = add_u8("q.upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
+  const int id_q_down = add_u8("q.resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
+  const int id_q_cat_pre = add_u8("q.resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
+  const int id_q_skip_pre = add_u8("q.resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
+  const int id_q_pre_down = add_u8("q.resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
+  const int id_q_att = add_u8("q.attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
+  const int id_q_cat7 = add_u8("q.resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
+  const int id_q_bottom = add_u8("q.resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
+  const int id_q_ucat = add_u8("q.upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
+  const int id_q_up = add_u8("q.upBlock6.out", full * 32, kStepUpBlock6, kStepHead);
 
   // Views with null data for now: kernels are built before the arena (oneDNN reports its
   // scratchpad size only once the primitive exists); pointers are bound afterwards.
@@ -301,10 +383,26 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   for (TensorView* v : {&e->a1, &e->a2, &e->a3, &e->skip1_dense}) *v = view(H, W, 64);
   for (TensorView* v : {&e->b1, &e->b2, &e->b3}) *v = view(h, w, 128);
   for (TensorView* v : {&e->u1, &e->u2, &e->u3}) *v = view(H, W, 32);
+  auto qview = [](int hh, int ww, int c) { return QTensorView{nullptr, hh, ww, c, c}; };
+  e->q_knn_s = qview(H, W, 32);
+  e->q_knn_t = qview(H, W, 32);
+  e->q_cat1 = qview(H, W, 192);
+  e->q_up_cat = qview(H, W, 96);
+  e->q_skip1 = QTensorView{nullptr, H, W, 64, 96};
+  e->q_down = qview(h, w, 64);
+  e->q_cat_pre = qview(H, W, 192);
+  e->q_skip_pre = qview(H, W, 64);
+  e->q_pre_down = qview(h, w, 64);
+  e->q_att = qview(h, w, 64);
+  e->q_cat7 = qview(h, w, 384);
+  e->q_bottom = qview(h, w, 128);
+  e->q_ucat = qview(H, W, 96);
+  e->q_up = qview(H, W, 32);
 
   // --- Convolutions -----------------------------------------------------------------------
   std::vector<PendingConv> pending;
-  const bool dense = config.backend == Backend::kOnednn;
+  // int8 kernels take channel slices, so int8 always writes concatenations in place.
+  const bool dense = config.backend == Backend::kOnednn && !int8;
   e->dense_only = dense;
   using V = TensorView Impl::*;
   auto conv = [&](ConvLayers& block, const std::string& name, ConvSpec spec, int hh, int ww, V src,
@@ -360,6 +458,76 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     conv(u, b + ".conv4", conv_spec(weights, b + ".conv4", 96, 32, 1, 1, 0, b + ".bn4", false), H, W, &Impl::ucat, 0, &Impl::up, 0);
   }
   std::size_t scratch = 0;
+  // int8: the same layer list, each convolution quantized with the scales of the activations
+  // its input channels hold, found by following which layer last wrote each channel.
+  struct QTensor {
+    TensorView Impl::*fp32;
+    QTensorView Impl::*u8;
+    int base;    // index of the tensor this one is a channel slice of (itself if none)
+    int offset;  // first channel within it
+  };
+  const QTensor q_tensors[] = {
+      {&Impl::knn_s, &Impl::q_knn_s, 0, 0},       {&Impl::knn_t, &Impl::q_knn_t, 1, 0},
+      {&Impl::cat1, &Impl::q_cat1, 2, 0},         {&Impl::up_cat, &Impl::q_up_cat, 3, 0},
+      {&Impl::skip1, &Impl::q_skip1, 3, 32},      {&Impl::cat_pre, &Impl::q_cat_pre, 5, 0},
+      {&Impl::skip_pre, &Impl::q_skip_pre, 6, 0}, {&Impl::att, &Impl::q_att, 7, 0},
+      {&Impl::cat7, &Impl::q_cat7, 8, 0},         {&Impl::bottom, &Impl::q_bottom, 9, 0},
+      {&Impl::ucat, &Impl::q_ucat, 10, 0},        {&Impl::up, &Impl::q_up, 11, 0},
+  };
+  auto q_tensor = [&](TensorView Impl::*fp32) -> const QTensor& {
+    for (const auto& t : q_tensors)
+      if (t.fp32 == fp32) return t;
+    throw std::logic_error("engine: a convolution tensor has no int8 counterpart");
+  };
+  std::vector<std::vector<std::string>> writer(std::size(q_tensors));
+  for (std::size_t i = 0; i < writer.size(); ++i) writer[i].resize(static_cast<std::size_t>(((*e).*(q_tensors[i].fp32)).c));
+  std::fill(writer[0].begin(), writer[0].end(), "knn.spatial");
+  std::fill(writer[1].begin(), writer[1].end(), "knn.temporal");
+  std::fill(writer[7].begin(), writer[7].end(), "attentionBlock.out");
+  std::fill(writer[3].begin(), writer[3].begin() + 32, "resBlock7.conv5");  // shuffled bottom
+  struct QBinding {
+    QConvKernel* kernel;
+    QTensorView Impl::*src;
+    int src_first, src_count;
+    QTensorView Impl::*dst;
+    int dst_first, dst_count;
+  };
+  std::vector<QBinding> q_bindings;
+  auto q_block = [&](ConvLayers* block) -> QConvLayers& {
+    if (block == &e->resBlock1) return e->q_resBlock1;
+    if (block == &e->resBlock_pre) return e->q_resBlock_pre;
+    if (block == &e->resBlock7) return e->q_resBlock7;
+    return e->q_upBlock6;
+  };
+  for (auto& p : pending) {
+    if (!int8) break;
+    const QTensor& src = q_tensor(p.src);
+    const QTensor& dst = q_tensor(p.dst);
+    std::vector<ActivationQuant> inputs(static_cast<std::size_t>(p.src_count));
+    for (int i = 0; i < p.src_count; ++i)
+      inputs[i] = weights.activation_quant(writer[src.base][src.offset + p.src_first + i]);
+    const ActivationQuant residual =
+        p.spec.accumulate ? weights.activation_quant(writer[dst.base][dst.offset + p.dst_first])
+                          : ActivationQuant{};
+    const QConvSpec qspec =
+        detail::quantize_conv(p.spec, inputs, weights.activation_quant(p.name), residual);
+    for (int j = 0; j < p.dst_count; ++j) writer[dst.base][dst.offset + p.dst_first + j] = p.name;
+    const QTensorView qsrc = ((*e).*(src.u8)).channels(p.src_first, p.src_count);
+    const QTensorView qdst = ((*e).*(dst.u8)).channels(p.dst_first, p.dst_count);
+    auto kernel = make_qconv(*e, qspec, p.h, p.w, qsrc, qdst);
+    scratch = std::max(scratch, kernel->scratch_bytes());
+    q_bindings.push_back({kernel.get(), src.u8, p.src_first, p.src_count, dst.u8, p.dst_first, p.dst_count});
+    q_block(p.block).steps.push_back({p.name, std::move(kernel)});
+  }
+  if (int8) {
+    pending.clear();  // the float layers are not built
+    e->aq_knn_s = weights.activation_quant("knn.spatial");
+    e->aq_knn_t = weights.activation_quant("knn.temporal");
+    e->aq_skip1 = weights.activation_quant("resBlock1.conv5");
+    e->aq_skip_pre = weights.activation_quant("resBlock_pre.conv5");
+    e->aq_att = weights.activation_quant("attentionBlock.out");
+    e->aq_up = weights.activation_quant("upBlock6.conv4");
+  }
   for (auto& p : pending) {
     const TensorView src = ((*e).*(p.src)).channels(p.src_first, p.src_count);
     const TensorView dst = ((*e).*(p.dst)).channels(p.dst_first, p.dst_count);
@@ -377,14 +545,17 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   e->arena_no_reuse = P.requested_bytes();
   e->arena = Arena(total);
   std::byte* base = e->arena.data();
-  auto fptr = [&](int id) { return reinterpret_cast<float*>(base + P.offset(id)); };
+  auto fptr = [&](int id) { return id < 0 ? nullptr : reinterpret_cast<float*>(base + P.offset(id)); };
+  auto bptr = [&](int id) {
+    return id < 0 ? nullptr : reinterpret_cast<std::uint8_t*>(base + P.offset(id));
+  };
   e->input[0].data = fptr(id_in0);
   e->input[1].data = fptr(id_in1);
   e->knn_s.data = fptr(id_knn_s);
   e->knn_t.data = fptr(id_knn_t);
   e->cat1.data = fptr(id_cat1);
   e->up_cat.data = fptr(id_up_cat);
-  e->skip1.data = fptr(id_up_cat) + 32;
+  e->skip1.data = int8 ? nullptr : fptr(id_up_cat) + 32;
   e->down.data = fptr(id_down);
   e->cat_pre.data = fptr(id_cat_pre);
   e->skip_pre.data = fptr(id_skip_pre);
@@ -413,6 +584,25 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     e->skip1_dense.data = fptr(id_skip1_dense);
   }
 
+  if (int8) {
+    e->q_knn_s.data = bptr(id_q_knn_s);
+    e->q_knn_t.data = bptr(id_q_knn_t);
+    e->q_cat1.data = bptr(id_q_cat1);
+    e->q_up_cat.data = bptr(id_q_up_cat);
+    e->q_skip1.data = bptr(id_q_up_cat) + 32;
+    e->q_down.data = bptr(id_q_down);
+    e->q_cat_pre.data = bptr(id_q_cat_pre);
+    e->q_skip_pre.data = bptr(id_q_skip_pre);
+    e->q_pre_down.data = bptr(id_q_pre_down);
+    e->q_att.data = bptr(id_q_att);
+    e->q_cat7.data = bptr(id_q_cat7);
+    e->q_bottom.data = bptr(id_q_bottom);
+    e->q_ucat.data = bptr(id_q_ucat);
+    e->q_up.data = bptr(id_q_up);
+    for (const auto& b : q_bindings)
+      b.kernel->bind(((*e).*(b.src)).channels(b.src_first, b.src_count),
+                     ((*e).*(b.dst)).channels(b.dst_first, b.dst_count), e->conv_scratch);
+  }
   // Steps were appended to their blocks in `pending` order; walk both in that order.
   std::map<ConvLayers*, std::size_t> next;
   for (const auto& p : pending) {
@@ -520,11 +710,19 @@ void Engine::Impl::attention_block() noexcept {
   });
 }
 
-void Engine::Impl::logits_softmax() noexcept {
+template <class T>
+void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up, ActivationQuant quant) noexcept {
   const std::size_t plane = static_cast<std::size_t>(H) * W;
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (std::size_t p = static_cast<std::size_t>(begin) * W; p < static_cast<std::size_t>(end) * W; ++p) {
-      const float* u = up.data + p * 32;
+      float u[32];
+      const T* in = up.data + p * 32;
+      for (int c = 0; c < 32; ++c) {
+        if constexpr (std::is_same_v<T, float>)
+          u[c] = in[c];
+        else
+          u[c] = static_cast<float>(static_cast<int>(in[c]) - quant.zero_point) * quant.scale;
+      }
       float l[3];
       for (int k = 0; k < 3; ++k) {
         float s = logits_b[k];
@@ -555,20 +753,25 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   times.input = ms_since(t);
 
   knn_block(cur, prev);  // S, T = KNNBlock(cur, pre)
+  if (observer) {
+    observer("knn.spatial", knn_s.data, knn_s.h, knn_s.w, knn_s.c, knn_s.ld);
+    observer("knn.temporal", knn_t.data, knn_t.h, knn_t.w, knn_t.c, knn_t.ld);
+  }
   times.knn = ms_since(t);
 
-  resBlock1.run(*pool);  // down, down_skip = resBlock1(S)
+  resBlock1.run(*pool, observer);  // down, down_skip = resBlock1(S)
   pool_rows(dense_only ? skip1_dense : skip1, down);
   times.resBlock1 = ms_since(t);
 
-  resBlock_pre.run(*pool);  // pre_down, _ = resBlock_pre(T)
+  resBlock_pre.run(*pool, observer);  // pre_down, _ = resBlock_pre(T)
   pool_rows(skip_pre, pre_down);
   times.resBlock_pre = ms_since(t);
 
   attention_block();  // att = attentionBlock(down, pre_down)
+  if (observer) observer("attentionBlock.out", att.data, att.h, att.w, att.c, att.ld);
   times.attention = ms_since(t);
 
-  resBlock7.run(*pool);  // bottom = resBlock7(att)
+  resBlock7.run(*pool, observer);  // bottom = resBlock7(att)
   times.resBlock7 = ms_since(t);
 
   // up = upBlock6(bottom, down_skip): upB = cat(PixelShuffle2(bottom), skip), skip in place.
@@ -576,15 +779,75 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   pool->parallel_for(h, [&](int begin, int end, int) noexcept {
     detail::pixel_shuffle_rows(bottom, upA, begin, end);
   });
-  upBlock6.run(*pool);
+  upBlock6.run(*pool, observer);
   times.upBlock6 = ms_since(t);
 
-  logits_softmax();
+  logits_softmax(up, {});
   times.head = ms_since(t);
   times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 
   first_frame = false;
   current_slot = 1 - current_slot;
+}
+
+// The same graph on u8 activations. Float islands: kNN (then quantized), the attention
+// (on dequantized inputs, its output quantized) and the head (reads u8).
+void Engine::Impl::forward_int8(const RangeImage& image) noexcept {
+  auto t = Clock::now();
+  const auto start = t;
+  const TensorView& cur = input[current_slot];
+  normalise_input(image, cur);
+  const TensorView& prev = first_frame ? cur : input[1 - current_slot];
+  times.input = ms_since(t);
+
+  pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+    detail::knn_block_rows(knn_weights, cur, prev, knn_s, knn_t, begin, end);
+    detail::quantize_rows(knn_s, q_knn_s, aq_knn_s, begin, end);
+    detail::quantize_rows(knn_t, q_knn_t, aq_knn_t, begin, end);
+  });
+  times.knn = ms_since(t);
+
+  q_resBlock1.run();
+  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
+    detail::avg_pool_rows(q_skip1, q_down, aq_skip1.zero_point, begin, end);
+    detail::dequantize_rows(q_down, down, aq_skip1, begin, end);
+  });
+  times.resBlock1 = ms_since(t);
+
+  q_resBlock_pre.run();
+  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
+    detail::avg_pool_rows(q_skip_pre, q_pre_down, aq_skip_pre.zero_point, begin, end);
+    detail::dequantize_rows(q_pre_down, pre_down, aq_skip_pre, begin, end);
+  });
+  times.resBlock_pre = ms_since(t);
+
+  attention_block();
+  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
+    detail::quantize_rows(att, q_att, aq_att, begin, end);
+  });
+  times.attention = ms_since(t);
+
+  q_resBlock7.run();
+  times.resBlock7 = ms_since(t);
+
+  const QTensorView upA = q_up_cat.channels(0, 32);
+  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
+    detail::pixel_shuffle_rows(q_bottom, upA, begin, end);
+  });
+  q_upBlock6.run();
+  times.upBlock6 = ms_since(t);
+
+  logits_softmax(q_up, aq_up);
+  times.head = ms_since(t);
+  times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+
+  first_frame = false;
+  current_slot = 1 - current_slot;
+}
+
+void Engine::set_activation_observer(ActivationObserver observer) {
+  if (impl_->int8) throw std::logic_error("engine: an int8 engine has no float activations to observe");
+  impl_->observer = std::move(observer);
 }
 
 RunStatus Engine::run(const RangeImage& current) noexcept {
@@ -594,7 +857,10 @@ RunStatus Engine::run(const RangeImage& current) noexcept {
       current.x_m.size() < g.pixels_per_layer() || current.y_m.size() < g.pixels_per_layer() ||
       current.z_m.size() < g.pixels_per_layer())
     return RunStatus::kGeometryMismatch;
-  impl_->forward(current);
+  if (impl_->int8)
+    impl_->forward_int8(current);
+  else
+    impl_->forward(current);
   return RunStatus::kOk;
 }
 
@@ -664,6 +930,7 @@ std::vector<float> Engine::intermediate(std::string_view name) const {
   if (!e.config.keep_intermediates)
     throw std::invalid_argument("engine: intermediate '" + std::string(name) +
                                 "' needs EngineConfig::keep_intermediates");
+  if (e.int8) throw std::invalid_argument("engine: an int8 engine keeps no float intermediates");
   if (name == "logits") return {e.logits, e.logits + 3 * plane};
   if (name == "attentionBlock.spatial")
     return {e.att_spatial, e.att_spatial + static_cast<std::size_t>(e.h) * e.w};
@@ -697,6 +964,9 @@ std::vector<std::string> Engine::conv_implementations() const {
   for (const ConvLayers* block : {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
     for (const auto& step : block->steps)
       if (step.conv) out.push_back(step.name + ": " + step.conv->implementation());
+  for (const QConvLayers* block :
+       {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
+    for (const auto& step : block->steps) out.push_back(step.name + ": " + step.conv->implementation());
   return out;
 }
 

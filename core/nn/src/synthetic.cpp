@@ -1,5 +1,8 @@
 #include "ldn/core/nn/synthetic.hpp"
 
+#include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/quantization.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -45,6 +48,23 @@ void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) no
       image.set_pixel(image.index(0, r, c), rr, x, y, z, 10.0f, ReturnType::kSingle, 0);
     }
   }
+}
+
+Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry geometry, int scans) {
+  EngineConfig cfg;
+  cfg.geometry = geometry;
+  auto engine = Engine::create(weights, cfg);
+  Calibrator calibrator;
+  engine->set_activation_observer([&](std::string_view name, const float* d, int h, int w, int c, int ld) {
+    calibrator.observe(name, d, h, w, c, ld);
+  });
+  RangeImage image(geometry);
+  for (int i = 0; i < scans; ++i) {
+    synthetic_scan(image, 0.3f * static_cast<float>(i), static_cast<std::uint32_t>(101 + i));
+    (void)engine->run(image);
+  }
+  return weights.with_quantization(calibrator.result(), {{"precision", "int8"},
+                                                         {"calibration", "synthetic scans"}});
 }
 
 }  // namespace ldn::core::nn

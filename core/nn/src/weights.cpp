@@ -1,5 +1,6 @@
 #include "ldn/core/nn/weights.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -93,6 +94,44 @@ Normalisation parse_normalisation(const std::string& text, std::string_view sour
   return n;
 }
 
+// Validates one activation's quantization (shared by the loader and with_quantization).
+std::string quant_problem(const ActivationQuant& q) {
+  if (!std::isfinite(q.scale) || !(q.scale > 0.0f)) return "scale must be finite and positive";
+  if (q.zero_point < 0 || q.zero_point > 255) return "zero point must be in 0..255";
+  return {};
+}
+
+// Moves the `quant.*` tensors out of `tensors`: none (a float model) or exactly one scale and
+// one zero point per quantized activation.
+std::map<std::string, ActivationQuant, std::less<>> take_activation_quant(
+    std::map<std::string, SafeTensor>& tensors, std::string_view source) {
+  std::map<std::string, ActivationQuant, std::less<>> out;
+  const bool any = std::any_of(tensors.begin(), tensors.end(),
+                               [](const auto& t) { return t.first.rfind("quant.", 0) == 0; });
+  if (!any) return out;
+  auto scalar = [&](const std::string& name) {
+    const auto it = tensors.find(name);
+    if (it == tensors.end()) fail(source, "int8 model lacks tensor '" + name + "'");
+    if (it->second.dtype != DType::kF32 || it->second.data.size() != 1)
+      fail(source, "tensor '" + name + "' must be one F32 value");
+    const float v = it->second.data[0];
+    tensors.erase(it);
+    return v;
+  };
+  for (const auto& name : quantized_activations()) {
+    ActivationQuant q;
+    q.scale = scalar(quant_scale_tensor(name));
+    const float zp = scalar(quant_zero_point_tensor(name));
+    if (!(zp >= 0.0f && zp <= 255.0f) || zp != std::floor(zp))
+      fail(source, "tensor '" + quant_zero_point_tensor(name) + "' is not a whole number in 0..255");
+    q.zero_point = static_cast<int>(zp);
+    if (const auto problem = quant_problem(q); !problem.empty())
+      fail(source, "activation '" + name + "': " + problem);
+    out.emplace(name, q);
+  }
+  return out;
+}
+
 }  // namespace
 
 const std::vector<ParameterSpec>& network_parameters() {
@@ -174,6 +213,7 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     file.tensors.erase(it);
   }
   if (!missing.empty()) fail(source, "missing tensors: " + missing);
+  w.activation_quant_ = take_activation_quant(file.tensors, source);
   if (!file.tensors.empty()) {
     std::string extra;
     for (const auto& [name, t] : file.tensors) extra += (extra.empty() ? "" : ", ") + name;
@@ -224,8 +264,41 @@ std::span<const float> Weights::tensor(std::string_view name) const {
 
 bool Weights::has(std::string_view name) const { return tensors_.find(name) != tensors_.end(); }
 
+ActivationQuant Weights::activation_quant(std::string_view activation) const {
+  const auto it = activation_quant_.find(activation);
+  if (it == activation_quant_.end())
+    throw std::out_of_range("no int8 quantization for activation '" + std::string(activation) + "'");
+  return it->second;
+}
+
+Weights Weights::with_quantization(const std::map<std::string, ActivationQuant>& quant,
+                                   const std::map<std::string, std::string>& metadata) const {
+  Weights out = *this;
+  out.activation_quant_.clear();
+  for (const auto& name : quantized_activations()) {
+    const auto it = quant.find(name);
+    if (it == quant.end())
+      throw std::invalid_argument("quantization lacks activation '" + name + "'");
+    if (const auto problem = quant_problem(it->second); !problem.empty())
+      throw std::invalid_argument("activation '" + name + "': " + problem);
+    out.activation_quant_.emplace(name, it->second);
+  }
+  if (quant.size() != out.activation_quant_.size())
+    throw std::invalid_argument("quantization names an activation the network does not have");
+  for (const auto& [k, v] : metadata) out.metadata_[k] = v;
+  return out;
+}
+
 std::vector<std::byte> Weights::to_safetensors() const {
   std::map<std::string, SafeTensor> tensors(tensors_.begin(), tensors_.end());
+  for (const auto& [name, q] : activation_quant_) {
+    SafeTensor scale, zero_point;
+    scale.shape = zero_point.shape = {1};
+    scale.data = {q.scale};
+    zero_point.data = {static_cast<float>(q.zero_point)};
+    tensors.emplace(quant_scale_tensor(name), std::move(scale));
+    tensors.emplace(quant_zero_point_tensor(name), std::move(zero_point));
+  }
   auto md = metadata_;
   md.erase("checksum");
   // The checksum covers the data section, which does not depend on the header.

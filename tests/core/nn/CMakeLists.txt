@@ -1,5 +1,6 @@
 # 4DenoiseNet engine tests. Suites: NnWeights, NnArena, NnKernels, NnEngine, NnParity (golden
-# files), NnZeroAlloc (counts heap allocations of the steady-state forward pass).
+# files), NnZeroAlloc (counts heap allocations of the steady-state forward pass), NnInt8* (int8
+# kernels, calibration and engine).
 ldn_add_gtest(test_nn ALLOC_COUNTER
   SOURCES
     test_nn_weights.cpp
@@ -8,6 +9,8 @@ ldn_add_gtest(test_nn ALLOC_COUNTER
     test_nn_engine.cpp
     test_nn_parity.cpp
     test_nn_zero_alloc.cpp
+    test_nn_int8.cpp
+    test_nn_int8_onednn.cpp
   LIBS ldn_nn)
 # Kernel tests call the internal kernel interface directly.
 target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)

@@ -30,3 +30,18 @@ inline void image_from_golden(const core::nn::SafeTensorsFile& g, const std::str
 }
 
 }  // namespace ldn::test
+
+#include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/quantization.hpp"
+#include "ldn/core/nn/synthetic.hpp"
+#include "ldn/core/nn/weights.hpp"
+
+namespace ldn::test {
+
+/// Random weights with int8 activation scales calibrated on synthetic scans.
+inline core::nn::Weights quantized_random_weights(std::uint32_t seed,
+                                                  core::RangeImageGeometry g = {32, 256, 1}) {
+  return core::nn::calibrate_on_synthetic_scans(core::nn::Weights::random(seed), g);
+}
+
+}  // namespace ldn::test

@@ -52,8 +52,9 @@ std::uint64_t header_length(const std::vector<std::byte>& b) {
 // Rewrites one tensor or metadata entry of a valid file through the writer (checksum fixed up
 // unless `keep_checksum`).
 std::vector<std::byte> edited(const std::function<void(nn::SafeTensorsFile&)>& edit,
-                              bool fix_checksum = true) {
-  auto file = nn::parse_safetensors(valid_file());
+                              bool fix_checksum = true,
+                              const std::vector<std::byte>& original = valid_file()) {
+  auto file = nn::parse_safetensors(original);
   edit(file);
   auto bytes = nn::write_safetensors(
       std::map<std::string, nn::SafeTensor>(file.tensors.begin(), file.tensors.end()), file.metadata);
@@ -251,4 +252,59 @@ TEST(NnWeights, WrongArchitectureVersionOrKeyIsRefused) {
   const auto px = edited([](nn::SafeTensorsFile& f) { f.metadata["temporal_knn_key"] = "previous_x"; });
   EXPECT_EQ(nn::Weights::from_file(nn::parse_safetensors(px), "px").temporal_knn_key(),
             nn::TemporalKnnKey::kPreviousX);
+}
+
+namespace {
+
+// `edited` on a quantized file instead of the float one.
+std::vector<std::byte> edited_quantized(const std::function<void(nn::SafeTensorsFile&)>& edit) {
+  static const std::vector<std::byte> bytes =
+      nn::Weights::random(7).with_quantization(
+          [] {
+            std::map<std::string, nn::ActivationQuant> q;
+            int i = 0;
+            for (const auto& name : nn::quantized_activations()) q[name] = {0.01f * ++i, i % 2 ? 0 : 128};
+            return q;
+          }(),
+          {{"precision", "int8"}}).to_safetensors();
+  return edited(edit, true, bytes);
+}
+
+}  // namespace
+
+TEST(NnWeights, QuantizedWeightsRoundTripWithTheirScales) {
+  const auto bytes = edited_quantized([](nn::SafeTensorsFile&) {});
+  EXPECT_EQ(error_of(bytes), "");
+  const auto w = nn::Weights::from_file(nn::parse_safetensors(bytes, "q"), "q");
+  ASSERT_TRUE(w.quantized());
+  EXPECT_FLOAT_EQ(w.activation_quant("knn.spatial").scale, 0.01f);
+  EXPECT_EQ(w.activation_quant("knn.spatial").zero_point, 0);
+  EXPECT_EQ(w.activation_quant("knn.temporal").zero_point, 128);
+  EXPECT_EQ(w.metadata().at("precision"), "int8");
+  EXPECT_FALSE(nn::Weights::random(7).quantized());
+  EXPECT_THROW((void)nn::Weights::random(7).activation_quant("knn.spatial"), std::out_of_range);
+}
+
+TEST(NnWeights, BadActivationScalesAreNamed) {
+  const auto missing = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors.erase("quant.upBlock6.conv2.scale"); });
+  EXPECT_NE(error_of(missing).find("quant.upBlock6.conv2.scale"), std::string::npos) << error_of(missing);
+  const auto zero = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = 0.0f; });
+  EXPECT_NE(error_of(zero).find("resBlock1.conv1"), std::string::npos) << error_of(zero);
+  const auto nan = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = NAN; });
+  EXPECT_NE(error_of(nan).find("finite"), std::string::npos) << error_of(nan);
+  const auto big = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 300.0f; });
+  EXPECT_NE(error_of(big).find("quant.knn.spatial.zero_point"), std::string::npos) << error_of(big);
+  const auto frac = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 1.5f; });
+  EXPECT_NE(error_of(frac).find("whole number"), std::string::npos) << error_of(frac);
+  const auto shape = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.scale"].data = {1.0f, 2.0f}; f.tensors["quant.knn.spatial.scale"].shape = {2}; });
+  EXPECT_NE(error_of(shape).find("one F32 value"), std::string::npos) << error_of(shape);
+  const auto stray = edited_quantized([](nn::SafeTensorsFile& f) {
+    nn::SafeTensor t;
+    t.shape = {1};
+    t.data = {1.0f};
+    f.tensors["quant.resBlock9.conv1.scale"] = t;
+  });
+  EXPECT_NE(error_of(stray).find("quant.resBlock9.conv1.scale"), std::string::npos) << error_of(stray);
+  std::map<std::string, nn::ActivationQuant> partial = {{"knn.spatial", {0.1f, 0}}};
+  EXPECT_THROW((void)nn::Weights::random(1).with_quantization(partial, {}), std::invalid_argument);
 }

@@ -17,6 +17,7 @@
 #include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/synthetic.hpp"
 #include "ldn/core/nn/weights.hpp"
+#include "test_nn_common.hpp"
 
 namespace nn = ldn::core::nn;
 
@@ -25,6 +26,7 @@ namespace {
 struct AllocCase {
   nn::Backend backend;
   int threads;
+  nn::Precision precision = nn::Precision::kFp32;
 };
 
 class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
@@ -32,11 +34,14 @@ class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
 }  // namespace
 
 TEST_P(NnZeroAlloc, SteadyStateForwardPassAllocations) {
-  const auto [backend, threads] = GetParam();
-  const auto weights = nn::Weights::random(5);
+  const auto [backend, threads, precision] = GetParam();
+  const auto weights = precision == nn::Precision::kInt8
+                           ? ldn::test::quantized_random_weights(5)
+                           : nn::Weights::random(5);
   nn::EngineConfig cfg;
   cfg.backend = backend;
   cfg.threads = threads;
+  cfg.precision = precision;
   cfg.geometry = {32, 256, 1};
   auto engine = nn::Engine::create(weights, cfg);
   ldn::core::RangeImage frames[2] = {ldn::core::RangeImage({32, 256, 1}),
@@ -120,8 +125,13 @@ INSTANTIATE_TEST_SUITE_P(Backends, NnZeroAlloc,
                                          AllocCase{nn::Backend::kNative, 1},
                                          AllocCase{nn::Backend::kNative, 2},
                                          AllocCase{nn::Backend::kOnednn, 1},
-                                         AllocCase{nn::Backend::kOnednn, 2}),
+                                         AllocCase{nn::Backend::kOnednn, 2},
+                                         AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8},
+                                         AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8},
+                                         AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8},
+                                         AllocCase{nn::Backend::kOnednn, 2, nn::Precision::kInt8}),
                          [](const testing::TestParamInfo<AllocCase>& i) {
                            return std::string(nn::to_string(i.param.backend)) + "_t" +
-                                  std::to_string(i.param.threads);
+                                  std::to_string(i.param.threads) +
+                                  (i.param.precision == nn::Precision::kInt8 ? "_int8" : "");
                          });

@@ -3,25 +3,35 @@
 // view may be a channel slice of a wider tensor (a concatenation written in place), hence the
 // separate leading dimension `ld` (floats between consecutive pixels).
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <span>
+#include <vector>
 
+#include "ldn/core/nn/quantization.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
 namespace ldn::core::nn::detail {
 
-struct TensorView {
-  float* data = nullptr;  ///< first channel of pixel (0, 0)
+/// An NHWC tensor view of element type T (float activations, or uint8 quantized ones).
+template <class T>
+struct BasicTensorView {
+  T* data = nullptr;  ///< first channel of pixel (0, 0)
   int h = 0, w = 0, c = 0;
-  int ld = 0;  ///< floats per pixel in the underlying tensor (>= c)
-  [[nodiscard]] float* at(int y, int x) const noexcept {
+  int ld = 0;  ///< elements per pixel in the underlying tensor (>= c)
+  [[nodiscard]] T* at(int y, int x) const noexcept {
     return data + (static_cast<std::ptrdiff_t>(y) * w + x) * ld;
   }
-  [[nodiscard]] TensorView channels(int first, int count) const noexcept {
+  [[nodiscard]] BasicTensorView channels(int first, int count) const noexcept {
     return {data + first, h, w, count, ld};
   }
 };
+using TensorView = BasicTensorView<float>;
+/// Quantized activations: real value = scale * (q - zero_point), per tensor (ActivationQuant).
+using QTensorView = BasicTensorView<std::uint8_t>;
 
 /// One convolution layer with its fused epilogue, in the order the network applies it:
 /// dst (+)= bn(leaky(conv(src) + bias)). Output size equals input size for every layer here.
@@ -61,6 +71,72 @@ bool conv_avx512_available() noexcept;
 std::unique_ptr<ConvKernel> make_onednn_conv(const ConvSpec& spec, int h, int w, int src_ld,
                                              int dst_ld, int threads);
 
+// --- int8 ------------------------------------------------------------------------------
+
+/// Quantization of one activation tensor (quantization.hpp): zero point 0 for tensors that are
+/// never negative, 128 for signed ones (an s8 tensor stored with a +128 offset, so one u8 x s8
+/// kernel serves both).
+using ActivationQuant = ::ldn::core::nn::ActivationQuant;
+
+/// One quantized convolution with its fused epilogue. With s_o = weight_scale[o]:
+///   acc[o]  = sum over taps t, input channels i of weight[o][i][t] * (q_src[i] - input_zero_point[i])
+///             (zero padding = a tap whose q_src equals input_zero_point: it adds nothing)
+///   v       = float(acc[o]) * s_o + bias[o];  v = max(v, 0.01 v) if leaky;
+///   v       = v * bn_scale[o] + bn_shift[o]    (if BN);
+///   v      += residual.scale * (q_dst_before - residual.zero_point)   (if accumulate)
+///   q_dst   = clamp(round_half_even(v * inv) + output.zero_point, 0, 255), inv = 1.0f / output.scale
+/// Input scales are folded into weight_scale, so a concatenation whose slices have different
+/// scales is one tensor here; weights are symmetric per output channel (-127..127).
+struct QConvSpec {
+  int in_c = 0, out_c = 0, kh = 1, kw = 1, dilation = 1, pad = 0;
+  std::vector<std::int8_t> weight;            ///< OIHW
+  std::vector<float> weight_scale;            ///< out_c
+  std::vector<std::uint8_t> input_zero_point; ///< in_c
+  std::vector<float> bias;                    ///< out_c
+  bool leaky = true;
+  std::vector<float> bn_scale, bn_shift;      ///< empty: no BatchNorm
+  bool accumulate = false;                    ///< residual add of what dst holds
+  ActivationQuant residual;                   ///< quantization of dst's content (accumulate)
+  ActivationQuant output;
+};
+
+/// A prepared int8 convolution; same lifecycle as ConvKernel.
+class QConvKernel {
+ public:
+  virtual ~QConvKernel() = default;
+  [[nodiscard]] virtual std::size_t scratch_bytes() const = 0;
+  virtual void bind(const QTensorView& src, const QTensorView& dst, std::byte* scratch) = 0;
+  virtual void run() noexcept = 0;
+  [[nodiscard]] virtual const char* implementation() const noexcept = 0;
+};
+
+/// Builds the QConvSpec of a float layer: folds the per-input-channel scales into the
+/// weights, quantizes them per output channel and fixes the output quantization.
+QConvSpec quantize_conv(const ConvSpec& spec, std::span<const ActivationQuant> input_channels,
+                        ActivationQuant output, ActivationQuant residual = {});
+/// Requantization of one value (the epilogue's last step), shared by every int8 kernel.
+/// Rounds half to even, as the vector kernels' roundscale/cvtps2dq: adding and subtracting
+/// 1.5 * 2^23 leaves the float rounded to an integer in the default rounding mode, and unlike
+/// nearbyint it vectorises. The clamp to +-512 first keeps it exact and changes nothing
+/// after the final clamp to 0..255 (any zero point is in 0..255).
+[[nodiscard]] inline std::uint8_t quantize_value(float v, float inv_scale, int zero_point) noexcept {
+  constexpr float kRound = 12582912.0f;  // 1.5 * 2^23
+  const float x = std::min(512.0f, std::max(-512.0f, v * inv_scale));
+  const float q = ((x + kRound) - kRound) + static_cast<float>(zero_point);
+  return static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, q)));
+}
+
+/// Portable int8 convolution (plain C++, int32 accumulation): the oracle of the others.
+std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// AVX-512 VNNI direct convolution; call only when vnni_available(). Same integers as the
+/// reference, same float epilogue: bit-exact.
+std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// The CPU runs AVX-512F/BW + VNNI and the build has the kernel.
+bool vnni_available() noexcept;
+/// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops).
+std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int src_ld,
+                                               int dst_ld, int threads);
+
 /// Weights of the kNN block, transposed at start-up so the 32 outputs are contiguous.
 struct KnnWeights {
   float spatial[36][32];   ///< [gathered value j][output o] = range_weight.view(32, 36)[o][j]
@@ -79,5 +155,17 @@ void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin, 
 /// PixelShuffle(2): src (h, w, 4c) -> dst (2h, 2w, c), for source rows in range.
 void pixel_shuffle_rows(const TensorView& src, const TensorView& dst, int row_begin,
                         int row_end) noexcept;
+
+/// int8 counterparts. Pooling keeps the source's quantization (an average stays in its
+/// range): the padded taps count as real zeros (q = zero_point), the sum is rounded half up.
+void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_point, int row_begin,
+                   int row_end) noexcept;
+void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_begin,
+                        int row_end) noexcept;
+/// float -> u8 (quantize_value) and back, for rows in range.
+void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
+                   int row_end) noexcept;
+void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQuant q,
+                     int row_begin, int row_end) noexcept;
 
 }  // namespace ldn::core::nn::detail

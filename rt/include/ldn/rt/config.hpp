@@ -49,7 +49,8 @@ enum class EngineBackend : std::uint8_t { kOnednn, kPortable, kNative };
 struct FilterConfig {
   FilterType type = FilterType::kPassThrough;
   std::filesystem::path model;   ///< 4DenoiseNet weights (type 4dn)
-  /// Only fp32 is implemented; int8 and bf16 are rejected by the parser with a clear error.
+  /// fp32, or int8 with a model made by `lidar-denoise quantize` (checked when the model is
+  /// loaded); bf16 is rejected by the parser with a clear error.
   Precision precision = Precision::kFp32;
   /// native: the project's own allocation-free kernels; onednn is faster on some CPUs but
   /// allocates inside the library on every convolution.

@@ -29,19 +29,82 @@ void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin, 
   }
 }
 
-void pixel_shuffle_rows(const TensorView& src, const TensorView& dst, int row_begin,
-                        int row_end) noexcept {
+namespace {
+
+template <class T>
+void shuffle_rows(const BasicTensorView<T>& src, const BasicTensorView<T>& dst, int row_begin,
+                  int row_end) noexcept {
   const int c = dst.c;
   for (int y = row_begin; y < row_end; ++y) {
     for (int x = 0; x < src.w; ++x) {
-      const float* s = src.at(y, x);
+      const T* s = src.at(y, x);
       for (int a = 0; a < 2; ++a)
         for (int b = 0; b < 2; ++b) {
-          float* d = dst.at(2 * y + a, 2 * x + b);
+          T* d = dst.at(2 * y + a, 2 * x + b);
           for (int ch = 0; ch < c; ++ch) d[ch] = s[4 * ch + 2 * a + b];
         }
     }
   }
+}
+
+}  // namespace
+
+void pixel_shuffle_rows(const TensorView& src, const TensorView& dst, int row_begin,
+                        int row_end) noexcept {
+  shuffle_rows(src, dst, row_begin, row_end);
+}
+
+void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_begin,
+                        int row_end) noexcept {
+  shuffle_rows(src, dst, row_begin, row_end);
+}
+
+void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_point, int row_begin,
+                   int row_end) noexcept {
+  const int c = src.c;
+  int sum[512];  // channels of one pixel; the network's widest pooled tensor has 64
+  for (int oy = row_begin; oy < row_end; ++oy) {
+    for (int ox = 0; ox < dst.w; ++ox) {
+      int inside = 0;
+      std::fill(sum, sum + c, 0);
+      for (int a = -1; a <= 1; ++a) {
+        const int iy = 2 * oy + a;
+        if (iy < 0 || iy >= src.h) continue;
+        for (int b = -1; b <= 1; ++b) {
+          const int ix = 2 * ox + b;
+          if (ix < 0 || ix >= src.w) continue;
+          ++inside;
+          const std::uint8_t* s = src.at(iy, ix);
+          for (int ch = 0; ch < c; ++ch) sum[ch] += s[ch];
+        }
+      }
+      const int padding = (9 - inside) * zero_point;
+      std::uint8_t* d = dst.at(oy, ox);
+      for (int ch = 0; ch < c; ++ch) d[ch] = static_cast<std::uint8_t>((2 * (sum[ch] + padding) + 9) / 18);
+    }
+  }
+}
+
+void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
+                   int row_end) noexcept {
+  const float inv = 1.0f / q.scale;
+  for (int y = row_begin; y < row_end; ++y)
+    for (int x = 0; x < src.w; ++x) {
+      const float* s = src.at(y, x);
+      std::uint8_t* d = dst.at(y, x);
+      for (int ch = 0; ch < src.c; ++ch) d[ch] = quantize_value(s[ch], inv, q.zero_point);
+    }
+}
+
+void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQuant q,
+                     int row_begin, int row_end) noexcept {
+  for (int y = row_begin; y < row_end; ++y)
+    for (int x = 0; x < src.w; ++x) {
+      const std::uint8_t* s = src.at(y, x);
+      float* d = dst.at(y, x);
+      for (int ch = 0; ch < src.c; ++ch)
+        d[ch] = static_cast<float>(static_cast<int>(s[ch]) - q.zero_point) * q.scale;
+    }
 }
 
 }  // namespace ldn::core::nn::detail

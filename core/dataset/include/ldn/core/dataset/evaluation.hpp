@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "ldn/core/dataset/kitti.hpp"
+#include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/projection.hpp"
 
 namespace ldn::core::dataset {
@@ -81,6 +82,9 @@ struct EvalOptions {
   std::filesystem::path model;  ///< 4dn: safetensors weights (required)
   int threads = 1;              ///< 4dn: engine threads
   float snow_threshold = 0.5f;  ///< 4dn: P(snow) above which a pixel is snow
+  nn::Precision precision = nn::Precision::kFp32;  ///< 4dn: int8 needs a quantized model
+  /// 4dn, fp32: sees the network's activations of every scan (calibration for quantize).
+  nn::ActivationObserver activation_observer;
   /// The positive class; default_snow_label(layout) when not set. Only this class is snow: 111
   /// (accumulated snow) stays non-snow when 110 is the snow label.
   std::optional<std::uint16_t> snow_label;

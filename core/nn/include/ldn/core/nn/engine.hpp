@@ -13,6 +13,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -35,11 +36,30 @@ enum class Backend : std::uint8_t {
 };
 
 [[nodiscard]] const char* to_string(Backend b) noexcept;
+
+/// Arithmetic of the convolutions (quantization.hpp for int8).
+enum class Precision : std::uint8_t {
+  kFp32 = 0,
+  kInt8 = 1,  ///< u8 activations x s8 weights; needs a quantized weight file
+};
+[[nodiscard]] const char* to_string(Precision p) noexcept;
+/// "fp32" or "int8"; empty for anything else.
+[[nodiscard]] std::optional<Precision> precision_from_name(std::string_view name) noexcept;
+
+/// Calibration hook (fp32 engines): sees every activation the int8 engine stores quantized
+/// (quantized_activations() names) as the float network computes it, HWC with `ld` floats
+/// between pixels, synchronously inside run(). Not for the real-time path.
+using ActivationObserver =
+    std::function<void(std::string_view name, const float* data, int h, int w, int c, int ld)>;
 /// "portable", "onednn" or "native"; empty for anything else.
 [[nodiscard]] std::optional<Backend> backend_from_name(std::string_view name) noexcept;
 
 struct EngineConfig {
   Backend backend = Backend::kNative;
+  /// kInt8: every convolution in int8 with the weight file's activation scales (create()
+  /// throws std::invalid_argument for a float-only file). kNative runs the AVX-512 VNNI kernel
+  /// where the CPU has it, else the portable int8 kernel.
+  Precision precision = Precision::kFp32;
   int threads = 1;                ///< worker threads (>= 1), created once at start-up
   RangeImageGeometry geometry;    ///< rows x cols of the network input (both even, >= 2)
   float snow_threshold = 0.5f;    ///< clean(): a pixel is removed when P(snow) > threshold
@@ -97,6 +117,10 @@ class Engine {
   /// ReturnType::kNone). Other layers are copied unchanged. Returns false, leaving `out`
   /// untouched, if a geometry differs from the engine's.
   [[nodiscard]] bool clean(const RangeImage& in, RangeImage& out) const noexcept;
+
+  /// Installs (or, with an empty function, removes) the calibration hook. Throws
+  /// std::logic_error on an int8 engine, which has no float activations to show.
+  void set_activation_observer(ActivationObserver observer);
 
   [[nodiscard]] StageTimes last_stage_times() const noexcept;
   [[nodiscard]] std::size_t arena_bytes() const noexcept;

@@ -9,11 +9,18 @@
 
 #include <cstdint>
 
+#include "ldn/core/nn/weights.hpp"
 #include "ldn/core/range_image.hpp"
 
 namespace ldn::core::nn {
 
 /// Fills layer 0 of `image` (already allocated; any rows x cols). No allocation.
 void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) noexcept;
+
+/// `weights` with int8 activation scales calibrated on `scans` synthetic scans of `geometry`
+/// (a moving car): for benchmarks and tests with random weights. Real models are calibrated
+/// on real scans by `lidar-denoise quantize`.
+[[nodiscard]] Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry geometry,
+                                                   int scans = 3);
 
 }  // namespace ldn::core::nn

@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "ldn/core/nn/quantization.hpp"
 #include "ldn/core/nn/safetensors.hpp"
 
 namespace ldn::core::nn {
@@ -47,7 +48,8 @@ enum class TemporalKnnKey : std::uint8_t { kRange = 0, kPreviousX = 1 };
 class Weights {
  public:
   /// Takes a parsed file and validates it against network_parameters(): missing or extra
-  /// tensors, every shape, architecture name/version, checksum of the data section (when the
+  /// tensors, every shape, the int8 activation scales when present (all or none; scales
+  /// finite and positive, zero points whole numbers in 0..255), architecture name/version, checksum of the data section (when the
   /// metadata carries one) and non-finite values. Throws std::runtime_error naming `source`
   /// and the problem.
   static Weights from_file(SafeTensorsFile file, std::string_view source);
@@ -66,6 +68,15 @@ class Weights {
   [[nodiscard]] TemporalKnnKey temporal_knn_key() const noexcept { return temporal_key_; }
   /// Overrides the file's `temporal_knn_key` (e.g. for a checkpoint converted without it).
   void set_temporal_knn_key(TemporalKnnKey key) noexcept { temporal_key_ = key; }
+  /// The file carries int8 activation scales (a `lidar-denoise quantize` output).
+  [[nodiscard]] bool quantized() const noexcept { return !activation_quant_.empty(); }
+  /// Scale and zero point of a quantized activation; throws std::out_of_range when the
+  /// weights are not quantized or the name is not in quantized_activations().
+  [[nodiscard]] ActivationQuant activation_quant(std::string_view activation) const;
+  /// A copy carrying `quant` (one entry per quantized_activations() name, validated as the
+  /// loader does; throws std::invalid_argument otherwise) and `metadata` added.
+  [[nodiscard]] Weights with_quantization(const std::map<std::string, ActivationQuant>& quant,
+                                          const std::map<std::string, std::string>& metadata) const;
   /// Serialises to safetensors bytes with a sha256 checksum in the metadata.
   [[nodiscard]] std::vector<std::byte> to_safetensors() const;
 
@@ -74,6 +85,7 @@ class Weights {
   std::map<std::string, std::string> metadata_;
   Normalisation normalisation_;
   TemporalKnnKey temporal_key_ = TemporalKnnKey::kRange;
+  std::map<std::string, ActivationQuant, std::less<>> activation_quant_;
 };
 
 /// Reads and validates a weight file. Throws std::runtime_error with a message naming the

@@ -1,0 +1,293 @@
+// NnInt8: the int8 kernels against the naive reference (bit-exact: same integers, same float
+// epilogue), quantize_conv's folding of input scales, the calibrator's zero-point rule, and
+// the int8 engine against the float one.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "int8_reference.hpp"
+#include "kernels/kernels.hpp"
+#include "ldn/core/nn/arena.hpp"
+#include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/quantization.hpp"
+#include "ldn/core/nn/synthetic.hpp"
+#include "ldn/core/nn/thread_pool.hpp"
+#include "ldn/core/nn/weights.hpp"
+#include "test_nn_common.hpp"
+
+namespace nn = ldn::core::nn;
+namespace d = ldn::core::nn::detail;
+
+namespace {
+
+struct QShape {
+  int h, w, in_c, out_c, k, dil, pad;
+  bool bn, accumulate, leaky;
+  int src_extra, dst_extra;  // channels around the views (ld > c), as concatenation slices
+  int zero_point;            // input and output zero point (0: ReLU-like, 128: signed)
+};
+
+// Every layer shape of the network (training/NETWORK.md) on small odd images, plus odd tiles.
+const QShape kQShapes[] = {
+    {6, 20, 32, 64, 1, 1, 0, false, false, true, 0, 32, 0},     // resBlock.conv1 -> skip slice
+    {9, 33, 32, 64, 3, 1, 1, true, false, true, 0, 128, 0},     // conv2 -> cat slice
+    {7, 21, 64, 64, 3, 2, 2, true, false, true, 128, 128, 128}, // conv3, slice -> slice
+    {5, 17, 64, 64, 2, 2, 1, true, false, true, 128, 128, 128}, // conv4
+    {6, 19, 192, 64, 1, 1, 0, true, true, true, 0, 32, 128},    // conv5 + shortcut
+    {4, 13, 64, 128, 3, 1, 1, true, false, true, 0, 256, 128},  // resBlock7
+    {3, 11, 384, 128, 1, 1, 0, true, true, true, 0, 0, 128},
+    {8, 25, 96, 32, 3, 1, 1, true, false, true, 0, 64, 128},    // upBlock6.conv1
+    {8, 25, 32, 32, 3, 2, 2, true, false, true, 64, 64, 128},
+    {8, 25, 32, 32, 2, 2, 1, true, false, false, 64, 64, 128},
+    {1, 3, 96, 32, 1, 1, 0, false, false, true, 0, 0, 128},
+};
+
+struct QCase {
+  d::QConvSpec spec;
+  std::vector<std::uint8_t> src, dst;
+  int src_ld, dst_ld, off;
+};
+
+QCase make_case(const QShape& s) {
+  std::mt19937 rng(static_cast<unsigned>(s.h * 131 + s.w * 7 + s.k * 3 + s.in_c));
+  std::uniform_real_distribution<float> u(-1, 1), pos(0.5f, 1.5f);
+  std::vector<float> weight(static_cast<std::size_t>(s.out_c) * s.in_c * s.k * s.k), bias(s.out_c),
+      scale(s.out_c), shift(s.out_c);
+  for (auto& v : weight) v = u(rng) * 0.2f;
+  for (auto& v : bias) v = u(rng) * 0.5f;
+  for (auto& v : scale) v = pos(rng);
+  for (auto& v : shift) v = u(rng) * 0.3f;
+  d::ConvSpec f;
+  f.in_c = s.in_c;
+  f.out_c = s.out_c;
+  f.kh = f.kw = s.k;
+  f.dilation = s.dil;
+  f.pad = s.pad;
+  f.weight = weight;
+  f.bias = bias;
+  f.leaky = s.leaky;
+  if (s.bn) {
+    f.bn_scale = scale;
+    f.bn_shift = shift;
+  }
+  f.accumulate = s.accumulate;
+  // Two input slices with different scales, as in a concatenation.
+  std::vector<nn::ActivationQuant> inputs(s.in_c);
+  for (int i = 0; i < s.in_c; ++i) inputs[i] = {i < s.in_c / 2 ? 0.02f : 0.05f, s.zero_point};
+  QCase c;
+  c.spec = d::quantize_conv(f, inputs, {0.04f, s.zero_point}, {0.03f, 128});
+  c.src_ld = s.in_c + s.src_extra;
+  c.dst_ld = s.out_c + s.dst_extra;
+  c.off = s.src_extra > 0 ? 1 : 0;
+  std::uniform_int_distribution<int> byte(0, 255);
+  c.src.resize(static_cast<std::size_t>(s.h) * s.w * c.src_ld + 64);
+  c.dst.resize(static_cast<std::size_t>(s.h) * s.w * c.dst_ld + 64);
+  for (auto& v : c.src) v = static_cast<std::uint8_t>(byte(rng));
+  for (auto& v : c.dst) v = static_cast<std::uint8_t>(byte(rng));
+  return c;
+}
+
+void check_qconv(const QShape& s, nn::Backend backend, int threads) {
+  QCase c = make_case(s);
+  auto want = c.dst, got = c.dst;
+  const int doff = s.dst_extra > 0 ? 1 : 0;
+  const d::QTensorView src{c.src.data() + c.off, s.h, s.w, s.in_c, c.src_ld};
+  const d::QTensorView want_v{want.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
+  const d::QTensorView got_v{got.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
+  nn::ThreadPool pool(threads);
+  auto kernel = backend == nn::Backend::kPortable ? d::make_ref_qconv(c.spec, s.h, s.w, pool)
+                                                  : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
+  nn::Arena scratch(kernel->scratch_bytes() + 64);
+  kernel->bind(src, got_v, scratch.data());
+  kernel->run();
+  ldn::test::naive_qconv(c.spec, src, want_v);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) differ += got[i] != want[i];
+  EXPECT_EQ(differ, 0u) << kernel->implementation() << " h=" << s.h << " w=" << s.w << " k=" << s.k
+                        << " dil=" << s.dil << " in=" << s.in_c << " out=" << s.out_c;
+}
+
+}  // namespace
+
+TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) {
+  for (const auto& s : kQShapes)
+    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
+}
+
+TEST(NnInt8Kernels, VnniMatchesNaiveBitForBit) {
+  if (!d::vnni_available()) GTEST_SKIP() << "this CPU has no AVX-512 VNNI";
+  for (const auto& s : kQShapes)
+    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
+  // Dequantized int8 output vs the float convolution of the dequantized input: the error is a
+  // few output steps (input rounding is exact here, weight rounding is <= half a step each).
+  const QShape s{6, 20, 64, 64, 3, 1, 1, true, false, true, 0, 0, 128};
+  QCase c = make_case(s);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<float> weight(static_cast<std::size_t>(64) * 64 * 9), bias(64, 0.1f);
+  for (auto& v : weight) v = u(rng) * 0.05f;
+  d::ConvSpec f;
+  f.in_c = f.out_c = 64;
+  f.kh = f.kw = 3;
+  f.pad = 1;
+  f.weight = weight;
+  f.bias = bias;
+  std::vector<nn::ActivationQuant> inputs(64, {0.05f, 128});
+  const auto q = d::quantize_conv(f, inputs, {0.02f, 128});
+  nn::ThreadPool pool(1);
+  std::vector<float> src_f(c.src.size()), dst_f(static_cast<std::size_t>(6) * 20 * 64);
+  for (std::size_t i = 0; i < c.src.size(); ++i) src_f[i] = 0.05f * (static_cast<int>(c.src[i]) - 128);
+  std::vector<std::uint8_t> dst_q(dst_f.size());
+  auto fk = d::make_ref_conv(f, 6, 20, pool);
+  nn::Arena scratch(fk->scratch_bytes() + 64);
+  fk->bind({src_f.data(), 6, 20, 64, 64}, {dst_f.data(), 6, 20, 64, 64}, scratch.data());
+  fk->run();
+  auto qk = d::make_ref_qconv(q, 6, 20, pool);
+  nn::Arena qscratch(qk->scratch_bytes() + 64);
+  qk->bind({c.src.data(), 6, 20, 64, 64}, {dst_q.data(), 6, 20, 64, 64}, qscratch.data());
+  qk->run();
+  float worst = 0;
+  int compared = 0;
+  for (std::size_t i = 0; i < dst_f.size(); ++i) {
+    if (std::fabs(dst_f[i]) > 0.02f * 126) continue;  // outside the output range: clamped
+    worst = std::max(worst, std::fabs(0.02f * (static_cast<int>(dst_q[i]) - 128) - dst_f[i]));
+    ++compared;
+  }
+  EXPECT_GT(compared, 1000);
+  EXPECT_LT(worst, 0.02f * 4) << "worst error " << worst / 0.02f << " output steps";
+}
+
+TEST(NnInt8Kernels, PoolingAndShuffleKeepTheQuantization) {
+  // 3 x 3 average with count_include_pad on u8: padded taps are real zeros (q = zero point).
+  std::vector<std::uint8_t> src(4 * 4, 0), dst(2 * 2, 0);
+  for (int i = 0; i < 16; ++i) src[i] = static_cast<std::uint8_t>(100 + i);
+  d::avg_pool_rows(d::QTensorView{src.data(), 4, 4, 1, 1}, d::QTensorView{dst.data(), 2, 2, 1, 1}, 128, 0, 2);
+  // Output (0, 0): taps (0..1, 0..1) = 100, 101, 104, 105 plus 5 padded taps of 128 -> 1050 / 9.
+  EXPECT_EQ(dst[0], static_cast<std::uint8_t>(std::lround(1050.0 / 9.0)));
+  std::vector<float> back(4);
+  d::dequantize_rows(d::QTensorView{dst.data(), 2, 2, 1, 1}, d::TensorView{back.data(), 2, 2, 1, 1}, {0.5f, 128}, 0, 2);
+  EXPECT_FLOAT_EQ(back[0], 0.5f * (static_cast<int>(dst[0]) - 128));
+  std::vector<std::uint8_t> q(4);
+  d::quantize_rows(d::TensorView{back.data(), 2, 2, 1, 1}, d::QTensorView{q.data(), 2, 2, 1, 1}, {0.5f, 128}, 0, 2);
+  EXPECT_EQ(q, dst);
+}
+
+TEST(NnInt8Calibration, ZeroPointZeroOnlyForNonNegativeTensorsAndSharedInConcatenations) {
+  nn::Calibrator cal(nn::CalibrationMethod::kMinMax);
+  const float nonneg[4] = {0.0f, 1.0f, 2.0f, 5.1f};
+  const float signed_values[4] = {-0.5f, 1.0f, 2.0f, 1.27f};
+  for (const auto& name : nn::quantized_activations())
+    cal.observe(name, nonneg, 1, 4, 1, 1);
+  cal.observe("resBlock1.conv3", signed_values, 1, 4, 1, 1);  // one signed slice of resBlock1.cat
+  const auto q = cal.result();
+  EXPECT_EQ(q.at("knn.spatial").zero_point, 0);
+  EXPECT_FLOAT_EQ(q.at("knn.spatial").scale, 5.1f / 255.0f);
+  for (const char* slice : {"resBlock1.conv2", "resBlock1.conv3", "resBlock1.conv4"})
+    EXPECT_EQ(q.at(slice).zero_point, 128) << slice;
+  // The range is the union over every observation: [-0.5, 5.1].
+  EXPECT_FLOAT_EQ(q.at("resBlock1.conv3").scale, std::max(0.5f / 128.0f, 5.1f / 127.0f));
+  EXPECT_EQ(q.at("resBlock_pre.conv2").zero_point, 0);
+  nn::Calibrator missing(nn::CalibrationMethod::kMinMax);
+  missing.observe("knn.spatial", nonneg, 1, 4, 1, 1);
+  EXPECT_THROW((void)missing.result(), std::runtime_error);
+}
+
+TEST(NnInt8Calibration, MseClipsTheTailOfHeavyTailedActivations) {
+  // Laplace-distributed values, as after BatchNorm: the few largest ones would take most of
+  // the levels under min/max; clipping them makes the steps of the bulk finer.
+  std::vector<float> values(50000);
+  std::mt19937 rng(1);
+  std::exponential_distribution<float> tail(10.0f);
+  for (std::size_t i = 0; i < values.size(); ++i) values[i] = (i % 2 ? 1.0f : -1.0f) * tail(rng);
+  nn::Calibrator minmax(nn::CalibrationMethod::kMinMax), mse(nn::CalibrationMethod::kMse);
+  for (const auto& name : nn::quantized_activations()) {
+    minmax.observe(name, values.data(), 1, 50000, 1, 1);
+    mse.observe(name, values.data(), 1, 50000, 1, 1);
+  }
+  const float full = minmax.result().at("resBlock7.conv2").scale;
+  const float clipped = mse.result().at("resBlock7.conv2").scale;
+  float peak = 0;
+  for (float v : values) peak = std::max(peak, std::fabs(v));
+  EXPECT_NEAR(full, peak / 127.0f, 0.02f * full);
+  EXPECT_LT(clipped, 0.9f * full);
+  EXPECT_GT(clipped, 0.2f * full);
+}
+
+TEST(NnInt8Calibration, ObserverSeesEveryQuantizedActivationOncePerFrame) {
+  nn::EngineConfig cfg;
+  cfg.geometry = {16, 64, 1};
+  auto engine = nn::Engine::create(nn::Weights::random(2), cfg);
+  std::map<std::string, int> seen;
+  engine->set_activation_observer([&](std::string_view name, const float*, int, int, int, int) {
+    ++seen[std::string(name)];
+  });
+  ldn::core::RangeImage image(cfg.geometry);
+  nn::synthetic_scan(image, 0.0f, 1);
+  ASSERT_EQ(engine->run(image), nn::RunStatus::kOk);
+  ASSERT_EQ(engine->run(image), nn::RunStatus::kOk);
+  EXPECT_EQ(seen.size(), nn::quantized_activations().size());
+  for (const auto& name : nn::quantized_activations()) EXPECT_EQ(seen[name], 2) << name;
+}
+
+TEST(NnInt8Engine, FloatWeightsAreRejected) {
+  nn::EngineConfig cfg;
+  cfg.geometry = {16, 64, 1};
+  cfg.precision = nn::Precision::kInt8;
+  EXPECT_THROW((void)nn::Engine::create(nn::Weights::random(1), cfg), std::invalid_argument);
+}
+
+TEST(NnInt8Engine, NativeAndPortableGiveTheSameProbabilities) {
+  const auto weights = ldn::test::quantized_random_weights(4);
+  ldn::core::RangeImage a({32, 256, 1}), b({32, 256, 1});
+  nn::synthetic_scan(a, 0.0f, 11);
+  nn::synthetic_scan(b, 0.4f, 12);
+  std::vector<std::vector<float>> probs;
+  for (auto backend : {nn::Backend::kPortable, nn::Backend::kNative}) {
+    nn::EngineConfig cfg;
+    cfg.geometry = {32, 256, 1};
+    cfg.precision = nn::Precision::kInt8;
+    cfg.backend = backend;
+    cfg.threads = backend == nn::Backend::kNative ? 2 : 1;
+    auto engine = nn::Engine::create(weights, cfg);
+    ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
+    ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
+    const auto p = engine->probabilities();
+    probs.emplace_back(p.begin(), p.end());
+  }
+  EXPECT_EQ(probs[0], probs[1]);
+}
+
+TEST(NnInt8Engine, TracksTheFloatEngine) {
+  const auto weights = ldn::test::quantized_random_weights(6);
+  ldn::core::RangeImage a({32, 256, 1}), b({32, 256, 1});
+  nn::synthetic_scan(a, 0.0f, 21);
+  nn::synthetic_scan(b, 0.5f, 22);
+  std::vector<float> p[2];
+  std::vector<std::uint8_t> labels[2];
+  for (int i = 0; i < 2; ++i) {
+    nn::EngineConfig cfg;
+    cfg.geometry = {32, 256, 1};
+    cfg.precision = i == 0 ? nn::Precision::kFp32 : nn::Precision::kInt8;
+    auto engine = nn::Engine::create(weights, cfg);
+    ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
+    ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
+    const auto s = engine->probabilities();
+    p[i].assign(s.begin(), s.end());
+    const auto l = engine->labels();
+    labels[i].assign(l.begin(), l.end());
+  }
+  double err = 0;
+  for (std::size_t k = 0; k < p[0].size(); ++k) err = std::max(err, static_cast<double>(std::fabs(p[0][k] - p[1][k])));
+  std::size_t agree = 0;
+  for (std::size_t k = 0; k < labels[0].size(); ++k) agree += labels[0][k] == labels[1][k];
+  // Random weights are harsher than trained ones (no BN-calibrated ranges); still close.
+  EXPECT_GT(static_cast<double>(agree) / labels[0].size(), 0.97);
+  EXPECT_LT(err, 0.35);
+  RecordProperty("max_probability_error", std::to_string(err));
+}
