@@ -156,6 +156,17 @@ TEST(ConfigFilter, EveryTypeIsAccepted) {
   EXPECT_EQ(fourdn.filter.type, FilterType::kDenoiseNet);
 }
 
+TEST(ConfigFilter, PrecisionIsFp32OrInt8) {
+  const std::string base = "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors, precision: ";
+  EXPECT_EQ(parse_config(base + "int8}\n", "t.yaml").filter.precision, Precision::kInt8);
+  EXPECT_EQ(parse_config(base + "fp32}\n", "t.yaml").filter.precision, Precision::kFp32);
+  const auto bf16 = error_of(base + "bf16}\n");
+  EXPECT_NE(bf16.find("filter.precision"), std::string::npos) << bf16;
+  EXPECT_NE(bf16.find("bf16"), std::string::npos) << bf16;
+  const auto other = error_of(base + "int4}\n");
+  EXPECT_NE(other.find("filter.precision"), std::string::npos) << other;
+}
+
 TEST(ConfigFilter, ClassicalSectionsMapOntoTheCoreParameters) {
   const Config c = parse_config(
       "sensor: {model: VLP-16}\n"

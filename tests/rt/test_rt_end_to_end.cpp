@@ -285,17 +285,19 @@ TEST(RtEndToEnd, LoopedOusterReplayDecodesEveryPass) {
   EXPECT_EQ(publisher.count(), s.frames_published);
 }
 
-// The product as shipped: the bundled snowy HDL-64E capture through the shipped model, scored
+// The product as shipped: the bundled snowy HDL-64E capture through a shipped model, scored
 // pixel by pixel against the capture's labels (models/README.md has the full evaluation).
-TEST(RtEndToEnd, ShippedModelRemovesTheBundledSnow) {
+void check_shipped_model(const std::string& model_file, const std::string& precision) {
   const auto pcap = ldn::test::source_file("pcaps/snowy_hdl64e.pcap");
-  const auto model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
+  const auto model = ldn::test::source_file(model_file);
   const auto calibration = ldn::test::source_file("config/calibration/hdl64e-ideal.yaml");
   const auto labels = core::dataset::read_label_sidecar(pcap.string() + ".labels");
   EndToEndResult result;
   replay_and_check("sensor: {model: HDL-64E-S3, port: 2368, calibration: " +
                        calibration.string() + "}\n",
-                   pcap, "{type: 4dn, model: " + model.string() + ", threads: 2}",
+                   pcap,
+                   "{type: 4dn, model: " + model.string() + ", precision: " + precision +
+                       ", threads: 2}",
                    CloudLayout::kOrganized, 6, &result);
   ASSERT_EQ(result.removed.size(), labels.frames.size());
   std::uint64_t tp = 0, fp = 0, fn = 0, nonsnow = 0;
@@ -313,10 +315,33 @@ TEST(RtEndToEnd, ShippedModelRemovesTheBundledSnow) {
   }
   const double iou = static_cast<double>(tp) / static_cast<double>(tp + fp + fn);
   const double nonsnow_removed = 100.0 * static_cast<double>(fp) / static_cast<double>(nonsnow);
-  std::printf("shipped model on %s: snow IoU %.3f, non-snow removed %.3f %%\n",
-              pcap.filename().c_str(), iou, nonsnow_removed);
-  EXPECT_GE(iou, 0.95);  // measured 0.997 (models/README.md)
+  std::printf("shipped %s model on %s: snow IoU %.3f, non-snow removed %.3f %%\n",
+              precision.c_str(), pcap.filename().c_str(), iou, nonsnow_removed);
+  EXPECT_GE(iou, 0.95);  // measured 0.997 (fp32 and int8, models/README.md)
   EXPECT_LE(nonsnow_removed, 0.5);
+}
+
+TEST(RtEndToEnd, ShippedModelRemovesTheBundledSnow) {
+  check_shipped_model("models/4denoisenet-hdl64.safetensors", "fp32");
+}
+
+TEST(RtEndToEnd, ShippedInt8ModelRemovesTheBundledSnow) {
+  check_shipped_model("models/4denoisenet-hdl64-int8.safetensors", "int8");
+}
+
+TEST(RtEndToEndErrors, Int8NeedsAQuantizedModel) {
+  FilterConfig config;
+  config.type = FilterType::kDenoiseNet;
+  config.precision = Precision::kInt8;
+  config.model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
+  try {
+    EngineFilter filter(config);
+    FAIL() << "a float model ran as int8";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("filter.model"), std::string::npos) << what;
+    EXPECT_NE(what.find("lidar-denoise quantize"), std::string::npos) << what;
+  }
 }
 
 TEST(RtEndToEndErrors, UnreadableCaptureIsAClearError) {

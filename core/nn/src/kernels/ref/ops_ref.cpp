@@ -2,6 +2,7 @@
 // the compiler vectorises them.
 
 #include <algorithm>
+#include <cstdint>
 
 #include "kernels/kernels.hpp"
 
@@ -59,27 +60,42 @@ void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_
   shuffle_rows(src, dst, row_begin, row_end);
 }
 
+namespace {
+
+// The u8 loops below take restrict-qualified locals: a store through an uint8_t pointer may
+// alias anything (it is a character type), and without them the compiler reloads every
+// operand after each store and does not vectorise.
+void quantize_span(const float* __restrict s, std::uint8_t* __restrict d, int n, float inv,
+                   int zero_point) noexcept {
+  for (int ch = 0; ch < n; ++ch) d[ch] = quantize_value(s[ch], inv, zero_point);
+}
+
+void add_span(std::int32_t* __restrict sum, const std::uint8_t* __restrict s, int n) noexcept {
+  for (int ch = 0; ch < n; ++ch) sum[ch] += s[ch];
+}
+
+}  // namespace
+
 void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_point, int row_begin,
                    int row_end) noexcept {
-  const int c = src.c;
-  int sum[512];  // channels of one pixel; the network's widest pooled tensor has 64
+  const int c = src.c, src_h = src.h, src_w = src.w, dst_w = dst.w;
+  std::int32_t sum[512];  // channels of one pixel; the network's widest pooled tensor has 64
   for (int oy = row_begin; oy < row_end; ++oy) {
-    for (int ox = 0; ox < dst.w; ++ox) {
+    for (int ox = 0; ox < dst_w; ++ox) {
       int inside = 0;
       std::fill(sum, sum + c, 0);
       for (int a = -1; a <= 1; ++a) {
         const int iy = 2 * oy + a;
-        if (iy < 0 || iy >= src.h) continue;
+        if (iy < 0 || iy >= src_h) continue;
         for (int b = -1; b <= 1; ++b) {
           const int ix = 2 * ox + b;
-          if (ix < 0 || ix >= src.w) continue;
+          if (ix < 0 || ix >= src_w) continue;
           ++inside;
-          const std::uint8_t* s = src.at(iy, ix);
-          for (int ch = 0; ch < c; ++ch) sum[ch] += s[ch];
+          add_span(sum, src.at(iy, ix), c);
         }
       }
       const int padding = (9 - inside) * zero_point;
-      std::uint8_t* d = dst.at(oy, ox);
+      std::uint8_t* __restrict d = dst.at(oy, ox);
       for (int ch = 0; ch < c; ++ch) d[ch] = static_cast<std::uint8_t>((2 * (sum[ch] + padding) + 9) / 18);
     }
   }
@@ -88,22 +104,20 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
 void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
                    int row_end) noexcept {
   const float inv = 1.0f / q.scale;
+  const int w = src.w, c = src.c;
   for (int y = row_begin; y < row_end; ++y)
-    for (int x = 0; x < src.w; ++x) {
-      const float* s = src.at(y, x);
-      std::uint8_t* d = dst.at(y, x);
-      for (int ch = 0; ch < src.c; ++ch) d[ch] = quantize_value(s[ch], inv, q.zero_point);
-    }
+    for (int x = 0; x < w; ++x) quantize_span(src.at(y, x), dst.at(y, x), c, inv, q.zero_point);
 }
 
 void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQuant q,
                      int row_begin, int row_end) noexcept {
+  const int w = src.w, c = src.c, zero_point = q.zero_point;
+  const float scale = q.scale;
   for (int y = row_begin; y < row_end; ++y)
-    for (int x = 0; x < src.w; ++x) {
-      const std::uint8_t* s = src.at(y, x);
-      float* d = dst.at(y, x);
-      for (int ch = 0; ch < src.c; ++ch)
-        d[ch] = static_cast<float>(static_cast<int>(s[ch]) - q.zero_point) * q.scale;
+    for (int x = 0; x < w; ++x) {
+      const std::uint8_t* __restrict s = src.at(y, x);
+      float* __restrict d = dst.at(y, x);
+      for (int ch = 0; ch < c; ++ch) d[ch] = static_cast<float>(static_cast<int>(s[ch]) - zero_point) * scale;
     }
 }
 
