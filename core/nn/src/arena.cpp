@@ -20,6 +20,11 @@ int ArenaPlanner::add(std::string name, std::size_t bytes, int first, int last) 
   return static_cast<int>(buffers_.size()) - 1;
 }
 
+void ArenaPlanner::extend(int id, int last) {
+  Buffer& b = buffers_.at(static_cast<std::size_t>(id));
+  b.last = std::max(b.last, last);
+}
+
 bool ArenaPlanner::lifetimes_overlap(int a, int b) const {
   const auto& x = buffers_.at(a);
   const auto& y = buffers_.at(b);

@@ -157,8 +157,10 @@ struct Engine::Impl {
   // (dequantized for the attention) and att (its output before quantization) are used.
   bool int8 = false;
   QConvLayers q_resBlock1, q_resBlock_pre, q_resBlock7, q_upBlock6;
-  QTensorView q_knn_s, q_knn_t, q_cat1, q_up_cat, q_skip1, q_down, q_cat_pre, q_skip_pre,
-      q_pre_down, q_att, q_cat7, q_bottom, q_ucat, q_up;
+  // Every convolution writes a dense tensor of its own (conv5 adds into conv1's); the
+  // concatenations of the float graph are lists of sources (QConvKernel::bind).
+  QTensorView q_knn_s, q_knn_t, q_down, q_pre_down, q_att, q_upA;  // fixed tensors
+  QTensorView q_skip1, q_skip_pre, q_bottom, q_up;  // the block outputs, among the layer tensors
   ActivationQuant aq_knn_s, aq_knn_t, aq_skip1, aq_skip_pre, aq_att, aq_up;
   float* att_spatial = nullptr;   // [h*w]
   float* att_channel = nullptr;   // [64]
@@ -195,9 +197,9 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
 }
 
 std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& spec, int h, int w,
-                                        const QTensorView& src, const QTensorView& dst) {
+                                        const QTensorView& dst) {
   if (e.config.backend == Backend::kOnednn)
-    return detail::make_onednn_qconv(spec, h, w, src.ld, dst.ld, e.config.threads);
+    return detail::make_onednn_qconv(spec, h, w, spec.in_c, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
     return detail::make_vnni_qconv(spec, h, w, *e.pool);
   return detail::make_ref_qconv(spec, h, w, *e.pool);
@@ -349,17 +351,10 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
 
   const int id_q_knn_s = add_u8("q.knn.spatial", full * 32, kStepKnn, kStepResBlock1);
   const int id_q_knn_t = add_u8("q.knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
-  const int id_q_cat1 = add_u8("q.resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
-  const int id_q_up_cat = add_u8("q.upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
   const int id_q_down = add_u8("q.resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_q_cat_pre = add_u8("q.resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
-  const int id_q_skip_pre = add_u8("q.resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
   const int id_q_pre_down = add_u8("q.resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
   const int id_q_att = add_u8("q.attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
-  const int id_q_cat7 = add_u8("q.resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
-  const int id_q_bottom = add_u8("q.resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
-  const int id_q_ucat = add_u8("q.upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
-  const int id_q_up = add_u8("q.upBlock6.out", full * 32, kStepUpBlock6, kStepHead);
+  const int id_q_upA = add_u8("q.upBlock6.upA", full * 32, kStepUpBlock6, kStepUpBlock6);
 
   // Views with null data for now: kernels are built before the arena (oneDNN reports its
   // scratchpad size only once the primitive exists); pointers are bound afterwards.
@@ -386,18 +381,10 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   auto qview = [](int hh, int ww, int c) { return QTensorView{nullptr, hh, ww, c, c}; };
   e->q_knn_s = qview(H, W, 32);
   e->q_knn_t = qview(H, W, 32);
-  e->q_cat1 = qview(H, W, 192);
-  e->q_up_cat = qview(H, W, 96);
-  e->q_skip1 = QTensorView{nullptr, H, W, 64, 96};
   e->q_down = qview(h, w, 64);
-  e->q_cat_pre = qview(H, W, 192);
-  e->q_skip_pre = qview(H, W, 64);
   e->q_pre_down = qview(h, w, 64);
   e->q_att = qview(h, w, 64);
-  e->q_cat7 = qview(h, w, 384);
-  e->q_bottom = qview(h, w, 128);
-  e->q_ucat = qview(H, W, 96);
-  e->q_up = qview(H, W, 32);
+  e->q_upA = qview(H, W, 32);
 
   // --- Convolutions -----------------------------------------------------------------------
   std::vector<PendingConv> pending;
@@ -458,39 +445,60 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     conv(u, b + ".conv4", conv_spec(weights, b + ".conv4", 96, 32, 1, 1, 0, b + ".bn4", false), H, W, &Impl::ucat, 0, &Impl::up, 0);
   }
   std::size_t scratch = 0;
-  // int8: the same layer list, each convolution quantized with the scales of the activations
-  // its input channels hold, found by following which layer last wrote each channel.
+  // int8: the same layer list. Each convolution gets a dense u8 tensor of its own (conv5
+  // adds into conv1's); following which layer last wrote each channel of the float graph's
+  // tensors gives every convolution its list of sources and their scales.
   struct QTensor {
-    TensorView Impl::*fp32;
-    QTensorView Impl::*u8;
-    int base;    // index of the tensor this one is a channel slice of (itself if none)
-    int offset;  // first channel within it
+    int arena_id = -1;
+    QTensorView view;
+    int first_step = 0, last_step = 0;
   };
-  const QTensor q_tensors[] = {
-      {&Impl::knn_s, &Impl::q_knn_s, 0, 0},       {&Impl::knn_t, &Impl::q_knn_t, 1, 0},
-      {&Impl::cat1, &Impl::q_cat1, 2, 0},         {&Impl::up_cat, &Impl::q_up_cat, 3, 0},
-      {&Impl::skip1, &Impl::q_skip1, 3, 32},      {&Impl::cat_pre, &Impl::q_cat_pre, 5, 0},
-      {&Impl::skip_pre, &Impl::q_skip_pre, 6, 0}, {&Impl::att, &Impl::q_att, 7, 0},
-      {&Impl::cat7, &Impl::q_cat7, 8, 0},         {&Impl::bottom, &Impl::q_bottom, 9, 0},
-      {&Impl::ucat, &Impl::q_ucat, 10, 0},        {&Impl::up, &Impl::q_up, 11, 0},
+  std::vector<QTensor> q_tensors;
+  auto new_q_tensor = [&](int id, const QTensorView& v, int step) {
+    q_tensors.push_back({id, v, step, step});
+    return static_cast<int>(q_tensors.size()) - 1;
   };
-  auto q_tensor = [&](TensorView Impl::*fp32) -> const QTensor& {
-    for (const auto& t : q_tensors)
-      if (t.fp32 == fp32) return t;
-    throw std::logic_error("engine: a convolution tensor has no int8 counterpart");
+  const int qt_knn_s = new_q_tensor(id_q_knn_s, e->q_knn_s, kStepKnn);
+  const int qt_knn_t = new_q_tensor(id_q_knn_t, e->q_knn_t, kStepKnn);
+  const int qt_att = new_q_tensor(id_q_att, e->q_att, kStepAttention);
+  const int qt_upA = new_q_tensor(id_q_upA, e->q_upA, kStepUpBlock6);
+  struct Writer {
+    std::string activation;  // whose quantization the channel has
+    int tensor = -1;         // q_tensors index
   };
-  std::vector<std::vector<std::string>> writer(std::size(q_tensors));
-  for (std::size_t i = 0; i < writer.size(); ++i) writer[i].resize(static_cast<std::size_t>(((*e).*(q_tensors[i].fp32)).c));
-  std::fill(writer[0].begin(), writer[0].end(), "knn.spatial");
-  std::fill(writer[1].begin(), writer[1].end(), "knn.temporal");
-  std::fill(writer[7].begin(), writer[7].end(), "attentionBlock.out");
-  std::fill(writer[3].begin(), writer[3].begin() + 32, "resBlock7.conv5");  // shuffled bottom
+  // Per float tensor, per channel: the last writer. Channel slices are folded onto the tensor
+  // they slice (skip1 is channels 32..95 of up_cat).
+  std::map<std::pair<const void*, int>, Writer> writer;
+  auto base_of = [&](TensorView Impl::*v, int first) -> std::pair<const void*, int> {
+    if (v == &Impl::skip1) return {&e->up_cat, 32 + first};
+    return {&((*e).*v), first};
+  };
+  auto set_writer = [&](TensorView Impl::*v, int first, int count, const Writer& w) {
+    for (int c = 0; c < count; ++c) {
+      const auto [base, channel] = base_of(v, first + c);
+      writer[{base, channel}] = w;
+    }
+  };
+  auto writer_of = [&](TensorView Impl::*v, int channel) -> const Writer& {
+    const auto [base, c] = base_of(v, channel);
+    const auto it = writer.find({base, c});
+    if (it == writer.end()) throw std::logic_error("engine: an int8 layer reads a channel nobody wrote");
+    return it->second;
+  };
+  auto block_step = [&](const ConvLayers* block) {
+    return block == &e->resBlock1 ? kStepResBlock1 : block == &e->resBlock_pre ? kStepResBlockPre
+           : block == &e->resBlock7 ? kStepResBlock7 : kStepUpBlock6;
+  };
+  if (int8) {
+    set_writer(&Impl::knn_s, 0, 32, {"knn.spatial", qt_knn_s});
+    set_writer(&Impl::knn_t, 0, 32, {"knn.temporal", qt_knn_t});
+    set_writer(&Impl::att, 0, 64, {"attentionBlock.out", qt_att});
+    set_writer(&Impl::up_cat, 0, 32, {"resBlock7.conv5", qt_upA});  // PixelShuffle(bottom)
+  }
   struct QBinding {
     QConvKernel* kernel;
-    QTensorView Impl::*src;
-    int src_first, src_count;
-    QTensorView Impl::*dst;
-    int dst_first, dst_count;
+    std::vector<int> sources;  // q_tensors indices
+    int dst;
   };
   std::vector<QBinding> q_bindings;
   auto q_block = [&](ConvLayers* block) -> QConvLayers& {
@@ -501,25 +509,45 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   };
   for (auto& p : pending) {
     if (!int8) break;
-    const QTensor& src = q_tensor(p.src);
-    const QTensor& dst = q_tensor(p.dst);
+    const int step = block_step(p.block);
     std::vector<ActivationQuant> inputs(static_cast<std::size_t>(p.src_count));
-    for (int i = 0; i < p.src_count; ++i)
-      inputs[i] = weights.activation_quant(writer[src.base][src.offset + p.src_first + i]);
-    const ActivationQuant residual =
-        p.spec.accumulate ? weights.activation_quant(writer[dst.base][dst.offset + p.dst_first])
-                          : ActivationQuant{};
+    std::vector<int> sources;
+    for (int i = 0; i < p.src_count; ++i) {
+      const Writer& w = writer_of(p.src, p.src_first + i);
+      inputs[i] = weights.activation_quant(w.activation);
+      if (sources.empty() || sources.back() != w.tensor) sources.push_back(w.tensor);
+      q_tensors[w.tensor].last_step = std::max(q_tensors[w.tensor].last_step, step);
+    }
+    int dst = -1;
+    ActivationQuant residual{};
+    if (p.spec.accumulate) {
+      const Writer& w = writer_of(p.dst, p.dst_first);
+      dst = w.tensor;
+      residual = weights.activation_quant(w.activation);
+    } else {
+      const std::size_t bytes = static_cast<std::size_t>(p.h) * p.w * p.dst_count;
+      const int id = add_u8(p.name.c_str(), bytes, step, step);
+      dst = new_q_tensor(id, QTensorView{nullptr, p.h, p.w, p.dst_count, p.dst_count}, step);
+    }
+    set_writer(p.dst, p.dst_first, p.dst_count, {p.name, dst});
     const QConvSpec qspec =
         detail::quantize_conv(p.spec, inputs, weights.activation_quant(p.name), residual);
-    for (int j = 0; j < p.dst_count; ++j) writer[dst.base][dst.offset + p.dst_first + j] = p.name;
-    const QTensorView qsrc = ((*e).*(src.u8)).channels(p.src_first, p.src_count);
-    const QTensorView qdst = ((*e).*(dst.u8)).channels(p.dst_first, p.dst_count);
-    auto kernel = make_qconv(*e, qspec, p.h, p.w, qsrc, qdst);
+    auto kernel = make_qconv(*e, qspec, p.h, p.w, q_tensors[dst].view);
     scratch = std::max(scratch, kernel->scratch_bytes());
-    q_bindings.push_back({kernel.get(), src.u8, p.src_first, p.src_count, dst.u8, p.dst_first, p.dst_count});
+    q_bindings.push_back({kernel.get(), std::move(sources), dst});
     q_block(p.block).steps.push_back({p.name, std::move(kernel)});
   }
+  int qt_skip1 = -1, qt_skip_pre = -1, qt_bottom = -1, qt_up = -1;
   if (int8) {
+    // Consumers outside the convolutions: pooling, PixelShuffle and the head.
+    qt_skip1 = writer_of(&Impl::skip1, 0).tensor;
+    qt_skip_pre = writer_of(&Impl::skip_pre, 0).tensor;
+    qt_bottom = writer_of(&Impl::bottom, 0).tensor;
+    qt_up = writer_of(&Impl::up, 0).tensor;
+    q_tensors[qt_bottom].last_step = kStepUpBlock6;
+    q_tensors[qt_up].last_step = kStepHead;
+    if (!keep)
+      for (const QTensor& t : q_tensors) P.extend(t.arena_id, t.last_step);
     pending.clear();  // the float layers are not built
     e->aq_knn_s = weights.activation_quant("knn.spatial");
     e->aq_knn_t = weights.activation_quant("knn.temporal");
@@ -585,23 +613,22 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   }
 
   if (int8) {
-    e->q_knn_s.data = bptr(id_q_knn_s);
-    e->q_knn_t.data = bptr(id_q_knn_t);
-    e->q_cat1.data = bptr(id_q_cat1);
-    e->q_up_cat.data = bptr(id_q_up_cat);
-    e->q_skip1.data = bptr(id_q_up_cat) + 32;
+    for (QTensor& t : q_tensors) t.view.data = bptr(t.arena_id);
+    e->q_knn_s = q_tensors[qt_knn_s].view;
+    e->q_knn_t = q_tensors[qt_knn_t].view;
+    e->q_att = q_tensors[qt_att].view;
+    e->q_upA = q_tensors[qt_upA].view;
     e->q_down.data = bptr(id_q_down);
-    e->q_cat_pre.data = bptr(id_q_cat_pre);
-    e->q_skip_pre.data = bptr(id_q_skip_pre);
     e->q_pre_down.data = bptr(id_q_pre_down);
-    e->q_att.data = bptr(id_q_att);
-    e->q_cat7.data = bptr(id_q_cat7);
-    e->q_bottom.data = bptr(id_q_bottom);
-    e->q_ucat.data = bptr(id_q_ucat);
-    e->q_up.data = bptr(id_q_up);
-    for (const auto& b : q_bindings)
-      b.kernel->bind(((*e).*(b.src)).channels(b.src_first, b.src_count),
-                     ((*e).*(b.dst)).channels(b.dst_first, b.dst_count), e->conv_scratch);
+    e->q_skip1 = q_tensors[qt_skip1].view;
+    e->q_skip_pre = q_tensors[qt_skip_pre].view;
+    e->q_bottom = q_tensors[qt_bottom].view;
+    e->q_up = q_tensors[qt_up].view;
+    for (const auto& b : q_bindings) {
+      std::vector<QTensorView> sources;
+      for (int t : b.sources) sources.push_back(q_tensors[t].view);
+      b.kernel->bind(sources, q_tensors[b.dst].view, e->conv_scratch);
+    }
   }
   // Steps were appended to their blocks in `pending` order; walk both in that order.
   std::map<ConvLayers*, std::size_t> next;
@@ -830,9 +857,8 @@ void Engine::Impl::forward_int8(const RangeImage& image) noexcept {
   q_resBlock7.run();
   times.resBlock7 = ms_since(t);
 
-  const QTensorView upA = q_up_cat.channels(0, 32);
   pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::pixel_shuffle_rows(q_bottom, upA, begin, end);
+    detail::pixel_shuffle_rows(q_bottom, q_upA, begin, end);
   });
   q_upBlock6.run();
   times.upBlock6 = ms_since(t);

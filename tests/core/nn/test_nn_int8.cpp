@@ -291,3 +291,43 @@ TEST(NnInt8Engine, TracksTheFloatEngine) {
   EXPECT_LT(err, 0.35);
   RecordProperty("max_probability_error", std::to_string(err));
 }
+
+TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
+  // conv5 of a residual block reads three dense tensors as one 192-channel input.
+  const QShape s{5, 23, 192, 64, 1, 1, 0, true, true, true, 0, 0, 128};
+  QCase c = make_case(s);
+  const std::size_t pixels = static_cast<std::size_t>(s.h) * s.w;
+  std::vector<std::uint8_t> parts[3];
+  d::QTensorView views[3];
+  for (int k = 0; k < 3; ++k) {
+    parts[k].resize(pixels * 64);
+    for (std::size_t p = 0; p < pixels; ++p)
+      std::copy_n(&c.src[p * c.src_ld + 64 * k], 64, &parts[k][p * 64]);
+    views[k] = {parts[k].data(), s.h, s.w, 64, 64};
+  }
+  auto want = c.dst;
+  ldn::test::naive_qconv(c.spec, {c.src.data(), s.h, s.w, 192, c.src_ld}, {want.data(), s.h, s.w, 64, 64});
+  nn::ThreadPool pool(2);
+  std::vector<std::unique_ptr<d::QConvKernel>> kernels;
+  kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
+  if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
+  kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 192, 64, 2));
+  for (auto& kernel : kernels) {
+    auto got = c.dst;
+    nn::Arena scratch(kernel->scratch_bytes() + 64);
+    kernel->bind(views, {got.data(), s.h, s.w, 64, 64}, scratch.data());
+    kernel->run();
+    int worst = 0;
+    for (std::size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::abs(got[i] - want[i]));
+    // oneDNN rounds its epilogue differently: within one step; ours are bit-exact.
+    EXPECT_LE(worst, std::string(kernel->implementation()).rfind("ref", 0) == 0 ||
+                             std::string(kernel->implementation()).rfind("avx512", 0) == 0
+                         ? 0
+                         : 1)
+        << kernel->implementation();
+  }
+  auto kernel = d::make_ref_qconv(c.spec, s.h, s.w, pool);
+  nn::Arena scratch(kernel->scratch_bytes() + 64);
+  EXPECT_THROW(kernel->bind(std::span<const d::QTensorView>(views, 2), {c.dst.data(), s.h, s.w, 64, 64}, scratch.data()),
+               std::invalid_argument);  // 128 of 192 channels
+}

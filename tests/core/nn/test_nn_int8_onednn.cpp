@@ -255,11 +255,17 @@ TEST(NnInt8Onednn, MismatchedViewsAreRejectedAtBind) {
   auto kernel = make_onednn_qconv(s, 6, 20, 32, 64, 1);
   std::vector<std::uint8_t> src(6 * 20 * 48), dst(6 * 20 * 64);
   std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
-  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 32, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()),
-               std::invalid_argument);
+  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 16, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()),
+               std::invalid_argument);  // too few channels
   EXPECT_THROW(kernel->bind({src.data(), 6, 21, 32, 32}, {dst.data(), 6, 20, 64, 64}, scratch.data()),
                std::invalid_argument);
+  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 80}, scratch.data()),
+               std::invalid_argument);  // not the destination stride it was built for
   EXPECT_NO_THROW(kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
+  // A channel slice, or two sources, are copied into the dense buffer first.
+  EXPECT_NO_THROW(kernel->bind({src.data(), 6, 20, 32, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
+  const QTensorView halves[2] = {{src.data(), 6, 20, 16, 16}, {src.data() + 6 * 20 * 16, 6, 20, 16, 16}};
+  EXPECT_NO_THROW(kernel->bind(halves, {dst.data(), 6, 20, 64, 64}, scratch.data()));
 }
 
 }  // namespace

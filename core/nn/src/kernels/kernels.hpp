@@ -100,12 +100,20 @@ struct QConvSpec {
   ActivationQuant output;
 };
 
-/// A prepared int8 convolution; same lifecycle as ConvKernel.
+/// A prepared int8 convolution; same lifecycle as ConvKernel. Its input may be several
+/// tensors, concatenated along channels in the order given (their channel counts add up to
+/// in_c): a concatenation is never materialised, each part stays a dense tensor of its own,
+/// which the kernels read far faster than channel slices of a wide one.
 class QConvKernel {
  public:
+  static constexpr int kMaxSources = 4;
   virtual ~QConvKernel() = default;
   [[nodiscard]] virtual std::size_t scratch_bytes() const = 0;
-  virtual void bind(const QTensorView& src, const QTensorView& dst, std::byte* scratch) = 0;
+  virtual void bind(std::span<const QTensorView> sources, const QTensorView& dst,
+                    std::byte* scratch) = 0;
+  void bind(const QTensorView& src, const QTensorView& dst, std::byte* scratch) {
+    bind(std::span<const QTensorView>(&src, 1), dst, scratch);
+  }
   virtual void run() noexcept = 0;
   [[nodiscard]] virtual const char* implementation() const noexcept = 0;
 };
@@ -133,7 +141,11 @@ std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w,
 std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
 /// The CPU runs AVX-512F/BW + VNNI and the build has the kernel.
 bool vnni_available() noexcept;
-/// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops).
+/// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
+void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
+/// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN
+/// runs only dense single tensors fast, so several sources or channel slices are copied into
+/// a dense buffer in scratch first.
 std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int src_ld,
                                                int dst_ld, int threads);
 

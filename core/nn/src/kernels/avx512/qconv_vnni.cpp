@@ -86,11 +86,18 @@ class QConvVnni final : public QConvKernel {
 
   std::size_t scratch_bytes() const override { return 0; }
 
-  void bind(const QTensorView& src, const QTensorView& dst, std::byte*) override {
-    if (src.c != spec_.in_c || dst.c != spec_.out_c || src.h != h_ || src.w != w_ || dst.h != h_ ||
-        dst.w != w_)
-      throw std::invalid_argument("qconv vnni: tensor views do not match the layer");
-    src_ = src;
+  using QConvKernel::bind;
+  void bind(std::span<const QTensorView> sources, const QTensorView& dst, std::byte*) override {
+    check_sources(sources, spec_.in_c, h_, w_, 4);  // a group of 4 channels never straddles two
+    if (dst.c != spec_.out_c || dst.h != h_ || dst.w != w_)
+      throw std::invalid_argument("qconv vnni: destination view does not match the layer");
+    sources_ = static_cast<int>(sources.size());
+    int first = 0;
+    for (int s = 0; s < sources_; ++s) {
+      src_[s] = sources[s];
+      first_channel_[s] = first;
+      first += sources[s].c;
+    }
     dst_ = dst;
   }
 
@@ -122,6 +129,7 @@ class QConvVnni final : public QConvKernel {
     for (int p = 0; p < P; ++p)
 #pragma GCC unroll 4
       for (int v = 0; v < V; ++v) acc[p][v] = _mm512_setzero_si512();
+    std::ptrdiff_t pixel[P];  // index of each tile pixel's input pixel for this tap, -1: padding
     const std::uint8_t* in[P];
     for (int ky = 0; ky < spec_.kh; ++ky) {
       const int iy = y - spec_.pad + ky * spec_.dilation;
@@ -130,22 +138,30 @@ class QConvVnni final : public QConvKernel {
         const int first = x0 - spec_.pad + kx * spec_.dilation;
         for (int p = 0; p < P; ++p) {
           const int ix = first + p;
-          in[p] = (row_inside && p < n && ix >= 0 && ix < w_) ? src_.at(iy, ix) : zero_points_.data();
+          pixel[p] = (row_inside && p < n && ix >= 0 && ix < w_)
+                         ? static_cast<std::ptrdiff_t>(iy) * w_ + ix
+                         : -1;
         }
         const std::int8_t* wt =
             packed_.data() +
             (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * groups_ * (V * kLanes * 4);
-        for (int g = 0; g < groups_; ++g, wt += V * kLanes * 4) {
-          __m512i wv[V];
+        for (int s = 0; s < sources_; ++s) {
+          const QTensorView& src = src_[s];
+          const std::uint8_t* padding = zero_points_.data() + first_channel_[s];
+          for (int p = 0; p < P; ++p) in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
+          const int groups = src.c / 4;
+          for (int g = 0; g < groups; ++g, wt += V * kLanes * 4) {
+            __m512i wv[V];
 #pragma GCC unroll 4
-          for (int v = 0; v < V; ++v) wv[v] = _mm512_loadu_si512(wt + v * kLanes * 4);
+            for (int v = 0; v < V; ++v) wv[v] = _mm512_loadu_si512(wt + v * kLanes * 4);
 #pragma GCC unroll 16
-          for (int p = 0; p < P; ++p) {
-            std::int32_t four;
-            std::memcpy(&four, in[p] + 4 * g, sizeof four);
-            const __m512i a = _mm512_set1_epi32(four);
+            for (int p = 0; p < P; ++p) {
+              std::int32_t four;
+              std::memcpy(&four, in[p] + 4 * g, sizeof four);
+              const __m512i a = _mm512_set1_epi32(four);
 #pragma GCC unroll 4
-            for (int v = 0; v < V; ++v) acc[p][v] = _mm512_dpbusd_epi32(acc[p][v], a, wv[v]);
+              for (int v = 0; v < V; ++v) acc[p][v] = _mm512_dpbusd_epi32(acc[p][v], a, wv[v]);
+            }
           }
         }
       }
@@ -200,7 +216,9 @@ class QConvVnni final : public QConvKernel {
   std::vector<std::int32_t> compensation_;
   std::vector<float> weight_scale_, bias_, bn_scale_, bn_shift_;
   std::vector<std::uint8_t> zero_points_;
-  QTensorView src_, dst_;
+  QTensorView src_[kMaxSources], dst_;
+  int first_channel_[kMaxSources] = {};
+  int sources_ = 0;
 };
 
 }  // namespace

@@ -123,14 +123,15 @@ class QConvOnednn final : public QConvKernel {
                                e.what());
     }
     primitive_ = dnnl::convolution_forward(pd_);
-    impl_ = pd_.impl_info_str();
+    impl_base_ = pd_.impl_info_str();
+    impl_ = impl_base_;
 
     const std::size_t pixels = static_cast<std::size_t>(h) * w;
-    copy_src_ = src_ld != spec.in_c;
+    // The sources are known only at bind (several, or one channel slice, need the copy):
+    // the dense source buffer is always reserved.
     copy_dst_ = dst_ld != spec.out_c;
-    if (copy_src_ || copy_dst_) impl_ += "+dense_copy";
     pad_bytes_ = align_up(pd_.scratchpad_desc().get_size());
-    src_buf_bytes_ = copy_src_ ? align_up(pixels * spec.in_c) : 0;
+    src_buf_bytes_ = align_up(pixels * spec.in_c);
     dst_buf_bytes_ = copy_dst_ ? align_up(pixels * o) : 0;
 
     std::vector<std::int8_t> user(spec.weight.begin(), spec.weight.end());
@@ -146,17 +147,20 @@ class QConvOnednn final : public QConvKernel {
 
   std::size_t scratch_bytes() const override { return pad_bytes_ + src_buf_bytes_ + dst_buf_bytes_; }
 
-  void bind(const QTensorView& src, const QTensorView& dst, std::byte* scratch) override {
-    if (src.c != in_c_ || dst.c != out_c_ || src.h != h_ || src.w != w_ || dst.h != h_ ||
-        dst.w != w_ || src.ld != src_ld_ || dst.ld != dst_ld_ || src.data == nullptr ||
-        dst.data == nullptr)
+  using QConvKernel::bind;
+  void bind(std::span<const QTensorView> sources, const QTensorView& dst, std::byte* scratch) override {
+    check_sources(sources, in_c_, h_, w_, 1);
+    if (dst.c != out_c_ || dst.h != h_ || dst.w != w_ || dst.ld != dst_ld_ || dst.data == nullptr)
       throw std::invalid_argument("onednn qconv: tensor views do not match the layer");
-    if (scratch_bytes() > 0 && scratch == nullptr)
-      throw std::invalid_argument("onednn qconv: scratch needed");
+    if (scratch == nullptr) throw std::invalid_argument("onednn qconv: scratch needed");
     auto& eng = cpu_engine();
-    src_view_ = src;
+    sources_ = static_cast<int>(sources.size());
+    std::copy(sources.begin(), sources.end(), src_views_);
+    copy_src_ = sources_ > 1 || sources[0].ld != in_c_;
+    impl_ = impl_base_ + (copy_src_ || copy_dst_ ? "+dense_copy" : "");
     dst_view_ = dst;
-    std::uint8_t* dense_src = copy_src_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_) : src.data;
+    std::uint8_t* dense_src =
+        copy_src_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_) : sources[0].data;
     std::uint8_t* dense_dst =
         copy_dst_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_ + src_buf_bytes_) : dst.data;
     dense_src_ = dense_src;
@@ -179,7 +183,14 @@ class QConvOnednn final : public QConvKernel {
   void run() noexcept override {
     omp_set_num_threads(threads_);
     const int pixels = h_ * w_;
-    if (copy_src_) copy_channels(src_view_.data, src_ld_, dense_src_, in_c_, pixels, in_c_, threads_);
+    if (copy_src_) {
+      int first = 0;
+      for (int i = 0; i < sources_; ++i) {
+        const QTensorView& v = src_views_[i];
+        copy_channels(v.data, v.ld, dense_src_ + first, in_c_, pixels, v.c, threads_);
+        first += v.c;
+      }
+    }
     if (copy_dst_ && accumulate_)
       copy_channels(dst_view_.data, dst_ld_, dense_dst_, out_c_, pixels, out_c_, threads_);
     // Status deliberately unchecked: every argument was validated when the primitive was made.
@@ -235,8 +246,11 @@ class QConvOnednn final : public QConvKernel {
   memory weights_, bias_, scale_, shift_, src_, dst_, scratchpad_;
   std::vector<float> bias_data_, scale_data_, shift_data_;
   int scale_index_ = -1, shift_index_ = -1;
-  QTensorView src_view_, dst_view_;
+  QTensorView dst_view_;
   std::uint8_t* dense_src_ = nullptr;
+  QTensorView src_views_[kMaxSources];
+  int sources_ = 0;
+  std::string impl_base_;
   std::uint8_t* dense_dst_ = nullptr;
   std::vector<dnnl_exec_arg_t> args_;
 };

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kernels/kernels.hpp"
@@ -96,11 +97,13 @@ class QConvRef final : public QConvKernel {
     return sizeof(std::int32_t) * spec_.out_c * static_cast<std::size_t>(pool_.threads());
   }
 
-  void bind(const QTensorView& src, const QTensorView& dst, std::byte* scratch) override {
-    if (src.c != spec_.in_c || dst.c != spec_.out_c || src.h != h_ || src.w != w_ || dst.h != h_ ||
-        dst.w != w_)
-      throw std::invalid_argument("qconv: tensor views do not match the layer");
-    src_ = src;
+  using QConvKernel::bind;
+  void bind(std::span<const QTensorView> sources, const QTensorView& dst, std::byte* scratch) override {
+    check_sources(sources, spec_.in_c, h_, w_, 1);
+    if (dst.c != spec_.out_c || dst.h != h_ || dst.w != w_)
+      throw std::invalid_argument("qconv: destination view does not match the layer");
+    sources_ = static_cast<int>(sources.size());
+    std::copy(sources.begin(), sources.end(), src_);
     dst_ = dst;
     acc_ = reinterpret_cast<std::int32_t*>(scratch);
   }
@@ -125,10 +128,13 @@ class QConvRef final : public QConvKernel {
       for (int kx = 0; kx < s.kw; ++kx) {
         const int ix = x - s.pad + kx * s.dilation;
         if (ix < 0 || ix >= w_) continue;
-        const std::uint8_t* in = src_.at(iy, ix);
         const std::int8_t* wt = packed_.data() + static_cast<std::size_t>(ky * s.kw + kx) * s.in_c * s.out_c;
-        for (int i = 0; i < s.in_c; ++i, wt += s.out_c)
-          multiply_add(acc, wt, static_cast<std::int32_t>(in[i]) - s.input_zero_point[i], s.out_c);
+        int i = 0;
+        for (int part = 0; part < sources_; ++part) {
+          const std::uint8_t* in = src_[part].at(iy, ix);
+          for (int k = 0; k < src_[part].c; ++k, ++i, wt += s.out_c)
+            multiply_add(acc, wt, static_cast<std::int32_t>(in[k]) - s.input_zero_point[i], s.out_c);
+        }
       }
     }
     const float inv_out = 1.0f / s.output.scale;
@@ -148,11 +154,25 @@ class QConvRef final : public QConvKernel {
   ThreadPool& pool_;
   int taps_ = 0;
   std::vector<std::int8_t> packed_;
-  QTensorView src_, dst_;
+  QTensorView src_[kMaxSources], dst_;
+  int sources_ = 0;
   std::int32_t* acc_ = nullptr;
 };
 
 }  // namespace
+
+void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple) {
+  if (sources.empty() || sources.size() > static_cast<std::size_t>(QConvKernel::kMaxSources))
+    throw std::invalid_argument("qconv: 1 to " + std::to_string(QConvKernel::kMaxSources) +
+                                " source tensors supported");
+  int channels = 0;
+  for (const QTensorView& v : sources) {
+    if (v.h != h || v.w != w || v.c <= 0 || v.c % channel_multiple != 0 || v.ld < v.c || v.data == nullptr)
+      throw std::invalid_argument("qconv: a source view does not match the layer");
+    channels += v.c;
+  }
+  if (channels != in_c) throw std::invalid_argument("qconv: the sources do not add up to the layer's input channels");
+}
 
 std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
   return std::make_unique<QConvRef>(spec, h, w, pool);

@@ -25,6 +25,8 @@ class ArenaPlanner {
   /// Persistent buffers use first = 0 and last = kForever.
   int add(std::string name, std::size_t bytes, int first, int last);
   static constexpr int kForever = 1 << 30;
+  /// Keeps buffer `id` alive at least until step `last` (a later reader found after add()).
+  void extend(int id, int last);
 
   /// Assigns offsets. Returns the arena size in bytes (multiple of kArenaAlignment).
   std::size_t plan();
