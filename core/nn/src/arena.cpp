@@ -1,5 +1,7 @@
 #include "ldn/core/nn/arena.hpp"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -69,9 +71,17 @@ std::size_t ArenaPlanner::plan() {
 void Arena::Free::operator()(std::byte* p) const noexcept { std::free(p); }
 
 Arena::Arena(std::size_t bytes) : size_(bytes) {
-  const std::size_t rounded = align_up(std::max<std::size_t>(bytes, kArenaAlignment));
-  auto* p = static_cast<std::byte*>(std::aligned_alloc(kArenaAlignment, rounded));
+  // Transparent huge pages where the kernel offers them on request (THP "madvise" mode, the
+  // Debian default): the network's tensors are tens of MB, streamed layer after layer, and
+  // with 4 KiB pages the TLB misses cost the convolutions up to a third of their time.
+  constexpr std::size_t kHugePage = 2u << 20;
+  const std::size_t rounded =
+      (std::max<std::size_t>(bytes, kArenaAlignment) + kHugePage - 1) / kHugePage * kHugePage;
+  auto* p = static_cast<std::byte*>(std::aligned_alloc(kHugePage, rounded));
   if (p == nullptr) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  (void)madvise(p, rounded, MADV_HUGEPAGE);  // advice only: without THP, plain pages
+#endif
   std::memset(p, 0, rounded);  // pre-faults every page now rather than in the first frame
   data_.reset(p);
 }
