@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include "kernels/fast_math.hpp"
 #include "kernels/kernels.hpp"
 #include "kernels/knn.hpp"
 #include "ldn/core/nn/arena.hpp"
@@ -136,6 +137,8 @@ struct Engine::Impl {
   float att_b2 = 0;
   std::vector<float> att_b1;
   std::vector<float> logits_w, logits_b;  // [3][32], [3]
+  // int8: the same with upBlock6's output quantization folded in (they read q, not its value).
+  std::vector<float> q_logits_w, q_logits_b;
 
   // Views (resolved once the arena exists).
   TensorView input[2];  // normalised (range, x, y, z), alternating current/previous
@@ -182,7 +185,8 @@ struct Engine::Impl {
   void pool_rows(const TensorView& src, const TensorView& dst) noexcept;
   void attention_block() noexcept;
   template <class T>
-  void logits_softmax(const detail::BasicTensorView<T>& up, ActivationQuant quant) noexcept;
+  void logits_softmax(const detail::BasicTensorView<T>& up, const std::vector<float>& weight,
+                      const std::vector<float>& bias) noexcept;
 };
 
 namespace {
@@ -555,6 +559,17 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     e->aq_skip_pre = weights.activation_quant("resBlock_pre.conv5");
     e->aq_att = weights.activation_quant("attentionBlock.out");
     e->aq_up = weights.activation_quant("upBlock6.conv4");
+    // logit = b + sum w * s (q - z) = (b - s z sum w) + sum (w s) q
+    e->q_logits_w = e->logits_w;
+    e->q_logits_b = e->logits_b;
+    for (int k = 0; k < 3; ++k) {
+      double folded = e->logits_b[k];
+      for (int c = 0; c < 32; ++c) {
+        folded -= static_cast<double>(e->aq_up.scale) * e->aq_up.zero_point * e->logits_w[k * 32 + c];
+        e->q_logits_w[k * 32 + c] = e->logits_w[k * 32 + c] * e->aq_up.scale;
+      }
+      e->q_logits_b[k] = static_cast<float>(folded);
+    }
   }
   for (auto& p : pending) {
     const TensorView src = ((*e).*(p.src)).channels(p.src_first, p.src_count);
@@ -738,35 +753,56 @@ void Engine::Impl::attention_block() noexcept {
 }
 
 template <class T>
-void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up, ActivationQuant quant) noexcept {
+void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up, const std::vector<float>& weight,
+                                  const std::vector<float>& bias) noexcept {
   const std::size_t plane = static_cast<std::size_t>(H) * W;
+  float wt[3][32], b[3];
+  for (int k = 0; k < 3; ++k) {
+    b[k] = bias[k];
+    for (int c = 0; c < 32; ++c) wt[k][c] = weight[k * 32 + c];
+  }
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-    for (std::size_t p = static_cast<std::size_t>(begin) * W; p < static_cast<std::size_t>(end) * W; ++p) {
-      float u[32];
-      const T* in = up.data + p * 32;
-      for (int c = 0; c < 32; ++c) {
-        if constexpr (std::is_same_v<T, float>)
-          u[c] = in[c];
-        else
-          u[c] = static_cast<float>(static_cast<int>(in[c]) - quant.zero_point) * quant.scale;
+    for (int y = begin; y < end; ++y) {
+      const std::size_t row = static_cast<std::size_t>(y) * W;
+      float* __restrict l0 = logits + row;
+      float* __restrict l1 = logits + plane + row;
+      float* __restrict l2 = logits + 2 * plane + row;
+      for (int x = 0; x < W; ++x) {
+        float u[32];
+        const T* in = up.data + (row + x) * 32;
+        for (int c = 0; c < 32; ++c) u[c] = static_cast<float>(in[c]);
+        // Eight partial sums added in a fixed order: one vector instead of a 32-long chain.
+        float l[3];
+        for (int k = 0; k < 3; ++k) {
+          float part[8] = {};
+          for (int c0 = 0; c0 < 32; c0 += 8)
+            for (int j = 0; j < 8; ++j) part[j] += wt[k][c0 + j] * u[c0 + j];
+          l[k] = b[k] + (((part[0] + part[4]) + (part[1] + part[5])) +
+                         ((part[2] + part[6]) + (part[3] + part[7])));
+        }
+        l0[x] = l[0];
+        l1[x] = l[1];
+        l2[x] = l[2];
       }
-      float l[3];
-      for (int k = 0; k < 3; ++k) {
-        float s = logits_b[k];
-        for (int c = 0; c < 32; ++c) s += logits_w[k * 32 + c] * u[c];
-        l[k] = s;
-        logits[k * plane + p] = s;
+      // Softmax and arg-max over the row's pixels, vectorised across pixels.
+      float* __restrict p0 = probs + row;
+      float* __restrict p1 = probs + plane + row;
+      float* __restrict p2 = probs + 2 * plane + row;
+      std::uint8_t* __restrict best = label + row;
+      for (int x = 0; x < W; ++x) {
+        const float m = std::max(l0[x], std::max(l1[x], l2[x]));
+        const float e0 = detail::exp_nonpositive(l0[x] - m);
+        const float e1 = detail::exp_nonpositive(l1[x] - m);
+        const float e2 = detail::exp_nonpositive(l2[x] - m);
+        const float inv = 1.0f / (e0 + e1 + e2);
+        p0[x] = e0 * inv;
+        p1[x] = e1 * inv;
+        p2[x] = e2 * inv;
+        // First maximum wins, as torch.argmax.
+        const std::uint8_t one_or_zero = l1[x] > l0[x] ? 1 : 0;
+        const float top = std::max(l0[x], l1[x]);
+        best[x] = l2[x] > top ? 2 : one_or_zero;
       }
-      const float m = std::max(l[0], std::max(l[1], l[2]));
-      const float e0 = std::exp(l[0] - m), e1 = std::exp(l[1] - m), e2 = std::exp(l[2] - m);
-      const float sum = e0 + e1 + e2;
-      probs[p] = e0 / sum;
-      probs[plane + p] = e1 / sum;
-      probs[2 * plane + p] = e2 / sum;
-      std::uint8_t best = 0;
-      if (l[1] > l[best]) best = 1;
-      if (l[2] > l[best]) best = 2;
-      label[p] = best;
     }
   });
 }
@@ -809,7 +845,7 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   upBlock6.run(*pool, observer);
   times.upBlock6 = ms_since(t);
 
-  logits_softmax(up, {});
+  logits_softmax(up, logits_w, logits_b);
   times.head = ms_since(t);
   times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 
@@ -863,7 +899,7 @@ void Engine::Impl::forward_int8(const RangeImage& image) noexcept {
   q_upBlock6.run();
   times.upBlock6 = ms_since(t);
 
-  logits_softmax(q_up, aq_up);
+  logits_softmax(q_up, q_logits_w, q_logits_b);
   times.head = ms_since(t);
   times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 

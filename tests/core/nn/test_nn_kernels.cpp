@@ -312,6 +312,19 @@ TEST(NnKernels, FirstQuadrantAtan2MatchesLibm) {
   EXPECT_NEAR(d::atan2_nonneg(0.0f, 1.0f), 0.0f, 3e-7f);
 }
 
+TEST(NnKernels, ExpOfNonPositiveMatchesLibm) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-87.0f, 0.0f), small(-1.0f, 0.0f);
+  for (int i = 0; i < 100000; ++i) {
+    const float x = i % 2 ? u(rng) : small(rng);
+    const float want = std::exp(x);
+    ASSERT_NEAR(d::exp_nonpositive(x), want, 2.5e-7f * want) << x;
+  }
+  EXPECT_EQ(d::exp_nonpositive(0.0f), 1.0f);
+  EXPECT_EQ(d::exp_nonpositive(-100.0f), 0.0f);
+  EXPECT_EQ(d::exp_nonpositive(-INFINITY), 0.0f);
+}
+
 namespace {
 
 // Channels-last 4-channel image with quantised ranges (many exact ties, including ties with

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "kernels/fast_math.hpp"
 #include "kernels/kernels.hpp"
 
 namespace ldn::core::nn::detail {
@@ -96,27 +97,6 @@ inline void select_temporal(const TensorView& cur, const TensorView& prev, int k
   select_nine<49>(key, out);
 }
 
-/// atan2(y, x) for y >= 0, x >= 0 (both arguments are squares or norms here), atan2(0, 0) = 0.
-/// Branch-free so the 9-neighbour loop vectorises; libm's atan2f made the kNN stage ~10x
-/// slower. t = min/max in [0, 1]; above tan(pi/8) it is reduced by atan(t) = pi/4 +
-/// atan((t - 1) / (t + 1)); the odd polynomial is the classic single-precision minimax one
-/// (max error ~2e-7 against libm, checked by NnKernels.FirstQuadrantAtan2MatchesLibm).
-inline float atan2_nonneg(float y, float x) noexcept {
-  constexpr float kPi4 = 0.785398163397448f, kPi2 = 1.570796326794897f;
-  const float hi = x > y ? x : y;
-  const float lo = x > y ? y : x;
-  const float t = hi > 0.0f ? lo / hi : 0.0f;
-  const bool big = t > 0.414213562373095f;
-  const float z = big ? (t - 1.0f) / (t + 1.0f) : t;
-  const float z2 = z * z;
-  float p = 8.05374449538e-2f;
-  p = p * z2 - 1.38776856032e-1f;
-  p = p * z2 + 1.99777106478e-1f;
-  p = p * z2 - 3.33329491539e-1f;
-  float r = p * z2 * z + z;
-  r = big ? r + kPi4 : r;
-  return y > x ? kPi2 - r : r;
-}
 
 /// Writes the selected window indices ([9][h][w] planes) for rows in range; for tests.
 /// Scalar reference (the oracle the vectorised kernel is checked against).
