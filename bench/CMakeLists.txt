@@ -2,3 +2,8 @@
 add_executable(bench_decode bench_decode.cpp)
 target_link_libraries(bench_decode PRIVATE ldn_drivers benchmark::benchmark)
 target_compile_definitions(bench_decode PRIVATE LDN_SHARED_DATA_DIR="${LDN_SHARED_DATA_DIR}")
+
+# The oneDNN int8 convolution floor of the network (every convolution, nothing else).
+add_executable(bench_int8_conv_floor bench_int8_conv_floor.cpp)
+target_link_libraries(bench_int8_conv_floor PRIVATE ldn_nn)
+target_include_directories(bench_int8_conv_floor PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)

@@ -10,21 +10,22 @@ sensor:
   rpm: 600
 filter:
   type: 4dn
-  model: ../models/4denoisenet-hdl64.safetensors
-  precision: fp32
+  model: ../models/4denoisenet-hdl64-int8.safetensors   # int8: keeps up with 10 Hz on 2 cores
+  precision: int8            # fp32 with ../models/4denoisenet-hdl64.safetensors
   threads: 2
   threshold: 0.5
 pipeline:
-  deadline_ms: 100
+  deadline_ms: 150           # last packet -> published; the network alone takes ~80 ms
   overload: drop_oldest
+  queue_depth: 2             # absorbs a frame that took longer than the sensor period
   degraded:
-    enabled: true            # fall back to DROR when the network cannot keep up
+    enabled: true            # fall back to DROR if the network falls behind
     after_misses: 3
     recover_after: 50
   stages:
     receive:  {cpu: 0, priority: 60}
     assemble: {cpu: 0, priority: 55}
-    filter:   {cpu: 1, priority: 0}
+    filter:   {priority: 0}  # unpinned: the engine's two threads use both cores
     publish:  {cpu: 0, priority: 50}
 dds:
   prefix: lidar

@@ -15,7 +15,7 @@ sensor:
 filter:
   type: dror                 # passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn
   model: ""                  # 4DenoiseNet weights, required for type 4dn
-  precision: fp32            # fp32 (4dn; int8 and bf16 are not available yet)
+  precision: fp32            # 4dn: fp32, or int8 with a model made by `lidar-denoise quantize`
   backend: native            # native | onednn | portable (4dn convolutions). native: own AVX-512
                              #   kernels, no heap allocation per frame; onednn: the library (a few
                              #   allocations inside every convolution); portable: plain C++/Eigen

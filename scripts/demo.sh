@@ -9,9 +9,9 @@
 # INFO_ARGS are what `lidar-denoise info` needs to read CAPTURE (the bundled HDL-64E capture
 # needs its calibration; an Ouster capture finds CAPTURE.json by itself).
 #
-# RATE (default 0.1, see the config) is the replay speed. The demo config holds the replay back
-# rather than drop a frame; with config/hdl64e.yaml and RATE 1.0 the 10 Hz sensor outruns the
-# fp32 engine on two cores and the live overload policy drops (and counts) what it cannot filter.
+# RATE (default 1.0, the sensor's own 10 Hz) is the replay speed. The demo config holds the
+# replay back rather than drop a frame; with config/hdl64e.yaml the live overload policy drops
+# (and counts) any frame the network cannot filter in time.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
@@ -20,7 +20,7 @@ cmake --build --preset default -j "$(nproc)"
 
 capture="${1:-pcaps/snowy_hdl64e.pcap}"
 config="${2:-config/demo-hdl64e.yaml}"
-rate="${3:-0.1}"
+rate="${3:-1.0}"
 if [[ $# -ge 4 ]]; then
   info_args=("${@:4}")
 elif [[ $# -ge 1 ]]; then

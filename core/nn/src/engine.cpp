@@ -167,7 +167,7 @@ struct Engine::Impl {
   ActivationQuant aq_knn_s, aq_knn_t, aq_skip1, aq_skip_pre, aq_att, aq_up;
   float* att_spatial = nullptr;   // [h*w]
   float* att_channel = nullptr;   // [64]
-  double* att_partial = nullptr;  // [threads][64]
+  double* att_partial = nullptr;  // [h][64]: per row, so the sum does not depend on threads
   float* logits = nullptr;        // planar [3][H*W]
   float* probs = nullptr;         // planar [3][H*W]
   std::uint8_t* label = nullptr;  // [H*W]
@@ -335,7 +335,7 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   const int id_att_spatial = add("attentionBlock.spatial", half, kStepAttention, kStepAttention);
   const int id_att_channel = add("attentionBlock.channel", 64, 0, forever);
   const int id_att_partial =
-      P.add("attentionBlock.partial", sizeof(double) * 64 * config.threads, 0, forever);
+      P.add("attentionBlock.partial", sizeof(double) * 64 * static_cast<std::size_t>(h), 0, forever);
   const int id_cat7 = add_fp32("resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
   const int id_bottom = add_fp32("resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
   const int id_ucat = add_fp32("upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
@@ -700,11 +700,9 @@ void Engine::Impl::pool_rows(const TensorView& src, const TensorView& dst) noexc
 void Engine::Impl::attention_block() noexcept {
   const TensorView& x = down;
   const TensorView& g = pre_down;
-  const int threads = pool->threads();
-  std::fill(att_partial, att_partial + 64 * threads, 0.0);
-  pool->parallel_for(h, [&](int begin, int end, int thread) noexcept {
-    double* acc = att_partial + 64 * thread;
+  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
     for (int yy = begin; yy < end; ++yy) {
+      double* acc = att_partial + 64 * static_cast<std::size_t>(yy);
       float row_acc[64] = {};
       for (int xx = 0; xx < w; ++xx) {
         const float* gp = g.at(yy, xx);
@@ -715,13 +713,13 @@ void Engine::Impl::attention_block() noexcept {
         const float* xp = x.at(yy, xx);
         for (int c = 0; c < 64; ++c) row_acc[c] += a * xp[c];
       }
-      for (int c = 0; c < 64; ++c) acc[c] += row_acc[c];
+      for (int c = 0; c < 64; ++c) acc[c] = row_acc[c];
     }
   });
   float mean[64];
   for (int c = 0; c < 64; ++c) {
     double s = 0;
-    for (int t = 0; t < threads; ++t) s += att_partial[64 * t + c];
+    for (int yy = 0; yy < h; ++yy) s += att_partial[64 * static_cast<std::size_t>(yy) + c];
     mean[c] = static_cast<float>(s / (static_cast<double>(h) * w));
   }
   float z[64];

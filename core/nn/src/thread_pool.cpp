@@ -31,36 +31,37 @@ void ThreadPool::parallel_for(int n, Body body, void* ctx) noexcept {
     body_ = body;
     ctx_ = ctx;
     n_ = n;
+    // About four chunks per thread: enough to rebalance, few enough to keep rows together.
+    chunk_ = std::max(1, n / (4 * threads_));
+    next_.store(0, std::memory_order_relaxed);
     pending_ = threads_ - 1;
     ++generation_;
   }
   start_cv_.notify_all();
-  const int chunk_end = n / threads_ + (0 < n % threads_ ? 1 : 0);
-  body(ctx, 0, chunk_end, 0);
+  run_chunks(0);
   std::unique_lock lock(mutex_);
   done_cv_.wait(lock, [this] { return pending_ == 0; });
+}
+
+void ThreadPool::run_chunks(int thread) noexcept {
+  for (;;) {
+    const int begin = next_.fetch_add(chunk_, std::memory_order_relaxed);
+    if (begin >= n_) return;
+    body_(ctx_, begin, std::min(n_, begin + chunk_), thread);
+  }
 }
 
 void ThreadPool::worker(int index) noexcept {
   std::uint64_t seen = 0;
   for (;;) {
-    Body body;
-    void* ctx;
-    int n;
     {
       std::unique_lock lock(mutex_);
       start_cv_.wait(lock, [&] { return stop_ || generation_ != seen; });
       if (stop_) return;
       seen = generation_;
-      body = body_;
-      ctx = ctx_;
-      n = n_;
     }
-    // Chunk i covers [i*q + min(i, r), (i+1)*q + min(i+1, r)): sizes differ by at most one.
-    const int q = n / threads_, r = n % threads_;
-    const int begin = index * q + std::min(index, r);
-    const int end = begin + q + (index < r ? 1 : 0);
-    if (begin < end) body(ctx, begin, end, index);
+    // body_, ctx_, n_ and chunk_ stay fixed until every worker has decremented pending_.
+    run_chunks(index);
     {
       std::lock_guard lock(mutex_);
       if (--pending_ == 0) done_cv_.notify_one();

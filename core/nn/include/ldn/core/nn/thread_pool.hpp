@@ -2,9 +2,12 @@
 /// @file thread_pool.hpp
 /// @brief A small fixed pool: threads are created once, a parallel_for allocates nothing.
 ///
-/// parallel_for() splits [0, n) into one contiguous chunk per thread; the calling thread runs
-/// chunk 0 and waits for the others. One caller at a time (the engine's run()); the pool's
-/// workers are owned by the pool and joined in its destructor.
+/// parallel_for() hands [0, n) out in small contiguous chunks that the threads (the caller
+/// included) take from a shared counter until none is left, then waits for the others: when
+/// one core is busy with something else (another stage of the pipeline, another process), the
+/// other threads take over its share instead of waiting for it. A thread may run several
+/// chunks; which thread runs which chunk varies from call to call. One caller at a time (the
+/// engine's run()); the pool's workers are owned by the pool and joined in its destructor.
 
 #include <atomic>
 #include <condition_variable>
@@ -28,7 +31,7 @@ class ThreadPool {
 
   [[nodiscard]] int threads() const noexcept { return threads_; }
 
-  /// Runs body over [0, n) split into threads() contiguous chunks; returns when all are done.
+  /// Runs body over [0, n) in chunks (see above); returns when all are done.
   void parallel_for(int n, Body body, void* ctx) noexcept;
 
   /// Convenience: `f(begin, end, thread)` for any callable, without type erasure allocation.
@@ -42,6 +45,7 @@ class ThreadPool {
 
  private:
   void worker(int index) noexcept;
+  void run_chunks(int thread) noexcept;
 
   int threads_;
   std::vector<std::thread> workers_;
@@ -53,6 +57,8 @@ class ThreadPool {
   Body body_ = nullptr;
   void* ctx_ = nullptr;
   int n_ = 0;
+  int chunk_ = 1;
+  std::atomic<int> next_{0};  // first item not yet handed out
 };
 
 }  // namespace ldn::core::nn
