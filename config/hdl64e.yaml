@@ -15,7 +15,7 @@ filter:
   threads: 2
   threshold: 0.5
 pipeline:
-  deadline_ms: 150           # last packet -> published; the network alone takes ~80 ms
+  deadline_ms: 250           # last packet -> published: one frame in the network, one queued
   overload: drop_oldest
   queue_depth: 2             # absorbs a frame that took longer than the sensor period
   degraded:

@@ -28,6 +28,7 @@ add_library(ldn_nn
   src/kernels/ref/ops_ref.cpp
   src/kernels/onednn/conv_onednn.cpp
   src/kernels/onednn/conv_onednn_int8.cpp
+  src/kernels/cpu_features.cpp
   src/kernels/ref/qconv_ref.cpp
   src/kernels/avx512/qconv_vnni.cpp
   src/quantization.cpp

@@ -178,8 +178,10 @@ struct Engine::Impl {
   StageTimes times;
   std::size_t arena_no_reuse = 0;
 
+  /// Normalises the input, runs the float or the int8 graph, times it, flips the input slots.
   void forward(const RangeImage& image) noexcept;
-  void forward_int8(const RangeImage& image) noexcept;
+  void network_fp32(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept;
+  void network_int8(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
   void knn_block(const TensorView& cur, const TensorView& prev) noexcept;
   void pool_rows(const TensorView& src, const TensorView& dst) noexcept;
@@ -195,7 +197,7 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
                                       const TensorView& src, const TensorView& dst) {
   if (e.config.backend == Backend::kOnednn)
     return detail::make_onednn_conv(spec, h, w, src.ld, dst.ld, e.config.threads);
-  if (e.config.backend == Backend::kNative && detail::conv_avx512_available())
+  if (e.config.backend == Backend::kNative && detail::avx512_available())
     return detail::make_avx512_conv(spec, h, w, *e.pool);
   return detail::make_ref_conv(spec, h, w, *e.pool);
 }
@@ -812,7 +814,16 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   normalise_input(image, cur);
   const TensorView& prev = first_frame ? cur : input[1 - current_slot];
   times.input = ms_since(t);
+  if (int8)
+    network_int8(cur, prev, t);
+  else
+    network_fp32(cur, prev, t);
+  times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  first_frame = false;
+  current_slot = 1 - current_slot;
+}
 
+void Engine::Impl::network_fp32(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept {
   knn_block(cur, prev);  // S, T = KNNBlock(cur, pre)
   if (observer) {
     observer("knn.spatial", knn_s.data, knn_s.h, knn_s.w, knn_s.c, knn_s.ld);
@@ -845,22 +856,11 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
 
   logits_softmax(up, logits_w, logits_b);
   times.head = ms_since(t);
-  times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-
-  first_frame = false;
-  current_slot = 1 - current_slot;
 }
 
 // The same graph on u8 activations. Float islands: kNN (then quantized), the attention
 // (on dequantized inputs, its output quantized) and the head (reads u8).
-void Engine::Impl::forward_int8(const RangeImage& image) noexcept {
-  auto t = Clock::now();
-  const auto start = t;
-  const TensorView& cur = input[current_slot];
-  normalise_input(image, cur);
-  const TensorView& prev = first_frame ? cur : input[1 - current_slot];
-  times.input = ms_since(t);
-
+void Engine::Impl::network_int8(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept {
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     detail::knn_block_rows(knn_weights, cur, prev, knn_s, knn_t, begin, end);
     detail::quantize_rows(knn_s, q_knn_s, aq_knn_s, begin, end);
@@ -899,10 +899,6 @@ void Engine::Impl::forward_int8(const RangeImage& image) noexcept {
 
   logits_softmax(q_up, q_logits_w, q_logits_b);
   times.head = ms_since(t);
-  times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-
-  first_frame = false;
-  current_slot = 1 - current_slot;
 }
 
 void Engine::set_activation_observer(ActivationObserver observer) {
@@ -917,10 +913,7 @@ RunStatus Engine::run(const RangeImage& current) noexcept {
       current.x_m.size() < g.pixels_per_layer() || current.y_m.size() < g.pixels_per_layer() ||
       current.z_m.size() < g.pixels_per_layer())
     return RunStatus::kGeometryMismatch;
-  if (impl_->int8)
-    impl_->forward_int8(current);
-  else
-    impl_->forward(current);
+  impl_->forward(current);
   return RunStatus::kOk;
 }
 

@@ -122,7 +122,7 @@ TEST(NnKernels, OnednnConvMatchesNaiveOnOddShapes) {
 }
 
 TEST(NnKernels, Avx512ConvMatchesNaiveOnOddShapes) {
-  if (!d::conv_avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
+  if (!d::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
   for (const auto& s : kShapes)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
 }
@@ -130,7 +130,7 @@ TEST(NnKernels, Avx512ConvMatchesNaiveOnOddShapes) {
 // Every layer shape of the network (out_c 3, 32, 64, 128; in_c up to 384; the 2x2 dilated
 // convolution with padding 1), one tile short of a multiple of every tile width.
 TEST(NnKernels, Avx512ConvMatchesNaiveOnTheNetworksLayers) {
-  if (!d::conv_avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
+  if (!d::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
   const Shape layers[] = {
       {3, 83, 32, 64, 3, 1, 1, true, true, false, 0, 0},
       {3, 83, 64, 64, 3, 2, 2, true, true, false, 0, 0},
@@ -354,7 +354,7 @@ std::vector<float> tie_heavy_image(int H, int W, int ld, std::mt19937& rng) {
 // partial 16-pixel groups and partial 128-column tiles, borders on every side, 1-row and
 // 1-column images, row sub-ranges and channel-slice views, for both temporal keys.
 TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
-  if (!d::knn_avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
   struct Case {
     int h, w, ld, row_begin, row_end;
   };

@@ -63,10 +63,13 @@ class ConvKernel {
 /// Portable implementation (im2col per row chunk + Eigen GEMM), split by rows over `pool`.
 std::unique_ptr<ConvKernel> make_ref_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 /// AVX-512 direct convolution (register-tiled, weights repacked here), split by rows over
-/// `pool`; call only when conv_avx512_available(). No scratch, no allocation in run().
+/// `pool`; call only when avx512_available(). No scratch, no allocation in run().
 std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
-/// The CPU runs AVX-512F + FMA and the build has the kernel.
-bool conv_avx512_available() noexcept;
+
+/// CPU features the per-ISA kernels need (cpu_features.cpp), checked once, thread-safe. In a
+/// build without a kernel its make_* function returns the portable one instead.
+[[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
+[[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
 /// oneDNN implementation: primitive created here, user-managed scratchpad, fused post-ops.
 std::unique_ptr<ConvKernel> make_onednn_conv(const ConvSpec& spec, int h, int w, int src_ld,
                                              int dst_ld, int threads);
@@ -139,8 +142,6 @@ std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w,
 /// AVX-512 VNNI direct convolution; call only when vnni_available(). Same integers as the
 /// reference, same float epilogue: bit-exact.
 std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
-/// The CPU runs AVX-512F/BW + VNNI and the build has the kernel.
-bool vnni_available() noexcept;
 /// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
 void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN

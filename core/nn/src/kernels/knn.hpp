@@ -115,7 +115,7 @@ void knn_block_rows_ref(const KnnWeights& w, const TensorView& cur, const Tensor
 
 /// AVX-512 kernel, 16 adjacent pixels of a row per register (avx512/knn_avx512.cpp). Same
 /// selected indices as the reference; outputs equal up to float rounding of the
-/// contraction order (<= ~1 ulp). Call only when knn_avx512_available(); in a build without
+/// contraction order (<= ~1 ulp). Call only when avx512_available(); in a build without
 /// AVX-512 support it forwards to the reference.
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
@@ -126,8 +126,5 @@ void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int 
                              std::uint8_t* spatial_index, std::uint8_t* temporal_index,
                              int row_begin, int row_end) noexcept;
 
-/// True when the AVX-512 kernel was compiled in and this CPU runs it (avx512f + fma).
-/// Checked once; thread-safe.
-[[nodiscard]] bool knn_avx512_available() noexcept;
 
 }  // namespace ldn::core::nn::detail

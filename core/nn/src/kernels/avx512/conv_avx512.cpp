@@ -185,18 +185,11 @@ std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w,
 
 #pragma GCC pop_options
 
-bool conv_avx512_available() noexcept {
-  static const bool available = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma");
-  return available;
-}
-
 #else  // no AVX-512 build support
 
 std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool) {
   return make_ref_conv(spec, h, w, pool);
 }
-
-bool conv_avx512_available() noexcept { return false; }
 
 #endif
 

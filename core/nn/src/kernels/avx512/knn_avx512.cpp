@@ -301,12 +301,6 @@ void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int 
 
 #pragma GCC pop_options
 
-// Outside the AVX-512 target region: this runs on any x86-64 CPU.
-bool knn_avx512_available() noexcept {
-  static const bool available = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma");
-  return available;
-}
-
 #else  // no AVX-512 build support: the scalar kernel is always used.
 
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
@@ -320,8 +314,6 @@ void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int 
                              int row_begin, int row_end) noexcept {
   knn_indices_rows(cur, prev, temporal_key_channel, spatial_index, temporal_index, row_begin, row_end);
 }
-
-bool knn_avx512_available() noexcept { return false; }
 
 #endif
 

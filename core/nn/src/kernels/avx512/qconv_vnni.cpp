@@ -229,21 +229,11 @@ std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w
 
 #pragma GCC pop_options
 
-bool vnni_available() noexcept {
-  static const bool available = __builtin_cpu_supports("avx512f") &&
-                                __builtin_cpu_supports("avx512bw") &&
-                                __builtin_cpu_supports("avx512vl") &&
-                                __builtin_cpu_supports("avx512vnni");
-  return available;
-}
-
 #else  // no VNNI build support
 
 std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
   return make_ref_qconv(spec, h, w, pool);
 }
-
-bool vnni_available() noexcept { return false; }
 
 #endif
 

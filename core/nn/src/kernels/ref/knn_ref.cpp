@@ -76,7 +76,7 @@ void knn_block_rows_ref(const KnnWeights& w, const TensorView& cur, const Tensor
 void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                     const TensorView& spatial, const TensorView& temporal, int row_begin,
                     int row_end) noexcept {
-  if (knn_avx512_available())
+  if (avx512_available())
     knn_block_rows_avx512(w, cur, prev, spatial, temporal, row_begin, row_end);
   else
     knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
