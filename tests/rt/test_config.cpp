@@ -59,9 +59,12 @@ TEST(ConfigExamples, EveryShippedConfigParses) {
   EXPECT_EQ(os.sensor.metadata.filename(), "OS-1-128_v2.3.0_1024x10.json");
   const Config hdl = load_config(dir / "hdl64e.yaml");
   EXPECT_TRUE(hdl.pipeline.degraded_enabled);
-  EXPECT_EQ(hdl.pipeline.filter.cpu, 1);
+  EXPECT_EQ(hdl.pipeline.filter.cpu, -1);  // unpinned: the engine's threads use both cores
   EXPECT_EQ(hdl.pipeline.receive.priority, 60);
+  EXPECT_EQ(hdl.pipeline.queue_depth, 2u);
   EXPECT_EQ(hdl.filter.type, FilterType::kDenoiseNet);
+  EXPECT_EQ(hdl.filter.precision, Precision::kInt8);
+  EXPECT_EQ(hdl.filter.model.filename(), "4denoisenet-hdl64-int8.safetensors");
 }
 
 TEST(ConfigExamples, MinimalConfigTakesDefaults) {
