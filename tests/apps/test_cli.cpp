@@ -23,7 +23,8 @@ std::string quoted(const std::filesystem::path& p) { return "'" + p.string() + "
 }  // namespace
 
 TEST(CliHelp, EverySubcommandHasHelp) {
-  for (const char* sub : {"", "info", "decode", "bench", "simulate", "eval", "run", "replay", "echo"}) {
+  for (const char* sub :
+       {"", "info", "decode", "bench", "simulate", "eval", "run", "replay", "echo", "quantize"}) {
     const Result r = run_cli(std::string(sub) + " --help");
     EXPECT_EQ(r.exit_code, 0) << sub << ": " << r.out;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub;
@@ -143,4 +144,40 @@ TEST(CliDecode, WritesKittiFramesAndSummary) {
   EXPECT_TRUE(std::filesystem::exists(out / "sensor0" / "000000.pcd"));
   EXPECT_TRUE(std::filesystem::exists(out / "summary.json"));
   std::filesystem::remove_all(out);
+}
+
+// The int8 path as a user walks it: simulate scans, calibrate the shipped float model on them,
+// score the int8 model with eval; a second quantize of an int8 file is refused.
+TEST(CliQuantize, MakesAnInt8ModelThatEvalRuns) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_cli_quantize";
+  std::filesystem::remove_all(dir);
+  const auto data = dir / "scans";
+  const auto int8 = dir / "int8.safetensors";
+  ASSERT_EQ(run_cli("simulate --sensor VLP-16 --frames 2 --seed 5 --out " + quoted(data)).exit_code, 0);
+  const std::string grid = " --height 16 --width 1800 --fov-up 15 --fov-down -15";
+  const auto model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
+  const Result q = run_cli_stdout("quantize --model " + quoted(model) + " --calibration " +
+                                  quoted(data) + "@0-1 --out " + quoted(int8) + grid + " --json");
+  ASSERT_EQ(q.exit_code, 0) << q.out;
+  const auto report = nlohmann::json::parse(q.out);
+  EXPECT_EQ(report["scans"], 2);
+  EXPECT_EQ(report["method"], "mse");
+  EXPECT_EQ(report["activations"]["knn.spatial"]["zero_point"], 0);
+  EXPECT_EQ(report["activations"]["resBlock7.conv5"]["zero_point"], 128);
+  EXPECT_GT(report["activations"]["upBlock6.conv4"]["scale"].get<double>(), 0.0);
+  for (const char* precision : {"int8", "fp32"}) {
+    const Result e = run_cli_stdout("eval --dataset " + quoted(data) + " --filter 4dn --model " +
+                                    quoted(int8) + " --precision " + precision + grid + " --json");
+    ASSERT_EQ(e.exit_code, 0) << precision << ": " << e.out;
+    EXPECT_GT(nlohmann::json::parse(e.out)["points"].get<int>(), 1000) << precision;
+  }
+  const Result again = run_cli("quantize --model " + quoted(int8) + " --calibration " + quoted(data) +
+                               " --out " + quoted(dir / "twice.safetensors"));
+  EXPECT_NE(again.exit_code, 0);
+  EXPECT_NE(again.out.find("already quantized"), std::string::npos) << again.out;
+  const Result float_as_int8 = run_cli("eval --dataset " + quoted(data) + " --filter 4dn --model " +
+                                       quoted(model) + " --precision int8" + grid);
+  EXPECT_NE(float_as_int8.exit_code, 0);
+  EXPECT_NE(float_as_int8.out.find("lidar-denoise quantize"), std::string::npos) << float_as_int8.out;
+  std::filesystem::remove_all(dir);
 }
