@@ -45,6 +45,6 @@ target_compile_definitions(ldn_nn PRIVATE EIGEN_DONT_PARALLELIZE)
 # GEMM kernels are inlined (avx512fintrin.h '__Y'); nothing in our code is uninitialised.
 set_source_files_properties(src/kernels/ref/conv_ref.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 # The same false positive in the AVX-512 gather/div intrinsics of the kNN kernel and in the
-# conversion intrinsics of the VNNI kernel.
+# conversion and broadcast intrinsics of the convolution kernels.
 set_source_files_properties(src/kernels/avx512/knn_avx512.cpp src/kernels/avx512/qconv_vnni.cpp
-  PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+  src/kernels/avx512/conv_avx512.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)

@@ -1,5 +1,11 @@
 #include "ldn/core/nn/thread_pool.hpp"
 
+#ifdef __linux__
+#include <pthread.h>
+#include <sched.h>
+#include <unistd.h>
+#endif
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -52,6 +58,14 @@ void ThreadPool::run_chunks(int thread) noexcept {
 }
 
 void ThreadPool::worker(int index) noexcept {
+#ifdef __linux__
+  // A new thread inherits its creator's CPU affinity: an engine built (or rebuilt for a new
+  // geometry) inside a pipeline stage pinned to one core would put every worker on that
+  // core. Workers take the process's own set instead (the main thread's).
+  cpu_set_t allowed;
+  if (sched_getaffinity(getpid(), sizeof allowed, &allowed) == 0)
+    (void)pthread_setaffinity_np(pthread_self(), sizeof allowed, &allowed);
+#endif
   std::uint64_t seen = 0;
   for (;;) {
     {

@@ -8,6 +8,8 @@
 /// other threads take over its share instead of waiting for it. A thread may run several
 /// chunks; which thread runs which chunk varies from call to call. One caller at a time (the
 /// engine's run()); the pool's workers are owned by the pool and joined in its destructor.
+/// Workers may run on any CPU the process's main thread may (not only where their creator was
+/// pinned); the calling thread keeps its own placement.
 
 #include <atomic>
 #include <condition_variable>
