@@ -18,7 +18,7 @@ filter:
   threads: 2
   threshold: 0.5
 pipeline:
-  deadline_ms: 100
+  deadline_ms: 250           # last packet -> published, as in hdl64e.yaml
   overload: block            # an offline replay: every frame, the partial last one included, is filtered
   stats_period_s: 0
 dds:
