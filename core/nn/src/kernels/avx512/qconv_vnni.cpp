@@ -27,23 +27,14 @@
 #define LDN_QCONV_HAVE_VNNI 0
 #endif
 
+#if LDN_QCONV_HAVE_VNNI
+#include "kernels/avx512/register_tiles.hpp"
+#endif
+
 namespace ldn::core::nn::detail {
 
 #if LDN_QCONV_HAVE_VNNI
 namespace {
-
-constexpr int kLanes = 16;
-
-struct TileShape {
-  int vectors;
-  int pixels;
-};
-
-TileShape tile_shape(int out_c) noexcept {
-  if (out_c >= 64) return {4, 6};   // 24 accumulators + 4 weight vectors + 1 broadcast
-  if (out_c >= 32) return {2, 12};  // 24 accumulators
-  return {1, 14};
-}
 
 class QConvVnni final : public QConvKernel {
  public:
@@ -101,27 +92,12 @@ class QConvVnni final : public QConvKernel {
     dst_ = dst;
   }
 
-  void run() noexcept override {
-    pool_.parallel_for(h_ * blocks_, [this](int begin, int end, int) noexcept {
-      for (int item = begin; item < end; ++item) {
-        const int y = item / blocks_, block = item % blocks_;
-        switch (shape_.vectors) {
-          case 4: row<4, 6>(y, block); break;
-          case 2: row<2, 12>(y, block); break;
-          default: row<1, 14>(y, block); break;
-        }
-      }
-    });
-  }
+  void run() noexcept override { run_tiles(pool_, *this, h_, w_, blocks_, shape_); }
 
   const char* implementation() const noexcept override { return "avx512:vnni-int8"; }
 
- private:
-  template <int V, int P>
-  void row(int y, int block) const noexcept {
-    for (int x0 = 0; x0 < w_; x0 += P) tile<V, P>(y, x0, std::min(P, w_ - x0), block);
-  }
-
+ // Called by run_tiles().
+  // One P x V register tile at (y, x0..x0+n), output-channel block `block` (register_tiles.hpp).
   template <int V, int P>
   void tile(int y, int x0, int n, int block) const noexcept {
     __m512i acc[P][V];
@@ -169,6 +145,7 @@ class QConvVnni final : public QConvKernel {
     store<V, P>(acc, y, x0, n, block);
   }
 
+ private:
   template <int V, int P>
   void store(const __m512i (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
     const __m512 slope = _mm512_set1_ps(kLeakySlope);
