@@ -82,8 +82,8 @@ class ConvAvx512 final : public ConvKernel {
 
   const char* implementation() const noexcept override { return "avx512:direct"; }
 
- // Called by run_tiles().
-  // One P x V register tile at (y, x0..x0+n), output-channel block `block` (register_tiles.hpp).
+  // One P x V register tile at (y, x0..x0+n), output-channel block `block`; called by
+  // run_tiles() (register_tiles.hpp).
   template <int V, int P>
   void tile(int y, int x0, int n, int block) const noexcept {
     __m512 acc[P][V];

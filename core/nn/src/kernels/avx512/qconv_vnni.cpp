@@ -96,8 +96,8 @@ class QConvVnni final : public QConvKernel {
 
   const char* implementation() const noexcept override { return "avx512:vnni-int8"; }
 
- // Called by run_tiles().
-  // One P x V register tile at (y, x0..x0+n), output-channel block `block` (register_tiles.hpp).
+  // One P x V register tile at (y, x0..x0+n), output-channel block `block`; called by
+  // run_tiles() (register_tiles.hpp).
   template <int V, int P>
   void tile(int y, int x0, int n, int block) const noexcept {
     __m512i acc[P][V];
