@@ -10,12 +10,6 @@
 #include <stdexcept>
 
 namespace ldn::core::nn {
-namespace {
-std::size_t align_up(std::size_t v) noexcept {
-  return (v + kArenaAlignment - 1) / kArenaAlignment * kArenaAlignment;
-}
-}  // namespace
-
 int ArenaPlanner::add(std::string name, std::size_t bytes, int first, int last) {
   if (first > last) throw std::invalid_argument("arena buffer '" + name + "': first step after last");
   buffers_.push_back({std::move(name), bytes, first, last, 0});
@@ -35,7 +29,7 @@ bool ArenaPlanner::lifetimes_overlap(int a, int b) const {
 
 std::size_t ArenaPlanner::requested_bytes() const noexcept {
   std::size_t s = 0;
-  for (const auto& b : buffers_) s += align_up(b.bytes + kArenaOverread);
+  for (const auto& b : buffers_) s += arena_align_up(b.bytes + kArenaOverread);
   return s;
 }
 
@@ -47,13 +41,13 @@ std::size_t ArenaPlanner::plan() {
   std::vector<int> placed;
   total_ = 0;
   for (int id : order) {
-    const std::size_t need = align_up(buffers_[id].bytes + kArenaOverread);
+    const std::size_t need = arena_align_up(buffers_[id].bytes + kArenaOverread);
     // Candidate offsets: 0 and the end of every conflicting placed buffer; take the lowest fit.
     std::vector<std::pair<std::size_t, std::size_t>> busy;
     for (int p : placed) {
       if (lifetimes_overlap(id, p))
         busy.emplace_back(buffers_[p].offset,
-                          buffers_[p].offset + align_up(buffers_[p].bytes + kArenaOverread));
+                          buffers_[p].offset + arena_align_up(buffers_[p].bytes + kArenaOverread));
     }
     std::sort(busy.begin(), busy.end());
     std::size_t candidate = 0;

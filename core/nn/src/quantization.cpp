@@ -1,5 +1,7 @@
 #include "ldn/core/nn/quantization.hpp"
 
+#include "kernels/kernels.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -38,7 +40,7 @@ void Calibrator::observe(std::string_view name, const float* data, int h, int w,
     }
   }
   auto it = ranges_.find(name);
-  if (it == ranges_.end()) it = ranges_.emplace(std::string(name), Range{lo, hi, 0}).first;
+  if (it == ranges_.end()) it = ranges_.emplace(std::string(name), Range{lo, hi, 0, {}}).first;
   Range& r = it->second;
   r.min = std::min(r.min, lo);
   r.max = std::max(r.max, hi);
@@ -55,13 +57,14 @@ void Calibrator::observe(std::string_view name, const float* data, int h, int w,
 
 namespace {
 
-// Squared error of quantizing `sample` with `q` (clipped values count their clipping error).
+// Squared error of quantizing `sample` with `q` as the kernels do (clipped values count their
+// clipping error).
 double quantization_error(const std::vector<float>& sample, ActivationQuant q) {
   double err = 0;
   const float inv = 1.0f / q.scale;
   for (const float v : sample) {
-    const float level = std::clamp(std::nearbyint(v * inv) + static_cast<float>(q.zero_point), 0.0f, 255.0f);
-    const double back = static_cast<double>(q.scale) * (level - static_cast<float>(q.zero_point));
+    const int level = detail::quantize_value(v, inv, q.zero_point);
+    const double back = static_cast<double>(q.scale) * (level - q.zero_point);
     err += (back - v) * (back - v);
   }
   return err;

@@ -14,16 +14,18 @@
 #include <vector>
 
 #include "kernels/kernels.hpp"
+#include "kernels/onednn/onednn_engine.hpp"
 
 namespace ldn::core::nn::detail {
-namespace {
 
-using dnnl::memory;
-
-dnnl::engine& cpu_engine() {
+dnnl::engine& onednn_cpu_engine() {
   static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
   return engine;
 }
+
+namespace {
+
+using dnnl::memory;
 
 memory::desc nhwc_view_desc(int c, int h, int w, int ld) {
   return memory::desc({1, c, h, w}, memory::data_type::f32,
@@ -34,11 +36,11 @@ memory::desc nhwc_view_desc(int c, int h, int w, int ld) {
 class ConvOnednn final : public ConvKernel {
  public:
   ConvOnednn(const ConvSpec& spec, int h, int w, int src_ld, int dst_ld, int threads)
-      : spec_(spec), h_(h), w_(w), threads_(threads), stream_(cpu_engine()) {
+      : spec_(spec), h_(h), w_(w), threads_(threads), stream_(onednn_cpu_engine()) {
     // oneDNN partitions the work of a primitive for the OpenMP thread count in force when the
     // primitive is created; setting it only before execution does not cap the threads used.
     omp_set_num_threads(threads_);
-    auto& eng = cpu_engine();
+    auto& eng = onednn_cpu_engine();
     const int o = spec.out_c;
     src_md_ = nhwc_view_desc(spec.in_c, h, w, src_ld);
     dst_md_ = nhwc_view_desc(o, h, w, dst_ld);
@@ -92,7 +94,7 @@ class ConvOnednn final : public ConvKernel {
   std::size_t scratch_bytes() const override { return pd_.scratchpad_desc().get_size(); }
 
   void bind(const TensorView& src, const TensorView& dst, std::byte* scratch) override {
-    auto& eng = cpu_engine();
+    auto& eng = onednn_cpu_engine();
     src_ = memory(src_md_, eng, src.data);
     dst_ = memory(dst_md_, eng, dst.data);
     scratchpad_ = memory(pd_.scratchpad_desc(), eng, scratch_bytes() > 0 ? scratch : nullptr);

@@ -30,23 +30,18 @@
 #include <vector>
 
 #include "kernels/kernels.hpp"
+#include "kernels/onednn/onednn_engine.hpp"
+#include "ldn/core/nn/arena.hpp"
 
 namespace ldn::core::nn::detail {
 namespace {
 
 using dnnl::memory;
 
-dnnl::engine& cpu_engine() {
-  static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
-  return engine;
-}
-
 memory::desc dense_u8_desc(int c, int h, int w) {
   return memory::desc({1, c, h, w}, memory::data_type::u8, memory::format_tag::nhwc);
 }
 
-constexpr std::size_t kAlign = 64;
-std::size_t align_up(std::size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
 
 /// Copies `c` channels of every pixel between two views of the same size, rows split over
 /// the OpenMP threads.
@@ -62,11 +57,11 @@ class QConvOnednn final : public QConvKernel {
  public:
   QConvOnednn(const QConvSpec& spec, int h, int w, int src_ld, int dst_ld, int threads)
       : in_c_(spec.in_c), out_c_(spec.out_c), h_(h), w_(w), src_ld_(src_ld), dst_ld_(dst_ld),
-        threads_(threads), accumulate_(spec.accumulate), stream_(cpu_engine()) {
+        threads_(threads), accumulate_(spec.accumulate), stream_(onednn_cpu_engine()) {
     validate(spec, h, w, src_ld, dst_ld, threads);
     // oneDNN partitions the work for the OpenMP thread count in force at creation.
     omp_set_num_threads(threads_);
-    auto& eng = cpu_engine();
+    auto& eng = onednn_cpu_engine();
     const int o = spec.out_c;
     const float inv = 1.0f / spec.output.scale;
     const memory::desc src_md = dense_u8_desc(spec.in_c, h, w);
@@ -130,9 +125,9 @@ class QConvOnednn final : public QConvKernel {
     // The sources are known only at bind (several, or one channel slice, need the copy):
     // the dense source buffer is always reserved.
     copy_dst_ = dst_ld != spec.out_c;
-    pad_bytes_ = align_up(pd_.scratchpad_desc().get_size());
-    src_buf_bytes_ = align_up(pixels * spec.in_c);
-    dst_buf_bytes_ = copy_dst_ ? align_up(pixels * o) : 0;
+    pad_bytes_ = arena_align_up(pd_.scratchpad_desc().get_size());
+    src_buf_bytes_ = arena_align_up(pixels * spec.in_c);
+    dst_buf_bytes_ = copy_dst_ ? arena_align_up(pixels * o) : 0;
 
     std::vector<std::int8_t> user(spec.weight.begin(), spec.weight.end());
     memory user_w({{o, spec.in_c, spec.kh, spec.kw}, memory::data_type::s8, memory::format_tag::oihw},
@@ -153,7 +148,7 @@ class QConvOnednn final : public QConvKernel {
     if (dst.c != out_c_ || dst.h != h_ || dst.w != w_ || dst.ld != dst_ld_ || dst.data == nullptr)
       throw std::invalid_argument("onednn qconv: tensor views do not match the layer");
     if (scratch == nullptr) throw std::invalid_argument("onednn qconv: scratch needed");
-    auto& eng = cpu_engine();
+    auto& eng = onednn_cpu_engine();
     sources_ = static_cast<int>(sources.size());
     std::copy(sources.begin(), sources.end(), src_views_);
     copy_src_ = sources_ > 1 || sources[0].ld != in_c_;

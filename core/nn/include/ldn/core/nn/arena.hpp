@@ -18,6 +18,10 @@ namespace ldn::core::nn {
 inline constexpr std::size_t kArenaAlignment = 64;
 /// Slack after every buffer so vector kernels may over-read a little.
 inline constexpr std::size_t kArenaOverread = 64;
+/// `bytes` rounded up to kArenaAlignment (for scratch laid out by hand inside a buffer).
+[[nodiscard]] constexpr std::size_t arena_align_up(std::size_t bytes) noexcept {
+  return (bytes + kArenaAlignment - 1) / kArenaAlignment * kArenaAlignment;
+}
 
 class ArenaPlanner {
  public:
