@@ -157,8 +157,8 @@ int main(int argc, char** argv) {
   double total_macs = 0;
   const int extra = slices ? 32 : 0;
   for (const Layer& l : layers) {
-    kernels.push_back(make_onednn_qconv(random_spec(l, bn_negative, rng), l.h, l.w, l.in_c + extra,
-                                        l.out_c + extra, threads));
+    kernels.push_back(
+        make_onednn_qconv(random_spec(l, bn_negative, rng), l.h, l.w, l.out_c + extra, threads));
     src_bytes = std::max(src_bytes, static_cast<std::size_t>(l.h) * l.w * (l.in_c + extra));
     dst_bytes = std::max(dst_bytes, static_cast<std::size_t>(l.h) * l.w * (l.out_c + extra));
     scratch_bytes = std::max(scratch_bytes, kernels.back()->scratch_bytes());

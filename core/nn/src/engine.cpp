@@ -205,7 +205,7 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
 std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& spec, int h, int w,
                                         const QTensorView& dst) {
   if (e.config.backend == Backend::kOnednn)
-    return detail::make_onednn_qconv(spec, h, w, spec.in_c, dst.ld, e.config.threads);
+    return detail::make_onednn_qconv(spec, h, w, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
     return detail::make_vnni_qconv(spec, h, w, *e.pool);
   return detail::make_ref_qconv(spec, h, w, *e.pool);

@@ -311,7 +311,7 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   std::vector<std::unique_ptr<d::QConvKernel>> kernels;
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
   if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
-  kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 192, 64, 2));
+  kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
   for (auto& kernel : kernels) {
     auto got = c.dst;
     nn::Arena scratch(kernel->scratch_bytes() + 64);

@@ -102,7 +102,7 @@ void check(const Shape& sh, const Variant& v, int h, int w, int threads, std::ui
   const QTensorView got_view = QTensorView{got.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
   const QTensorView want_view = QTensorView{want.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
 
-  auto kernel = make_onednn_qconv(spec, h, w, src_ld, dst_ld, threads);
+  auto kernel = make_onednn_qconv(spec, h, w, dst_ld, threads);
   std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src_view, got_view, scratch.data());
   kernel->run();
@@ -206,7 +206,7 @@ TEST(NnInt8Onednn, PaddingIsRealZero) {
     std::vector<std::uint8_t> src(static_cast<std::size_t>(h) * w * s.in_c, 136);  // q - zp = 8
     std::vector<std::uint8_t> got(static_cast<std::size_t>(h) * w * s.out_c);
     std::vector<std::uint8_t> want(got.size());
-    auto kernel = make_onednn_qconv(s, h, w, s.in_c, s.out_c, 1);
+    auto kernel = make_onednn_qconv(s, h, w, s.out_c, 1);
     std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
     kernel->bind({src.data(), h, w, s.in_c, s.in_c}, {got.data(), h, w, s.out_c, s.out_c}, scratch.data());
     kernel->run();
@@ -242,7 +242,7 @@ TEST(NnInt8Onednn, NonUniformInputZeroPointThrows) {
   QConvSpec s = random_spec({96, 32, 1, 1, 0}, Variant{}, rng);
   for (int i = 32; i < 96; ++i) s.input_zero_point[i] = 0;  // a concatenation of mixed slices
   try {
-    (void)make_onednn_qconv(s, 6, 20, 96, 32, 1);
+    (void)make_onednn_qconv(s, 6, 20, 32, 1);
     FAIL() << "expected std::runtime_error";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("zero point"), std::string::npos) << e.what();
@@ -252,7 +252,7 @@ TEST(NnInt8Onednn, NonUniformInputZeroPointThrows) {
 TEST(NnInt8Onednn, MismatchedViewsAreRejectedAtBind) {
   std::mt19937 rng(4);
   const QConvSpec s = random_spec({32, 64, 3, 1, 1}, Variant{}, rng);
-  auto kernel = make_onednn_qconv(s, 6, 20, 32, 64, 1);
+  auto kernel = make_onednn_qconv(s, 6, 20, 64, 1);
   std::vector<std::uint8_t> src(6 * 20 * 48), dst(6 * 20 * 64);
   std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
   EXPECT_THROW(kernel->bind({src.data(), 6, 20, 16, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()),

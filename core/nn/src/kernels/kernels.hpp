@@ -147,8 +147,8 @@ void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w,
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN
 /// runs only dense single tensors fast, so several sources or channel slices are copied into
 /// a dense buffer in scratch first.
-std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int src_ld,
-                                               int dst_ld, int threads);
+std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int dst_ld,
+                                               int threads);
 
 /// Weights of the kNN block, transposed at start-up so the 32 outputs are contiguous.
 struct KnnWeights {

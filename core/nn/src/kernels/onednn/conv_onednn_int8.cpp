@@ -55,10 +55,10 @@ void copy_channels(const std::uint8_t* from, int from_ld, std::uint8_t* to, int 
 
 class QConvOnednn final : public QConvKernel {
  public:
-  QConvOnednn(const QConvSpec& spec, int h, int w, int src_ld, int dst_ld, int threads)
-      : in_c_(spec.in_c), out_c_(spec.out_c), h_(h), w_(w), src_ld_(src_ld), dst_ld_(dst_ld),
+  QConvOnednn(const QConvSpec& spec, int h, int w, int dst_ld, int threads)
+      : in_c_(spec.in_c), out_c_(spec.out_c), h_(h), w_(w), dst_ld_(dst_ld),
         threads_(threads), accumulate_(spec.accumulate), stream_(onednn_cpu_engine()) {
-    validate(spec, h, w, src_ld, dst_ld, threads);
+    validate(spec, h, w, dst_ld, threads);
     // oneDNN partitions the work for the OpenMP thread count in force at creation.
     omp_set_num_threads(threads_);
     auto& eng = onednn_cpu_engine();
@@ -197,10 +197,10 @@ class QConvOnednn final : public QConvKernel {
   const char* implementation() const noexcept override { return impl_.c_str(); }
 
  private:
-  static void validate(const QConvSpec& s, int h, int w, int src_ld, int dst_ld, int threads) {
+  static void validate(const QConvSpec& s, int h, int w, int dst_ld, int threads) {
     const std::size_t taps = static_cast<std::size_t>(s.kh) * s.kw;
     if (s.in_c <= 0 || s.out_c <= 0 || s.kh <= 0 || s.kw <= 0 || s.dilation <= 0 || s.pad < 0 ||
-        h <= 0 || w <= 0 || src_ld < s.in_c || dst_ld < s.out_c || threads <= 0 ||
+        h <= 0 || w <= 0 || dst_ld < s.out_c || threads <= 0 ||
         s.weight.size() != static_cast<std::size_t>(s.out_c) * s.in_c * taps ||
         static_cast<int>(s.weight_scale.size()) != s.out_c ||
         static_cast<int>(s.bias.size()) != s.out_c ||
@@ -229,7 +229,7 @@ class QConvOnednn final : public QConvKernel {
       throw std::invalid_argument("onednn qconv: invalid activation quantization");
   }
 
-  int in_c_, out_c_, h_, w_, src_ld_, dst_ld_, threads_;
+  int in_c_, out_c_, h_, w_, dst_ld_, threads_;
   bool accumulate_;
   bool copy_src_ = false, copy_dst_ = false;
   std::size_t pad_bytes_ = 0, src_buf_bytes_ = 0, dst_buf_bytes_ = 0;
@@ -252,9 +252,9 @@ class QConvOnednn final : public QConvKernel {
 
 }  // namespace
 
-std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int src_ld,
-                                               int dst_ld, int threads) {
-  return std::make_unique<QConvOnednn>(spec, h, w, src_ld, dst_ld, threads);
+std::unique_ptr<QConvKernel> make_onednn_qconv(const QConvSpec& spec, int h, int w, int dst_ld,
+                                               int threads) {
+  return std::make_unique<QConvOnednn>(spec, h, w, dst_ld, threads);
 }
 
 }  // namespace ldn::core::nn::detail
