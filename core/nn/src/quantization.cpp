@@ -87,11 +87,6 @@ float mse_scale(const std::vector<float>& sample, float full_scale, int zero_poi
 
 }  // namespace
 
-std::size_t Calibrator::frames_seen(std::string_view name) const {
-  const auto it = ranges_.find(name);
-  return it == ranges_.end() ? 0 : it->second.tensors;
-}
-
 std::map<std::string, ActivationQuant> Calibrator::result() const {
   std::map<std::string, ActivationQuant> out;
   for (const auto& name : quantized_activations()) {

@@ -56,7 +56,6 @@ class Calibrator {
   explicit Calibrator(CalibrationMethod method = CalibrationMethod::kMse) : method_(method) {}
   /// Adds the values of one activation tensor (HWC, `ld` floats between pixels).
   void observe(std::string_view name, const float* data, int h, int w, int c, int ld);
-  [[nodiscard]] std::size_t frames_seen(std::string_view name) const;
   /// Scales and zero points for every quantized activation. Zero point 0 when a tensor was
   /// never negative, else 128; the slices of one concatenation share the zero point (so a
   /// library kernel with a per-tensor source zero point can run it). Throws
