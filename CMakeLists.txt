@@ -12,7 +12,12 @@ endif()
 
 option(LDN_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(LDN_BUILD_BENCH "Build the Google Benchmark programs" ON)
-option(LDN_NATIVE "Tune for the build machine (-march=native)" ON)
+# Everything is compiled for the baseline ISA of the target, so the binary runs on any CPU of
+# its architecture; the per-ISA kernels (core/nn/src/kernels/<isa>/) carry their own target
+# attributes and are picked at run time (core/nn/include/ldn/core/nn/isa.hpp). LDN_NATIVE
+# tunes every file for the build machine instead: such a binary may die with SIGILL on
+# another CPU, so it is for local experiments only.
+option(LDN_NATIVE "Tune every file for the build machine (-march=native; not portable)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(LDN_NATIVE)
@@ -48,3 +53,5 @@ if(LDN_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+include(cmake/Install.cmake)

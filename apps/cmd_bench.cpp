@@ -136,6 +136,8 @@ void run_bench(const BenchArgs& a) {
   report["backend"] = core::nn::to_string(cfg.backend);
   report["precision"] = core::nn::to_string(cfg.precision);
   report["threads"] = a.threads;
+  report["isa"] = core::nn::to_string(engine->kernel_isa());
+  report["cpu_isa"] = core::nn::to_string(core::nn::cpu_isa());
   report["size"] = a.size;
   report["weights"] = a.random_weights ? "random" : a.model;
   report["runs"] = a.runs;
@@ -150,8 +152,9 @@ void run_bench(const BenchArgs& a) {
     std::cout << report.dump() << "\n";
     return;
   }
-  std::printf("4DenoiseNet %s, backend %s, %s, %d thread(s), %d runs after %d warm-up\n",
+  std::printf("4DenoiseNet %s, backend %s, %s, kernels %s (CPU: %s), %d thread(s), %d runs after %d warm-up\n",
               a.size.c_str(), report["backend"].get<std::string>().c_str(), a.precision.c_str(),
+              report["isa"].get<std::string>().c_str(), report["cpu_isa"].get<std::string>().c_str(),
               a.threads, a.runs, a.warmup);
   std::printf("  forward: median %.1f ms, min %.1f ms, max %.1f ms\n", report["ms_median"].get<double>(),
               report["ms_min"].get<double>(), report["ms_max"].get<double>());

@@ -2,12 +2,27 @@
 
 #include <cstdio>
 #include <exception>
+#include <stdexcept>
+#include <string>
 
 #include "commands.hpp"
+#include "ldn/core/nn/isa.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"lidar-denoise: real-time LiDAR snow filter (4DenoiseNet)"};
   app.require_subcommand(1);
+  std::string isa;
+  app.add_option("--isa", isa,
+                 "Highest instruction set the network kernels may use (" + ldn::core::nn::isa_names() +
+                     "); default: the best this CPU has, or LDN_ISA")
+      ->check([](const std::string& name) {
+        return ldn::core::nn::isa_from_name(name) ? std::string() : "not one of: " + ldn::core::nn::isa_names();
+      });
+  // Applied before any subcommand runs: engines pick their kernels when they are created.
+  app.parse_complete_callback([&isa] {
+    if (const auto env_error = ldn::core::nn::isa_environment_error()) throw std::invalid_argument(*env_error);
+    if (!isa.empty()) ldn::core::nn::set_isa_limit(*ldn::core::nn::isa_from_name(isa));
+  });
   ldn::apps::add_info_command(app);
   ldn::apps::add_decode_command(app);
   ldn::apps::add_bench_command(app);

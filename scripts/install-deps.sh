@@ -13,6 +13,7 @@ packages=(
   cyclonedds-dev cyclonedds-tools
   libssl-dev  # MD5 for the Ouster digest tests (ouster-sdk hashes decoded fields)
   python3 python3-numpy
+  qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test)
 )
 # Training and golden-tensor regeneration only: LIDAR_DENOISE_WITH_TORCH=1 adds torch.
 if [[ "${LIDAR_DENOISE_WITH_TORCH:-0}" == "1" ]]; then

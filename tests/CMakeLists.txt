@@ -20,3 +20,9 @@ add_subdirectory(drivers)
 add_subdirectory(sim)
 add_subdirectory(rt)
 add_subdirectory(apps)
+
+# The installed tree on its own (cmake/Install.cmake): binary, models, configs, service unit,
+# CMake package. Needs the whole build, so it runs after everything else is built.
+add_test(NAME Packaging.InstalledTreeRunsTheBundledCapture
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/install_and_run.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(Packaging.InstalledTreeRunsTheBundledCapture PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)

@@ -53,10 +53,25 @@ EMPTY, NON_SNOW, SNOW = 0, 1, 2
 
 # ---- data --------------------------------------------------------------------------------
 
+# SemanticKITTI classes whose loss a thin-structure weight multiplies: a few points wide,
+# alone against the sky, exactly what a filter that learned "sparse = snow" deletes.
+THIN_CLASSES = (11, 15, 30, 31, 32, 80, 81, 252, 253, 254, 255, 256, 257, 258, 259)
+
+
+@dataclass
+class Projection:
+    """The spherical projection of one source: rows, columns and vertical field of view."""
+    height: int = model_lib.DEFAULT_HEIGHT
+    width: int = model_lib.DEFAULT_WIDTH
+    fov_up_deg: float = model_lib.FOV_UP_DEG
+    fov_down_deg: float = model_lib.FOV_DOWN_DEG
+
+
 @dataclass
 class Scan:
     points: np.ndarray  # [N, 3] float32
     snow: np.ndarray    # [N] bool
+    thin: Optional[np.ndarray] = None  # [N] bool: non-snow point of a thin-structure class
 
 
 @dataclass
@@ -65,6 +80,11 @@ class Sequence_:
     scans: List[Scan]
     static: bool        # recorded almost standing still: add ego motion between the scans
     range_jitter_m: float
+    projection: Projection = None
+
+    def __post_init__(self):
+        if self.projection is None:
+            self.projection = Projection()
 
 
 def _frame_files(seq_dir: str, layout: str) -> List[Tuple[int, str, str]]:
@@ -86,9 +106,11 @@ def find_sequences(root: str) -> List[str]:
 
 
 def load_sequence(seq_dir: str, frames: Optional[Tuple[int, int]] = None, static: bool = False,
-                  range_jitter_m: float = 0.0) -> Sequence_:
+                  range_jitter_m: float = 0.0, projection_: Optional[Projection] = None,
+                  snow_label: Optional[int] = None) -> Sequence_:
     layout = "semantickitti" if os.path.isdir(os.path.join(seq_dir, "velodyne")) else "snowykitti"
-    snow_label = 110 if layout == "semantickitti" else 1
+    if snow_label is None:
+        snow_label = 110 if layout == "semantickitti" else 1
     scans = []
     for index, bin_path, label_path in _frame_files(seq_dir, layout):
         if frames is not None and not (frames[0] <= index <= frames[1]):
@@ -102,10 +124,13 @@ def load_sequence(seq_dir: str, frames: Optional[Tuple[int, int]] = None, static
             raise SystemExit(f"train.py: {label_path}: {labels.size} labels for {raw.shape[0]} points")
         keep = ~np.all(raw == -1.0, axis=1) & np.isfinite(raw[:, :3]).all(axis=1)
         keep &= np.linalg.norm(raw[:, :3], axis=1) > 0
-        scans.append(Scan(raw[keep, :3].copy(), (labels[keep] & 0xFFFF) == snow_label))
+        cls = labels[keep] & 0xFFFF
+        snow = cls == snow_label
+        thin = np.isin(cls, THIN_CLASSES) & ~snow if layout == "semantickitti" else None
+        scans.append(Scan(raw[keep, :3].copy(), snow, thin))
     if len(scans) < 2:
         raise SystemExit(f"train.py: {seq_dir}: need at least two consecutive frames, found {len(scans)}")
-    return Sequence_(seq_dir, scans, static, range_jitter_m)
+    return Sequence_(seq_dir, scans, static, range_jitter_m, projection_)
 
 
 def jitter_range(points: np.ndarray, jitter_m: float, rng: np.random.Generator) -> np.ndarray:
@@ -125,9 +150,11 @@ def rigid(points: np.ndarray, yaw: float, t: Sequence[float], flip_x: bool) -> n
     return out.astype(np.float32)
 
 
-def to_image(points: np.ndarray, snow: np.ndarray, height: int, width: int):
-    """Network input [4, H, W] and per-pixel class [H, W] (label of the point that won the pixel)."""
-    proj = projection.project(points, height, width, model_lib.FOV_UP_DEG, model_lib.FOV_DOWN_DEG)
+def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: Optional[np.ndarray] = None):
+    """Network input [4, H, W], per-pixel class [H, W] (label of the point that won the pixel)
+    and per-pixel thin-structure mask [H, W] (bool)."""
+    height, width = geometry.height, geometry.width
+    proj = projection.project(points, height, width, geometry.fov_up_deg, geometry.fov_down_deg)
     target = np.zeros((height, width), dtype=np.int64)
     target[proj["mask"]] = NON_SNOW
     # The nearest point wins a pixel; its label must be the one scored.
@@ -138,14 +165,19 @@ def to_image(points: np.ndarray, snow: np.ndarray, height: int, width: int):
     won = np.abs(proj["range"][r_o, c_o] - d) < 1e-6
     snow_pix = won & snow[ok]
     target[r_o[snow_pix], c_o[snow_pix]] = SNOW
+    thin_map = np.zeros((height, width), dtype=bool)
+    if thin is not None:
+        thin_pix = won & thin[ok]
+        thin_map[r_o[thin_pix], c_o[thin_pix]] = True
     x = model_lib.normalise(*(torch.from_numpy(proj[k]) for k in ("range", "x", "y", "z")))
-    return x, torch.from_numpy(target)
+    return x, torch.from_numpy(target), torch.from_numpy(thin_map)
 
 
-def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool, height: int, width: int):
+def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
     cur, pre = seq.scans[i], seq.scans[i - 1]
     cur_pts, pre_pts = cur.points, pre.points
     cur_snow, pre_snow = cur.snow, pre.snow
+    cur_thin = cur.thin
     if seq.range_jitter_m > 0:
         cur_pts = jitter_range(cur_pts, seq.range_jitter_m, rng)
         pre_pts = jitter_range(pre_pts, seq.range_jitter_m, rng)
@@ -155,6 +187,7 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool, h
             k1 = rng.random(len(cur_pts)) >= frac
             k0 = rng.random(len(pre_pts)) >= frac
             cur_pts, cur_snow, pre_pts, pre_snow = cur_pts[k1], cur_snow[k1], pre_pts[k0], pre_snow[k0]
+            cur_thin = cur_thin[k1] if cur_thin is not None else None
         yaw = rng.uniform(-math.pi, math.pi) if rng.random() < 0.5 else 0.0
         t = (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-0.2, 0.2)) if rng.random() < 0.5 else (0, 0, 0)
         flip = rng.random() < 0.5
@@ -165,9 +198,9 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool, h
             step = rng.uniform(0.0, 2.0)
             dyaw = math.radians(rng.uniform(-3.0, 3.0))
             pre_pts = rigid(pre_pts, dyaw, (step, 0.0, 0.0), False)
-    x_cur, y_cur = to_image(cur_pts, cur_snow, height, width)
-    x_pre, _ = to_image(pre_pts, pre_snow, height, width)
-    return x_cur, x_pre, y_cur
+    x_cur, y_cur, thin_cur = to_image(cur_pts, cur_snow, seq.projection, cur_thin)
+    x_pre, _, _ = to_image(pre_pts, pre_snow, seq.projection)
+    return x_cur, x_pre, y_cur, thin_cur
 
 
 # ---- losses ------------------------------------------------------------------------------
@@ -198,8 +231,15 @@ def lovasz_softmax(probs: torch.Tensor, labels: torch.Tensor, classes: Sequence[
     return torch.stack(losses).mean()
 
 
-def loss_fn(logits: torch.Tensor, target: torch.Tensor, class_weights: torch.Tensor) -> torch.Tensor:
-    ce = F.cross_entropy(logits, target, weight=class_weights)
+def loss_fn(logits: torch.Tensor, target: torch.Tensor, class_weights: torch.Tensor,
+            thin: Optional[torch.Tensor] = None, thin_weight: float = 1.0) -> torch.Tensor:
+    """Class-weighted cross-entropy (thin-structure pixels weigh `thin_weight` times their
+    class) + Lovasz-Softmax."""
+    pixel_w = class_weights[target]
+    if thin is not None and thin_weight != 1.0:
+        pixel_w = torch.where(thin, pixel_w * thin_weight, pixel_w)
+    ce_all = F.cross_entropy(logits, target, reduction="none")
+    ce = (ce_all * pixel_w).sum() / pixel_w.sum().clamp_min(1e-12)
     probs = torch.softmax(logits, dim=1).permute(0, 2, 3, 1).reshape(-1, logits.shape[1])
     flat = target.reshape(-1)
     valid = flat != EMPTY
@@ -213,7 +253,7 @@ def snow_iou(model, pairs, threshold: float = 0.5) -> Dict[str, float]:
     tp = fp = fn = nonsnow = 0
     model.eval()
     with torch.no_grad():
-        for x_cur, x_pre, y in pairs:
+        for x_cur, x_pre, y, _ in pairs:
             probs = model(x_cur[None], x_pre[None])[0]
             pred = probs[SNOW] > threshold
             valid = y != EMPTY
@@ -222,7 +262,6 @@ def snow_iou(model, pairs, threshold: float = 0.5) -> Dict[str, float]:
             fp += int((pred & valid & ~truth).sum())
             fn += int((~pred & truth).sum())
             nonsnow += int((valid & ~truth).sum())
-    model.train()
     return {"snow_iou": tp / max(tp + fp + fn, 1), "nonsnow_removed": fp / max(nonsnow, 1)}
 
 
@@ -237,11 +276,11 @@ def lr_at(step: int, total: int, warmup: int, base: float, time_fraction: float 
     return base * (0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * p)))
 
 
-def class_weights(sequences: List[Sequence_], height: int, width: int) -> torch.Tensor:
+def class_weights(sequences: List[Sequence_]) -> torch.Tensor:
     counts = np.zeros(3)
     for seq in sequences:
         for scan in seq.scans[:: max(1, len(seq.scans) // 3)]:
-            _, y = to_image(scan.points, scan.snow, height, width)
+            _, y, _ = to_image(scan.points, scan.snow, seq.projection)
             counts += np.bincount(y.numpy().ravel(), minlength=3)
     freq = counts / counts.sum()
     return torch.tensor(np.sqrt(1.0 / (freq + 0.001)), dtype=torch.float32), freq
@@ -280,6 +319,18 @@ def parse_args(argv=None):
     p.add_argument("--time-budget-min", type=float, default=150.0)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--source", action="append", default=[], metavar="SPEC",
+                   help="a labelled source with its own projection and sampling share: "
+                        "path=DIR[,share=S][,frames=A-B][,height=H][,width=W][,fov_up=U][,fov_down=D]"
+                        "[,jitter=M][,static=0|1][,snow_label=L] (repeatable; SemanticKITTI or SnowyKITTI layout)")
+    p.add_argument("--val-source", action="append", default=[], metavar="SPEC",
+                   help="held-out source, same syntax as --source (share ignored); logged as val:<name>")
+    p.add_argument("--init", default=None, help="weight file to start from (fine-tuning)")
+    p.add_argument("--freeze-bn", action="store_true",
+                   help="keep batch norm as folded in --init (statistics frozen, affine still trained)")
+    p.add_argument("--thin-weight", type=float, default=1.0,
+                   help="loss weight multiplier for non-snow points of thin classes (poles, signs, people, "
+                        "riders, moving objects) in SemanticKITTI-labelled sources")
     p.add_argument("--model-name", default="4denoisenet-hdl64.safetensors")
     p.add_argument("--training-data", default=None, help="description stored in the weight file")
     return p.parse_args(argv)
@@ -288,6 +339,41 @@ def parse_args(argv=None):
 def frame_range(text: str) -> Tuple[int, int]:
     a, b = text.split("-")
     return int(a), int(b)
+
+
+@dataclass
+class Source:
+    name: str
+    sequences: List[Sequence_]
+    share: float
+
+
+def parse_source(spec: str) -> Source:
+    """`path=DIR,share=0.4,height=128,fov_up=15.5,...` -> the sequences under DIR."""
+    fields = {}
+    for part in spec.split(","):
+        key, sep, value = part.partition("=")
+        if not sep or not value:
+            raise SystemExit(f"train.py: --source {spec!r}: '{part}' is not key=value")
+        fields[key.strip()] = value.strip()
+    known = {"path", "share", "frames", "height", "width", "fov_up", "fov_down", "jitter", "static", "snow_label", "name"}
+    unknown = set(fields) - known
+    if unknown or "path" not in fields:
+        raise SystemExit(f"train.py: --source {spec!r}: needs path=, unknown keys {sorted(unknown)}")
+    geometry = Projection(int(fields.get("height", model_lib.DEFAULT_HEIGHT)),
+                          int(fields.get("width", model_lib.DEFAULT_WIDTH)),
+                          float(fields.get("fov_up", model_lib.FOV_UP_DEG)),
+                          float(fields.get("fov_down", model_lib.FOV_DOWN_DEG)))
+    if geometry.height % 2 or geometry.width % 2 or geometry.fov_up_deg <= geometry.fov_down_deg:
+        raise SystemExit(f"train.py: --source {spec!r}: height and width must be even, fov_up > fov_down")
+    frames = frame_range(fields["frames"]) if "frames" in fields else None
+    snow_label = int(fields["snow_label"]) if "snow_label" in fields else None
+    seqs = [load_sequence(d, frames, static=fields.get("static", "0") == "1",
+                          range_jitter_m=float(fields.get("jitter", 0.0)), projection_=geometry,
+                          snow_label=snow_label)
+            for d in find_sequences(fields["path"])]
+    return Source(fields.get("name", os.path.basename(os.path.normpath(fields["path"]))), seqs,
+                  float(fields.get("share", 1.0)))
 
 
 def main(argv=None) -> int:
@@ -302,23 +388,44 @@ def main(argv=None) -> int:
     sims = [load_sequence(s) for root in args.train for s in find_sequences(root)]
     kitti = [load_sequence(args.snowykitti, frame_range(args.snowykitti_frames), static=True,
                            range_jitter_m=0.05)] if args.snowykitti else []
-    if not sims and not kitti:
-        raise SystemExit("train.py: give --train and/or --snowykitti")
+    sources = [parse_source(spec) for spec in args.source]
+    if sims:
+        sources.append(Source("simulated", sims, 1.0 - (args.snowykitti_share if kitti else 0.0)))
+    if kitti:
+        sources.append(Source("snowykitti", kitti, args.snowykitti_share if (sims or sources) else 1.0))
+    sources = [src for src in sources if src.share > 0]
+    if not sources:
+        raise SystemExit("train.py: give --train, --snowykitti and/or --source")
+    if args.batch > 1 and len({(s.projection.height) for src in sources for s in src.sequences}) > 1:
+        raise SystemExit("train.py: --batch > 1 needs every source projected to the same height")
+    if any(s.projection.width < args.crop for src in sources for s in src.sequences):
+        raise SystemExit("train.py: --crop is wider than a source's image")
     vals = [load_sequence(s) for root in args.val for s in find_sequences(root)]
-    print(f"train: {len(sims)} simulated sequences ({sum(len(s.scans) for s in sims)} frames), "
-          f"{sum(len(s.scans) for s in kitti)} SnowyKITTI frames; val: {len(vals)} sequences", flush=True)
+    val_sources = [parse_source(spec) for spec in args.val_source]
+    for src in sources:
+        print(f"train source {src.name}: {len(src.sequences)} sequences, "
+              f"{sum(len(s.scans) for s in src.sequences)} frames, share {src.share:.2f}, "
+              f"projection {src.sequences[0].projection}", flush=True)
+    print(f"val: {len(vals)} simulated sequences, {len(val_sources)} sources", flush=True)
 
     rng = np.random.default_rng(args.seed)
     torch.manual_seed(args.seed)
-    net = model_lib.FourDenoiseNet()
+    net = export_lib.load_model(args.init).train() if args.init else model_lib.FourDenoiseNet()
     lr = args.lr if args.lr is not None else (1e-3 if args.optimizer == "adam" else 1e-2)
     if args.optimizer == "adam":
         opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-4)
     else:
         opt = torch.optim.SGD(net.parameters(), lr=lr, momentum=0.9, weight_decay=1e-4)
-    weights, freq = class_weights(sims + kitti, args.height, args.width)
+    weights, freq = class_weights([s for src in sources for s in src.sequences])
     print(f"class frequencies (empty, non-snow, snow) {np.round(freq, 4).tolist()}, "
           f"weights {np.round(weights.numpy(), 2).tolist()}", flush=True)
+
+    def set_training_mode():
+        net.train()
+        if args.freeze_bn:
+            for m in net.modules():
+                if isinstance(m, torch.nn.BatchNorm2d):
+                    m.eval()
 
     step, elapsed_before, log = 0, 0.0, []
     if os.path.exists(ckpt_path):
@@ -330,14 +437,17 @@ def main(argv=None) -> int:
         torch.set_rng_state(ck["torch_rng"])
         print(f"resumed at step {step} ({elapsed_before / 60:.1f} min trained)", flush=True)
 
-    val_pairs = [make_pair(s, i, rng, False, args.height, args.width) for s in vals for i in range(1, len(s.scans))]
+    val_pairs = [make_pair(s, i, rng, False) for s in vals for i in range(1, len(s.scans))]
     monitor_pairs = {}
     if args.monitor:
         mon = load_sequence(args.monitor, frame_range(args.monitor_frames))
-        monitor_pairs["dev"] = [make_pair(mon, i, rng, False, args.height, args.width) for i in range(1, len(mon.scans))]
+        monitor_pairs["dev"] = [make_pair(mon, i, rng, False) for i in range(1, len(mon.scans))]
         mon.range_jitter_m = 0.01
-        monitor_pairs["dev_jitter"] = [make_pair(mon, i, np.random.default_rng(0), False, args.height, args.width)
+        monitor_pairs["dev_jitter"] = [make_pair(mon, i, np.random.default_rng(0), False)
                                        for i in range(1, len(mon.scans))]
+    for src in val_sources:
+        monitor_pairs["val:" + src.name] = [make_pair(s, i, np.random.default_rng(0), False)
+                                            for s in src.sequences for i in range(1, len(s.scans))]
 
     def evaluate(tag: str):
         rec = {"step": step, "tag": tag, "minutes": round((elapsed_before + time.time() - t0) / 60, 2)}
@@ -345,17 +455,19 @@ def main(argv=None) -> int:
             rec["val"] = snow_iou(net, val_pairs)
         for name, pairs in monitor_pairs.items():
             rec[name] = snow_iou(net, pairs)
+        set_training_mode()
         log.append(rec)
         with open(log_path, "a") as f:
             f.write(json.dumps(rec) + "\n")
         print("eval " + json.dumps(rec), flush=True)
 
-    net.train()
+    set_training_mode()
     t0 = time.time()
     last_ckpt = t0
     budget_s = args.time_budget_min * 60.0
-    sources = [(s, i) for s in sims for i in range(1, len(s.scans))]
-    kitti_sources = [(s, i) for s in kitti for i in range(1, len(s.scans))]
+    pools = [[(s, i) for s in src.sequences for i in range(1, len(s.scans))] for src in sources]
+    shares = np.array([src.share for src in sources], dtype=np.float64)
+    shares /= shares.sum()
     running = None
     while step < args.steps:
         if elapsed_before + time.time() - t0 > budget_s:
@@ -363,17 +475,18 @@ def main(argv=None) -> int:
             break
         for g in opt.param_groups:
             g["lr"] = lr_at(step, args.steps, args.warmup, lr, (elapsed_before + time.time() - t0) / budget_s)
-        xs, ps, ys = [], [], []
+        xs, ps, ys, ts = [], [], [], []
         for _ in range(args.batch):
-            pool = kitti_sources if kitti_sources and (not sources or rng.random() < args.snowykitti_share) else sources
+            pool = pools[int(rng.choice(len(pools), p=shares))]
             seq, i = pool[rng.integers(len(pool))]
-            x_cur, x_pre, y = make_pair(seq, i, rng, True, args.height, args.width)
-            c0 = int(rng.integers(0, args.width - args.crop + 1)) // 2 * 2
+            x_cur, x_pre, y, thin = make_pair(seq, i, rng, True)
+            c0 = int(rng.integers(0, seq.projection.width - args.crop + 1)) // 2 * 2
+            ts.append(thin[:, c0:c0 + args.crop])
             xs.append(x_cur[:, :, c0:c0 + args.crop])
             ps.append(x_pre[:, :, c0:c0 + args.crop])
             ys.append(y[:, c0:c0 + args.crop])
         logits = net.forward_logits(torch.stack(xs), torch.stack(ps))
-        loss = loss_fn(logits, torch.stack(ys), weights)
+        loss = loss_fn(logits, torch.stack(ys), weights, torch.stack(ts), args.thin_weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -395,8 +508,9 @@ def main(argv=None) -> int:
     save_checkpoint(ckpt_path, net, opt, step, rng, elapsed_before + time.time() - t0, log)
     net.eval()
     description = args.training_data or (
-        f"simulated: {', '.join(args.train)}; SnowyKITTI {args.snowykitti} frames {args.snowykitti_frames}"
-        f" (+-5 cm range jitter); {step} steps, batch {args.batch}, crop {args.crop}, seed {args.seed}")
+        f"sources: {'; '.join(args.source + args.train)}; SnowyKITTI {args.snowykitti} frames "
+        f"{args.snowykitti_frames} (+-5 cm range jitter); init {args.init}; thin weight {args.thin_weight}; "
+        f"{step} steps, batch {args.batch}, crop {args.crop}, seed {args.seed}")
     model_path = os.path.join(args.out, args.model_name)
     export_lib.export_model(net, model_path, training_data=description,
                             extra={"training_steps": str(step), "training_minutes":

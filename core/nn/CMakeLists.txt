@@ -32,6 +32,7 @@ add_library(ldn_nn
   src/kernels/ref/qconv_ref.cpp
   src/kernels/avx512/qconv_vnni.cpp
   src/quantization.cpp
+  src/returns.cpp
 )
 target_include_directories(ldn_nn
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "ldn/core/nn/returns.hpp"
 #include "ldn/rt/factory.hpp"
 
 namespace ldn::rt {
@@ -62,8 +63,11 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
       out.snow_prob[p] = 0.0f;
       continue;
     }
-    // Without a result (geometry mismatch) the frame passes through unfiltered.
-    const float prob = p < layer0 && p < snow.size() ? snow[p] : 0.0f;
+    // Without a result (geometry mismatch) the frame passes through unfiltered. Every layer
+    // is decided: a second return by the rule of returns.hpp.
+    const float prob = ran ? core::nn::return_snow_probability(
+                                 in, snow, static_cast<std::uint32_t>(p / layer0), p % layer0)
+                           : 0.0f;
     const bool keep = prob < threshold;
     out.keep[p] = keep ? 1 : 0;
     out.snow_prob[p] = prob;

@@ -18,6 +18,10 @@ namespace ldn::rt {
 namespace {
 
 using namespace std::chrono_literals;
+// Liveness bound of a whole replay, not a speed check: every frame goes through the network
+// (overload: block), and a CPU without AVX-512 runs it on the portable kernels, several times
+// slower, on a machine that may be running other tests at the same time.
+constexpr auto kPipelineDeadline = 240s;  // under ctest's 300 s per test
 
 /// Wraps a filter and keeps a copy of what it kept (x, y, z of every pixel, NaN where not kept)
 /// and the frame stamp, for every frame it sees. Its storage is allocated and touched before
@@ -119,7 +123,7 @@ void replay_and_check(const std::string& sensor_yaml, const std::filesystem::pat
   ASSERT_TRUE(geometry.has_value());
   pipeline.prepare(*geometry);
   pipeline.start();
-  ASSERT_TRUE(pipeline.wait(60s));
+  ASSERT_TRUE(pipeline.wait(kPipelineDeadline));
   pipeline.join();
   const PipelineSnapshot s = pipeline.snapshot();
   ASSERT_TRUE(pipeline.error().empty()) << pipeline.error();
@@ -272,7 +276,7 @@ TEST(RtEndToEnd, LoopedOusterReplayDecodesEveryPass) {
   pc.overload = OverloadPolicy::kBlock;
   Pipeline pipeline(pc, std::move(parts));
   pipeline.start();
-  ASSERT_TRUE(pipeline.wait(60s));
+  ASSERT_TRUE(pipeline.wait(kPipelineDeadline));
   pipeline.join();
   const PipelineSnapshot s = pipeline.snapshot();
   ASSERT_TRUE(pipeline.error().empty()) << pipeline.error();

@@ -17,6 +17,7 @@
 #include "kernels/kernels.hpp"
 #include "kernels/knn.hpp"
 #include "ldn/core/nn/arena.hpp"
+#include "ldn/core/nn/returns.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
 namespace ldn::core::nn {
@@ -666,21 +667,23 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   const float* xs = image.x_m.data();
   const float* ys = image.y_m.data();
   const float* zs = image.z_m.data();
+  const std::size_t plane = image.geometry().pixels_per_layer();
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (std::size_t p = static_cast<std::size_t>(begin) * W; p < static_cast<std::size_t>(end) * W; ++p) {
       float* d = dst.data + p * 4;
-      const float range = r[p];
-      // Non-finite coordinates count as "no return": the kNN selection needs finite keys.
-      if (!(range > 0.0f) || !std::isfinite(range) || !std::isfinite(xs[p]) ||
-          !std::isfinite(ys[p]) || !std::isfinite(zs[p])) {
+      // The network sees each pixel's nearest return (returns.hpp). Non-finite coordinates
+      // count as "no return": the kNN selection needs finite keys.
+      const int layer = nearest_return_layer(image, p);
+      if (layer < 0) {
         d[0] = d[1] = d[2] = d[3] = 0.0f;
         continue;
       }
+      const std::size_t i = static_cast<std::size_t>(layer) * plane + p;
       // A true division, as the reference: the kNN selection compares these exact values.
-      d[0] = (range - n.mean[0]) / n.std[0];
-      d[1] = (xs[p] - n.mean[1]) / n.std[1];
-      d[2] = (ys[p] - n.mean[2]) / n.std[2];
-      d[3] = (zs[p] - n.mean[3]) / n.std[3];
+      d[0] = (r[i] - n.mean[0]) / n.std[0];
+      d[1] = (xs[i] - n.mean[1]) / n.std[1];
+      d[2] = (ys[i] - n.mean[2]) / n.std[2];
+      d[3] = (zs[i] - n.mean[3]) / n.std[3];
     }
   });
 }
@@ -950,9 +953,11 @@ bool Engine::clean(const RangeImage& in, RangeImage& out) const noexcept {
   out.info = in.info;
   const auto snow = snow_probability();
   const float threshold = impl_->config.snow_threshold;
-  for (std::size_t p = 0; p < snow.size(); ++p) {
-    if (snow[p] > threshold && in.range_m[p] > 0.0f) {
-      out.set_pixel(p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, ReturnType::kNone, 0);
+  const std::size_t plane = snow.size();
+  for (std::uint32_t layer = 0; layer < in.layers(); ++layer) {
+    for (std::size_t p = 0; p < plane; ++p) {
+      if (return_snow_probability(in, snow, layer, p) > threshold)
+        out.set_pixel(layer * plane + p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, ReturnType::kNone, 0);
     }
   }
   return true;
@@ -1021,6 +1026,21 @@ std::vector<std::string> Engine::conv_implementations() const {
        {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
     for (const auto& step : block->steps) out.push_back(step.name + ": " + step.conv->implementation());
   return out;
+}
+
+Isa Engine::kernel_isa() const noexcept {
+  // The kNN block runs the AVX-512 kernel whenever the selected ISA allows it.
+  Isa best = detail::avx512_available() ? Isa::kAvx512 : Isa::kPortable;
+  auto raise = [&best](Isa isa) {
+    if (static_cast<std::uint8_t>(isa) > static_cast<std::uint8_t>(best)) best = isa;
+  };
+  for (const ConvLayers* block : {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
+    for (const auto& step : block->steps)
+      if (step.conv) raise(step.conv->isa());
+  for (const QConvLayers* block :
+       {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
+    for (const auto& step : block->steps) raise(step.conv->isa());
+  return best;
 }
 
 }  // namespace ldn::core::nn

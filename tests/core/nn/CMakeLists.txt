@@ -1,6 +1,6 @@
 # 4DenoiseNet engine tests. Suites: NnWeights, NnArena, NnKernels, NnEngine, NnParity (golden
 # files), NnZeroAlloc (counts heap allocations of the steady-state forward pass), NnInt8* (int8
-# kernels, calibration and engine).
+# kernels, calibration and engine), NnIsa (run-time choice of the kernels' instruction set), NnReturns (dual-return decisions).
 ldn_add_gtest(test_nn ALLOC_COUNTER
   SOURCES
     test_nn_weights.cpp
@@ -11,6 +11,8 @@ ldn_add_gtest(test_nn ALLOC_COUNTER
     test_nn_zero_alloc.cpp
     test_nn_int8.cpp
     test_nn_int8_onednn.cpp
+    test_nn_isa.cpp
+    test_nn_returns.cpp
   LIBS ldn_nn)
 # Kernel tests call the internal kernel interface directly.
 target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)
@@ -21,3 +23,11 @@ add_test(NAME NnParity.GoldenFilesRegenerateFromTorchReference
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regenerate_golden.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(NnParity.GoldenFilesRegenerateFromTorchReference
   PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# The portable build on a CPU without AVX-512: bench and the small-grid parity under qemu-user's
+# Haswell model (AVX2 only). A -march=native build cannot pass it, so it is not registered there.
+if(NOT LDN_NATIVE)
+  add_test(NAME NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_on_avx2_only_cpu.sh $<TARGET_FILE:lidar-denoise> $<TARGET_FILE:test_nn>)
+  set_tests_properties(NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()

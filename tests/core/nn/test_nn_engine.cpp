@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/isa.hpp"
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/core/nn/synthetic.hpp"
 #include "ldn/core/nn/weights.hpp"
@@ -139,9 +140,15 @@ TEST(NnEngine, OnednnUsesJitConvolutions) {
   auto c = config(16, 64);
   c.backend = nn::Backend::kOnednn;
   auto engine = nn::Engine::create(weights(), c);
+  // oneDNN 2.6 has no AVX2 JIT 1x1 kernel for conv5's post-op chain (LeakyReLU, two binary
+  // BatchNorm ops, then the residual sum): on CPUs without AVX-512 those layers run its
+  // reference kernel. Every other layer must be JIT on every CPU.
+  const bool avx512 = static_cast<int>(nn::cpu_isa()) >= static_cast<int>(nn::Isa::kAvx512);
   for (const auto& impl : engine->conv_implementations()) {
     RecordProperty("conv", impl);
     std::printf("%s\n", impl.c_str());
+    const bool residual_sum_layer = impl.find(".conv5:") != std::string::npos;
+    if (!avx512 && residual_sum_layer) continue;
     EXPECT_EQ(impl.find("ref"), std::string::npos) << impl;
   }
 }

@@ -311,7 +311,8 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   std::vector<std::unique_ptr<d::QConvKernel>> kernels;
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
   if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
-  kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
+  // oneDNN without VNNI saturates its AVX2 pair sums (see test_nn_int8_onednn.cpp).
+  if (nn::cpu_isa() == nn::Isa::kAvx512Vnni) kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
   for (auto& kernel : kernels) {
     auto got = c.dst;
     nn::Arena scratch(kernel->scratch_bytes() + 64);

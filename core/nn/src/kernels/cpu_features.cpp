@@ -1,28 +1,105 @@
-// Which per-ISA kernels this CPU can run. Compiled without any target options, so it runs on
+// Which per-ISA kernels this CPU can run, and the limit tests and benchmarks put on them.
+// Compiled for the baseline ISA like everything outside the per-ISA kernel files, so it runs on
 // every CPU the build supports.
 
-#include "kernels/kernels.hpp"
+#include <atomic>
+#include <cstdlib>
+#include <string>
 
-namespace ldn::core::nn::detail {
+#include "kernels/kernels.hpp"
+#include "ldn/core/nn/isa.hpp"
+
+namespace ldn::core::nn {
+namespace {
+
+constexpr Isa kAllIsas[] = {Isa::kPortable, Isa::kAvx2, Isa::kAvx512, Isa::kAvx512Vnni};
+constexpr Isa kHighestIsa = Isa::kAvx512Vnni;
+
+Isa detect_cpu_isa() noexcept {
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  const bool avx512 = avx2 && __builtin_cpu_supports("avx512f");
+  const bool vnni = avx512 && __builtin_cpu_supports("avx512bw") &&
+                    __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni");
+  if (vnni) return Isa::kAvx512Vnni;
+  if (avx512) return Isa::kAvx512;
+  if (avx2) return Isa::kAvx2;
+#endif
+  return Isa::kPortable;
+}
+
+// The environment's limit, read once: the limit is a property of the process, like its CPU.
+std::optional<Isa> environment_limit() noexcept {
+  static const std::optional<Isa> limit = [] {
+    const char* text = std::getenv("LDN_ISA");
+    return text ? isa_from_name(text) : std::nullopt;
+  }();
+  return limit;
+}
+
+// -1: no explicit limit (fall back to the environment's).
+std::atomic<int> explicit_limit{-1};
+
+}  // namespace
+
+const char* to_string(Isa isa) noexcept {
+  switch (isa) {
+    case Isa::kPortable: return "portable";
+    case Isa::kAvx2: return "avx2";
+    case Isa::kAvx512: return "avx512";
+    case Isa::kAvx512Vnni: return "avx512-vnni";
+  }
+  return "?";
+}
+
+std::optional<Isa> isa_from_name(std::string_view name) noexcept {
+  for (const Isa isa : kAllIsas)
+    if (name == to_string(isa)) return isa;
+  return std::nullopt;
+}
+
+std::string isa_names() {
+  std::string names;
+  for (const Isa isa : kAllIsas) names += (names.empty() ? "" : ", ") + std::string(to_string(isa));
+  return names;
+}
+
+Isa cpu_isa() noexcept {
+  static const Isa isa = detect_cpu_isa();
+  return isa;
+}
+
+Isa isa_limit() noexcept {
+  const int limit = explicit_limit.load(std::memory_order_relaxed);
+  if (limit >= 0) return static_cast<Isa>(limit);
+  return environment_limit().value_or(kHighestIsa);
+}
+
+Isa selected_isa() noexcept {
+  const Isa cpu = cpu_isa(), limit = isa_limit();
+  return static_cast<std::uint8_t>(cpu) < static_cast<std::uint8_t>(limit) ? cpu : limit;
+}
+
+void set_isa_limit(Isa limit) noexcept {
+  explicit_limit.store(static_cast<int>(limit), std::memory_order_relaxed);
+}
+
+std::optional<std::string> isa_environment_error() {
+  const char* text = std::getenv("LDN_ISA");
+  if (text == nullptr || isa_from_name(text)) return std::nullopt;
+  std::string shown(text);
+  if (shown.size() > 40) shown = shown.substr(0, 40) + "...";
+  return "LDN_ISA='" + shown + "' is not an instruction set (one of: " + isa_names() + ")";
+}
+
+namespace detail {
 
 bool avx512_available() noexcept {
-#if defined(__x86_64__) && defined(__GNUC__)
-  static const bool available = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma");
-  return available;
-#else
-  return false;
-#endif
+  return static_cast<std::uint8_t>(selected_isa()) >= static_cast<std::uint8_t>(Isa::kAvx512);
 }
 
-bool vnni_available() noexcept {
-#if defined(__x86_64__) && defined(__GNUC__)
-  static const bool available = avx512_available() && __builtin_cpu_supports("avx512bw") &&
-                                __builtin_cpu_supports("avx512vl") &&
-                                __builtin_cpu_supports("avx512vnni");
-  return available;
-#else
-  return false;
-#endif
-}
+bool vnni_available() noexcept { return selected_isa() == Isa::kAvx512Vnni; }
 
-}  // namespace ldn::core::nn::detail
+}  // namespace detail
+}  // namespace ldn::core::nn

@@ -11,6 +11,7 @@
 #include <span>
 #include <vector>
 
+#include "ldn/core/nn/isa.hpp"
 #include "ldn/core/nn/quantization.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
@@ -58,6 +59,9 @@ class ConvKernel {
   virtual void run() noexcept = 0;
   /// Implementation name (for logs and tests).
   [[nodiscard]] virtual const char* implementation() const noexcept = 0;
+  /// Instruction set of the project's own code in run(); library kernels (oneDNN, which
+  /// dispatches on its own) report kPortable.
+  [[nodiscard]] virtual Isa isa() const noexcept { return Isa::kPortable; }
 };
 
 /// Portable implementation (im2col per row chunk + Eigen GEMM), split by rows over `pool`.
@@ -66,8 +70,9 @@ std::unique_ptr<ConvKernel> make_ref_conv(const ConvSpec& spec, int h, int w, Th
 /// `pool`; call only when avx512_available(). No scratch, no allocation in run().
 std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 
-/// CPU features the per-ISA kernels need (cpu_features.cpp), checked once, thread-safe. In a
-/// build without a kernel its make_* function returns the portable one instead.
+/// Whether the per-ISA kernels may run: the CPU has their instructions (checked once) and the
+/// ISA limit (isa.hpp) allows them; cpu_features.cpp, thread-safe. In a build without a
+/// kernel its make_* function returns the portable one instead.
 [[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
 [[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
 /// oneDNN implementation: primitive created here, user-managed scratchpad, fused post-ops.
@@ -119,6 +124,8 @@ class QConvKernel {
   }
   virtual void run() noexcept = 0;
   [[nodiscard]] virtual const char* implementation() const noexcept = 0;
+  /// As ConvKernel::isa().
+  [[nodiscard]] virtual Isa isa() const noexcept { return Isa::kPortable; }
 };
 
 /// Builds the QConvSpec of a float layer: folds the per-input-channel scales into the

@@ -23,11 +23,13 @@ class EngineFilter final : public FrameFilter {
   explicit EngineFilter(const FilterConfig& config);
   ~EngineFilter() override;
   [[nodiscard]] const char* name() const noexcept override { return "4dn"; }
-  /// Builds the engine for geometry.rows × geometry.cols (layer 0 is what the network sees).
+  /// Builds the engine for geometry.rows × geometry.cols (the network sees each pixel's nearest
+  /// return over the layers: core/nn/returns.hpp).
   /// @throw whatever Engine::create throws (odd sizes, backend problems), with context.
   void prepare(const core::RangeImageGeometry& geometry) override;
-  /// P(snow) of layer 0 from the network; a valid pixel is removed when P(snow) >= threshold.
-  /// Pixels of other layers (second returns) are kept unchanged with P(snow) 0.
+  /// P(snow) of every return, in every layer: the network's for each pixel's nearest return,
+  /// the rule of core/nn/returns.hpp for the others (a second return behind a flake is voted
+  /// by its neighbours); a valid return is removed when P(snow) >= threshold.
   void filter(const core::RangeImage& in, FilterResult& out) noexcept override;
   /// Frames the engine could not run on (not prepared, or another geometry): passed through
   /// unfiltered, every valid point kept, as ClassicalFilter does.

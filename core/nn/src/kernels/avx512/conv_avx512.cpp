@@ -81,6 +81,7 @@ class ConvAvx512 final : public ConvKernel {
   void run() noexcept override { run_tiles(pool_, *this, h_, w_, blocks_, shape_); }
 
   const char* implementation() const noexcept override { return "avx512:direct"; }
+  Isa isa() const noexcept override { return Isa::kAvx512; }
 
   // One P x V register tile at (y, x0..x0+n), output-channel block `block`; called by
   // run_tiles() (register_tiles.hpp).

@@ -21,6 +21,7 @@
 #include <string_view>
 #include <vector>
 
+#include "ldn/core/nn/isa.hpp"
 #include "ldn/core/nn/weights.hpp"
 #include "ldn/core/range_image.hpp"
 
@@ -99,23 +100,26 @@ class Engine {
   Engine(const Engine&) = delete;
   Engine& operator=(const Engine&) = delete;
 
-  /// Runs the network on layer 0 of `current` (range, x, y, z; range <= 0 = empty pixel).
-  /// No allocation. The current input becomes the next run's previous frame.
+  /// Runs the network on `current` (range, x, y, z; range <= 0 = empty pixel), each pixel
+  /// represented by its nearest return over the layers (returns.hpp). No allocation. The
+  /// current input becomes the next run's previous frame.
   [[nodiscard]] RunStatus run(const RangeImage& current) noexcept;
   /// The next run() starts a new stream (previous = current).
   void reset() noexcept;
 
-  /// P(snow) per pixel of layer 0, row-major rows x cols. Valid until the next run().
+  /// P(snow) per pixel of the nearest-return image, row-major rows x cols (the decision of
+  /// each return follows from it: return_snow_probability()). Valid until the next run().
   [[nodiscard]] std::span<const float> snow_probability() const noexcept;
   /// All three class probabilities, planar [3][rows*cols] (empty, non-snow, snow).
   [[nodiscard]] std::span<const float> probabilities() const noexcept;
   /// Arg-max class per pixel (PixelClass values).
   [[nodiscard]] std::span<const std::uint8_t> labels() const noexcept;
 
-  /// Copies `in` to `out` (same geometry, already allocated: no allocation here) with the
-  /// layer-0 pixels whose P(snow) > snow_threshold removed (range/xyz/intensity 0,
-  /// ReturnType::kNone). Other layers are copied unchanged. Returns false, leaving `out`
-  /// untouched, if a geometry differs from the engine's.
+  /// Copies `in` (the image of the last run()) to `out` (same geometry, already allocated: no
+  /// allocation here) with every return whose P(snow) > snow_threshold removed (range/xyz/
+  /// intensity 0, ReturnType::kNone), in every layer (returns.hpp says how a return that is not
+  /// its pixel's nearest is decided). Returns false, leaving `out` untouched, if a geometry
+  /// differs from the engine's.
   [[nodiscard]] bool clean(const RangeImage& in, RangeImage& out) const noexcept;
 
   /// Installs (or, with an empty function, removes) the calibration hook. Throws
@@ -137,6 +141,10 @@ class Engine {
   void knn_indices(std::vector<std::uint8_t>& spatial, std::vector<std::uint8_t>& temporal) const;
   /// Implementation chosen for each convolution ("<layer>: <impl>"), for logs and tests.
   [[nodiscard]] std::vector<std::string> conv_implementations() const;
+  /// The highest instruction set among the project's own kernels this engine runs (kNN, and
+  /// the convolutions of the native backend; oneDNN's are its own business): what actually
+  /// ran, after the CPU check and the ISA limit of isa.hpp.
+  [[nodiscard]] Isa kernel_isa() const noexcept;
 
   struct Impl;  ///< implementation detail (engine.cpp)
 

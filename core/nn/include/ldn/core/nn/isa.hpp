@@ -1,0 +1,46 @@
+#pragma once
+/// @file isa.hpp
+/// @brief Which instruction set the project's own kernels run on, chosen at run time.
+///
+/// The whole project is compiled for the baseline ISA of its target (x86-64, AArch64); only the
+/// per-ISA kernels are compiled for more, each in its own translation unit, and the engine
+/// picks them when the CPU it runs on has the instructions. A limit (`LDN_ISA` environment
+/// variable, the CLI's `--isa`, or set_isa_limit()) caps the choice, so tests and benchmarks
+/// can run a lower ISA's kernels on a machine that has a higher one.
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace ldn::core::nn {
+
+/// Kernel instruction sets of x86-64, in increasing order: each includes the ones before it.
+enum class Isa : std::uint8_t {
+  kPortable = 0,    ///< plain C++ (and Eigen at the baseline ISA): every CPU
+  kAvx2 = 1,        ///< AVX2 + FMA (Haswell and later)
+  kAvx512 = 2,      ///< AVX-512F + FMA
+  kAvx512Vnni = 3,  ///< AVX-512F/BW/VL + VNNI (int8 dot products)
+};
+
+/// "portable", "avx2", "avx512", "avx512-vnni".
+[[nodiscard]] const char* to_string(Isa isa) noexcept;
+/// The names of to_string(); empty for anything else.
+[[nodiscard]] std::optional<Isa> isa_from_name(std::string_view name) noexcept;
+/// Every accepted name, comma-separated (for help texts and errors).
+[[nodiscard]] std::string isa_names();
+
+/// The highest ISA this CPU supports (detected once).
+[[nodiscard]] Isa cpu_isa() noexcept;
+/// The cap in force: set_isa_limit()'s, else `LDN_ISA`'s, else the highest there is.
+[[nodiscard]] Isa isa_limit() noexcept;
+/// What the kernels may use: the lower of cpu_isa() and isa_limit(). Kernels are picked when
+/// an engine is created; changing the limit later does not change a running engine.
+[[nodiscard]] Isa selected_isa() noexcept;
+/// Caps the kernels' ISA for engines created from now on (thread-safe).
+void set_isa_limit(Isa limit) noexcept;
+/// Why `LDN_ISA` cannot be used (an unknown name), or nothing when it is unset or valid. An
+/// invalid value imposes no limit; programs should report this at start-up.
+[[nodiscard]] std::optional<std::string> isa_environment_error();
+
+}  // namespace ldn::core::nn
