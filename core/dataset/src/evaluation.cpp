@@ -81,7 +81,7 @@ class NetworkPredictor final : public Predictor {
     run(current);
     const std::span<const float> p = engine_->snow_probability();
     const std::size_t n = std::min(p.size(), pixel_snow.size());
-    for (std::size_t i = 0; i < n; ++i) pixel_snow[i] = p[i] > threshold_ ? 1 : 0;
+    for (std::size_t i = 0; i < n; ++i) pixel_snow[i] = nn::is_snow(p[i], threshold_) ? 1 : 0;
   }
 
  private:

@@ -951,7 +951,7 @@ bool Engine::clean(const RangeImage& in, RangeImage& out) const noexcept {
   const auto snow = snow_probability();
   const float threshold = impl_->config.snow_threshold;
   for (std::size_t p = 0; p < snow.size(); ++p) {
-    if (snow[p] > threshold && in.range_m[p] > 0.0f) {
+    if (is_snow(snow[p], threshold) && in.range_m[p] > 0.0f) {
       out.set_pixel(p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, ReturnType::kNone, 0);
     }
   }

@@ -114,6 +114,29 @@ TEST(NnEngine, CleanRemovesPixelsAboveTheSnowThreshold) {
   }
 }
 
+TEST(NnEngine, ProbabilityEqualToTheThresholdIsNotSnow) {
+  static_assert(!nn::is_snow(0.5f, 0.5f));
+  static_assert(nn::is_snow(0.50001f, 0.5f));
+  static_assert(!nn::is_snow(1.0f, 1.0f), "threshold 1 removes nothing");
+  static_assert(!nn::is_snow(0.0f, 0.0f), "threshold 0 keeps a pixel with no snow probability");
+  auto c = config(16, 64);
+  RangeImage a({16, 64, 1}), out({16, 64, 1});
+  nn::synthetic_scan(a, 0.0f, 4);
+  auto probe = nn::Engine::create(weights(), c);
+  ASSERT_EQ(probe->run(a), nn::RunStatus::kOk);
+  std::size_t at = a.range_m.size();
+  for (std::size_t p = 0; p < a.range_m.size() && at == a.range_m.size(); ++p) {
+    const float snow = probe->snow_probability()[p];
+    if (a.range_m[p] > 0 && snow > 0.0f && snow < 1.0f) at = p;
+  }
+  ASSERT_LT(at, a.range_m.size());
+  c.snow_threshold = probe->snow_probability()[at];
+  auto engine = nn::Engine::create(weights(), c);
+  ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
+  ASSERT_TRUE(engine->clean(a, out));
+  EXPECT_EQ(out.range_m[at], a.range_m[at]);
+}
+
 TEST(NnEngine, EveryBackendAgreesOnASyntheticScan) {
   RangeImage a({32, 128, 1}), b({32, 128, 1});
   nn::synthetic_scan(a, 0.0f, 5);

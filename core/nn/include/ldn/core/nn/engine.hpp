@@ -62,7 +62,7 @@ struct EngineConfig {
   Precision precision = Precision::kFp32;
   int threads = 1;                ///< worker threads (>= 1), created once at start-up
   RangeImageGeometry geometry;    ///< rows x cols of the network input (both even, >= 2)
-  float snow_threshold = 0.5f;    ///< clean(): a pixel is removed when P(snow) > threshold
+  float snow_threshold = 0.5f;    ///< clean(): a pixel is removed when is_snow()
   /// Keep every intermediate tensor alive after run() (no arena reuse) so tests can compare
   /// them layer by layer via intermediate(). Costs memory; off in production.
   bool keep_intermediates = false;
@@ -85,6 +85,13 @@ enum class RunStatus : std::uint8_t {
   kOk = 0,
   kGeometryMismatch = 1,  ///< the image's rows/cols differ from the configured geometry
 };
+
+/// The snow decision, shared by Engine::clean(), the pipeline's filter stage and `eval` so
+/// that they agree at the threshold: a pixel is snow when P(snow) is strictly above it
+/// (threshold 1 removes nothing; threshold 0 removes every pixel with any snow probability).
+[[nodiscard]] constexpr bool is_snow(float snow_probability, float threshold) noexcept {
+  return snow_probability > threshold;
+}
 
 /// Classes of the softmax output, in channel order.
 enum class PixelClass : std::uint8_t { kEmpty = 0, kNonSnow = 1, kSnow = 2 };
@@ -113,7 +120,7 @@ class Engine {
   [[nodiscard]] std::span<const std::uint8_t> labels() const noexcept;
 
   /// Copies `in` to `out` (same geometry, already allocated: no allocation here) with the
-  /// layer-0 pixels whose P(snow) > snow_threshold removed (range/xyz/intensity 0,
+  /// layer-0 pixels that is_snow(P(snow), snow_threshold) removed (range/xyz/intensity 0,
   /// ReturnType::kNone). Other layers are copied unchanged. Returns false, leaving `out`
   /// untouched, if a geometry differs from the engine's.
   [[nodiscard]] bool clean(const RangeImage& in, RangeImage& out) const noexcept;
