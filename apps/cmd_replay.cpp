@@ -1,8 +1,6 @@
 // lidar-denoise replay: a capture through the real-time pipeline and DDS, paced like a sensor.
 
 #include <cmath>
-#include <malloc.h>
-
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -12,9 +10,7 @@
 #include "commands.hpp"
 #include "ldn/rt/assembler.hpp"
 #include "ldn/rt/config.hpp"
-#ifdef LDN_HAVE_ENGINE_FILTER
-#include "ldn/rt/engine_filter.hpp"
-#endif
+#include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/factory.hpp"
 #include "ldn/rt/runner.hpp"
 #include "ldn/rt/sources.hpp"
@@ -86,14 +82,8 @@ void add_replay_command(CLI::App& app) {
       throw std::runtime_error(args->pcap + ": no UDP packets for port " +
                                std::to_string(config.sensor.port) + " in the capture");
     }
-    // DDS serializes every multi-MB cloud into a fresh malloc block: keep those in the heap
-    // rather than mmap/munmap per write (first-touch page faults cost ~10 ms per sample).
-    mallopt(M_MMAP_THRESHOLD, 64 << 20);
-    mallopt(M_TRIM_THRESHOLD, 256 << 20);
+    rt::keep_dds_samples_in_heap();
     rt::RunOptions options;
-#ifdef LDN_HAVE_ENGINE_FILTER
-    options.make_filter = rt::make_filter_with_engine;
-#endif
     options.wait_for_readers = args->wait_subscribers;
     options.wait_timeout_s = args->wait_timeout_s;
     options.geometry = rt::probe_geometry(args->pcap, rt::router_options(config.sensor), replay.filter);

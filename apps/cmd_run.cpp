@@ -1,7 +1,5 @@
 // lidar-denoise run: filter a live sensor and publish the clouds over DDS until SIGINT/SIGTERM.
 
-#include <malloc.h>
-
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -10,9 +8,7 @@
 
 #include "commands.hpp"
 #include "ldn/rt/config.hpp"
-#ifdef LDN_HAVE_ENGINE_FILTER
-#include "ldn/rt/engine_filter.hpp"
-#endif
+#include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/factory.hpp"
 #include "ldn/rt/runner.hpp"
 #include "ldn/rt/sources.hpp"
@@ -60,14 +56,8 @@ void add_run_command(CLI::App& app) {
     std::fprintf(stderr, "listening on %s:%u, publishing rt/%s/points (domain %u); Ctrl-C stops\n",
                  config.sensor.address.c_str(), static_cast<unsigned>(config.sensor.port),
                  config.dds.prefix.c_str(), config.dds.domain);
-    // DDS serializes every multi-MB cloud into a fresh malloc block: keep those in the heap
-    // rather than mmap/munmap per write (first-touch page faults cost ~10 ms per sample).
-    mallopt(M_MMAP_THRESHOLD, 64 << 20);
-    mallopt(M_TRIM_THRESHOLD, 256 << 20);
+    rt::keep_dds_samples_in_heap();
     rt::RunOptions options;
-#ifdef LDN_HAVE_ENGINE_FILTER
-    options.make_filter = rt::make_filter_with_engine;
-#endif
     options.wait_for_readers = args->wait_subscribers;
     options.geometry = rt::expected_geometry(config.sensor);
     const rt::RunSummary summary = rt::run_pipeline(config, std::move(source), options);

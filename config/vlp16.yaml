@@ -20,7 +20,7 @@ filter:
                              #   kernels, no heap allocation per frame; onednn: the library (a few
                              #   allocations inside every convolution); portable: plain C++/Eigen
   threads: 1                 # engine threads (4dn)
-  threshold: 0.5             # snow probability at or above which a point is removed (4dn)
+  threshold: 0.5             # snow probability above which a point is removed (4dn)
   # Classical filters (core::filters). Every section has the neighbour search window:
   # (2 * half_window_rows + 1) x (2 * half_window_cols + 1) pixels of the range image, columns
   # wrapping around the rotation when wrap_columns is true.

@@ -1,5 +1,6 @@
-# rt: the real-time pipeline (threads, queues, config) and DDS publishing. Depends on drivers
-# and on ldn_filters (the classical filters behind filter.type dror, dsor, ...).
+# rt: the real-time pipeline (threads, queues, config) and DDS publishing. Depends on drivers,
+# on ldn_filters (the classical filters behind filter.type dror, dsor, ...) and on ldn_nn (the
+# 4DenoiseNet engine behind filter.type 4dn).
 # Only rt/ and apps/ include Cyclone DDS headers.
 find_package(CycloneDDS 0.10 REQUIRED CONFIG)
 
@@ -26,6 +27,7 @@ add_library(ldn_rt
   src/cloud.cpp
   src/dds_publisher.cpp
   src/factory.cpp
+  src/engine_filter.cpp
   src/runner.cpp
 )
 target_include_directories(ldn_rt PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
@@ -33,22 +35,11 @@ target_include_directories(ldn_rt PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   ${CMAKE_CURRENT_BINARY_DIR})
 # The generated code is compiled into this one library only.
 target_link_libraries(ldn_rt
-  PUBLIC ldn_drivers ldn_filters CycloneDDS::ddsc Threads::Threads
+  PUBLIC ldn_drivers ldn_filters ldn_nn CycloneDDS::ddsc Threads::Threads
   PRIVATE ldn_rt_idl yaml-cpp nlohmann_json::nlohmann_json)
-
-# The 4DenoiseNet engine as a filter stage. A separate library so that ldn_rt (and its tests)
-# build without the network; the CLI links it to support filter.type: 4dn.
-if(TARGET ldn_nn)
-  add_library(ldn_rt_engine src/engine_filter.cpp)
-  target_link_libraries(ldn_rt_engine PUBLIC ldn_rt ldn_nn)
-  target_compile_definitions(ldn_rt_engine PUBLIC LDN_HAVE_ENGINE_FILTER=1)
-endif()
 
 if(LDN_BUILD_BENCH)
   add_executable(bench_rt_latency bench/rt_latency.cpp)
   target_link_libraries(bench_rt_latency PRIVATE ldn_rt)
-  if(TARGET ldn_rt_engine)
-    target_link_libraries(bench_rt_latency PRIVATE ldn_rt_engine)
-  endif()
   target_compile_definitions(bench_rt_latency PRIVATE LDN_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()

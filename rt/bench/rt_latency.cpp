@@ -22,7 +22,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
-#include <malloc.h>
 #include <map>
 #include <string>
 #include <vector>
@@ -30,9 +29,6 @@
 #include "ldn/rt/assembler.hpp"
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/dds_publisher.hpp"
-#ifdef LDN_HAVE_ENGINE_FILTER
-#include "ldn/rt/engine_filter.hpp"
-#endif
 #include "ldn/rt/factory.hpp"
 #include "ldn/rt/pipeline.hpp"
 #include "sensor_msgs/msg/PointCloud2.h"
@@ -146,10 +142,7 @@ int main(int argc, char** argv) {
   }
   const ldn::rt::SensorConfig& sensor = config.sensor;
   const bool dense = config.dds.layout == ldn::rt::CloudLayout::kDense;
-  // Cyclone mallocs a fresh serialized copy of every multi-MB sample: keep such blocks in the
-  // heap instead of mmap/munmap per write (first-touch page faults dominate otherwise).
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  ldn::rt::keep_dds_samples_in_heap();
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
     setenv("CYCLONEDDS_URI", "file://" LDN_BENCH_SOURCE_DIR "/config/cyclonedds-loopback.xml", 1);
   }
@@ -183,11 +176,7 @@ int main(int argc, char** argv) {
   ldn::rt::PipelineParts parts;
   parts.source = std::make_unique<ldn::rt::PcapSource>(pcap, replay);
   parts.assembler = std::make_unique<ldn::rt::RouterAssembler>(ldn::rt::router_options(sensor));
-#ifdef LDN_HAVE_ENGINE_FILTER
-  parts.filter = ldn::rt::make_filter_with_engine(config.filter);
-#else
   parts.filter = ldn::rt::make_filter(config.filter);
-#endif
   const std::string filter_name = parts.filter->name();
   if (config.pipeline.degraded_enabled) parts.fallback = ldn::rt::make_fallback(config.filter);
   parts.publisher = &publisher;

@@ -4,17 +4,104 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <fstream>
 #include <initializer_list>
 #include <limits>
+#include <optional>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "ldn/drivers/io/udp_packet.hpp"
 
 namespace ldn::rt {
 namespace {
+
+/// How one value of an enum is spelled in the configuration. The parser and to_string() read
+/// the same table, so a name and its value cannot drift apart.
+template <typename Enum>
+struct EnumName {
+  Enum value;
+  const char* name;
+};
+
+constexpr std::array<EnumName<FilterType>, 7> kFilterTypeNames{{
+    {FilterType::kPassThrough, "passthrough"},
+    {FilterType::kDror, "dror"},
+    {FilterType::kDsor, "dsor"},
+    {FilterType::kLior, "lior"},
+    {FilterType::kFreeSpace, "freespace"},
+    {FilterType::kFreeSpaceDror, "freespace+dror"},
+    {FilterType::kDenoiseNet, "4dn"},
+}};
+constexpr std::array<EnumName<OverloadPolicy>, 2> kOverloadPolicyNames{{
+    {OverloadPolicy::kDropOldest, "drop_oldest"},
+    {OverloadPolicy::kBlock, "block"},
+}};
+constexpr std::array<EnumName<CloudLayout>, 2> kCloudLayoutNames{{
+    {CloudLayout::kOrganized, "organized"},
+    {CloudLayout::kDense, "dense"},
+}};
+constexpr std::array<EnumName<core::filters::EmptyPrevious>, 3> kEmptyPreviousNames{{
+    {core::filters::EmptyPrevious::kIgnore, "ignore"},
+    {core::filters::EmptyPrevious::kVeto, "veto"},
+    {core::filters::EmptyPrevious::kFree, "free"},
+}};
+constexpr std::array<EnumName<core::filters::PreviousSurface>, 2> kPreviousSurfaceNames{{
+    {core::filters::PreviousSurface::kNearest, "nearest"},
+    {core::filters::PreviousSurface::kFarthest, "farthest"},
+}};
+/// The engine's own names (core::nn::to_string) are the configuration's.
+template <typename Enum>
+EnumName<Enum> engine_name(Enum value) noexcept {
+  return {value, core::nn::to_string(value)};
+}
+const std::array<EnumName<core::nn::Backend>, 3> kBackendNames{
+    engine_name(core::nn::Backend::kOnednn), engine_name(core::nn::Backend::kPortable),
+    engine_name(core::nn::Backend::kNative)};
+const std::array<EnumName<core::nn::Precision>, 2> kPrecisionNames{
+    engine_name(core::nn::Precision::kInt8), engine_name(core::nn::Precision::kFp32)};
+/// sensor.return_mode stays a string (the decoders' option); these are the accepted ones.
+constexpr std::array<std::string_view, 4> kReturnModes{"auto", "strongest", "last", "dual"};
+
+/// The name a choice is written as (read_choice).
+std::string_view name_of(std::string_view name) noexcept { return name; }
+template <typename Enum>
+std::string_view name_of(const EnumName<Enum>& entry) noexcept {
+  return entry.name;
+}
+
+template <typename Enum, std::size_t N>
+const char* name_in(const std::array<EnumName<Enum>, N>& table, Enum value) noexcept {
+  for (const auto& entry : table) {
+    if (entry.value == value) return entry.name;
+  }
+  return "?";
+}
+
+/// User text as it appears in a message, cut when long: a multi-megabyte value must not
+/// become a multi-megabyte error.
+std::string shown(std::string_view text) {
+  constexpr std::size_t kShown = 64;
+  if (text.size() <= kShown) return std::string(text);
+  return std::string(text.substr(0, kShown)) + "... (" + std::to_string(text.size()) + " bytes)";
+}
+
+std::string in_quotes(std::string_view text) { return "'" + shown(text) + "'"; }
+
+/// True for an integer literal in plain decimal, whatever its size.
+bool is_decimal_integer(std::string_view text) noexcept {
+  if (!text.empty() && (text.front() == '-' || text.front() == '+')) text.remove_prefix(1);
+  if (text.empty()) return false;
+  for (const char ch : text) {
+    if (ch < '0' || ch > '9') return false;
+  }
+  return true;
+}
 
 /// One mapping of the document, with its dotted key path, that remembers which keys were
 /// read so that anything left over can be reported as unknown.
@@ -44,7 +131,7 @@ class Section {
       if (!known) {
         std::string list;
         for (const auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        fail(key_path(key), "unknown key (expected one of: " + list + ")");
+        fail(key_path(shown(key)), "unknown key (expected one of: " + list + ")");
       }
     }
   }
@@ -66,8 +153,8 @@ class Section {
     try {
       out = value.as<T>();
     } catch (const YAML::Exception&) {
-      fail(key_path(key), std::string("must be ") + type_name + ", got '" +
-                              value.as<std::string>() + "'");
+      fail(key_path(key),
+           std::string("must be ") + type_name + ", got " + in_quotes(value.as<std::string>()));
     }
   }
 
@@ -80,7 +167,7 @@ class Section {
     } else if (text == "false") {
       out = false;
     } else {
-      fail(key_path(key), "must be true or false, got '" + text + "'");
+      fail(key_path(key), "must be true or false, got " + in_quotes(text));
     }
   }
 
@@ -117,29 +204,52 @@ class Section {
   void read_int(std::string_view key, Int& out, long long lo, long long hi) const {
     const YAML::Node value = get(key);
     if (!value || value.IsNull()) return;
+    const auto out_of_range = [&](const std::string& got) {
+      fail(key_path(key), "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                              "], got " + got);
+    };
+    // An integer beyond 64 bits is out of range, not "not an integer".
+    if (value.IsScalar() && is_decimal_integer(value.Scalar())) {
+      long long v = 0;
+      try {
+        v = value.as<long long>();
+      } catch (const YAML::Exception&) {
+        out_of_range(in_quotes(value.Scalar()));
+      }
+      if (v < lo || v > hi) out_of_range(std::to_string(v));
+      out = static_cast<Int>(v);
+      return;
+    }
     long long v = 0;
     read(key, v, "an integer");
-    if (v < lo || v > hi) {
-      fail(key_path(key), "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                              "], got " + std::to_string(v));
-    }
+    if (v < lo || v > hi) out_of_range(std::to_string(v));
     out = static_cast<Int>(v);
   }
 
-  /// Reads a string that must be one of `choices`; returns its index, or -1 when absent.
-  int read_choice(std::string_view key, std::initializer_list<std::string_view> choices) const {
+  /// Reads a string that must be the name of one of `choices`; the one it names, or nullptr
+  /// when absent.
+  template <typename Choice, std::size_t N>
+  [[nodiscard]] const Choice* read_choice(std::string_view key,
+                                          const std::array<Choice, N>& choices) const {
     const YAML::Node value = get(key);
-    if (!value || value.IsNull()) return -1;
+    if (!value || value.IsNull()) return nullptr;
     std::string text;
     read_string(key, text);
-    int i = 0;
     std::string list;
-    for (const auto c : choices) {
-      if (c == text) return i;
-      list += (list.empty() ? "" : ", ") + std::string(c);
-      ++i;
+    for (const Choice& choice : choices) {
+      if (name_of(choice) == text) return &choice;
+      list += (list.empty() ? "" : ", ") + std::string(name_of(choice));
     }
-    fail(key_path(key), "must be one of " + list + ", got '" + text + "'");
+    fail(key_path(key), "must be one of " + list + ", got " + in_quotes(text));
+  }
+
+  /// read_choice() over an enum's name table; empty when absent.
+  template <typename Enum, std::size_t N>
+  [[nodiscard]] std::optional<Enum> read_enum(std::string_view key,
+                                              const std::array<EnumName<Enum>, N>& table) const {
+    const EnumName<Enum>* entry = read_choice(key, table);
+    if (entry == nullptr) return std::nullopt;
+    return entry->value;
   }
 
   [[nodiscard]] bool present() const { return node_ && !node_.IsNull(); }
@@ -167,14 +277,14 @@ void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path
       "OS-1-128", "OS-2-32", "OS-2-64",  "OS-2-128", "OS-1-32-G"};
   bool known = false;
   for (const auto m : kModels) known = known || m == c.model;
-  if (!known) s.fail(s.key_path("model"), "unknown sensor model '" + c.model + "'");
+  if (!known) s.fail(s.key_path("model"), "unknown sensor model " + in_quotes(c.model));
   s.read_path("calibration", c.calibration, base);
   s.read_path("metadata", c.metadata, base);
   s.read_string("address", c.address);
   try {
     (void)drivers::io::parse_ipv4(c.address);
   } catch (const std::exception&) {
-    s.fail(s.key_path("address"), "not an IPv4 address: '" + c.address + "'");
+    s.fail(s.key_path("address"), "not an IPv4 address: " + in_quotes(c.address));
   }
   s.read_int("port", c.port, 1, 65535);
   std::string source;
@@ -183,12 +293,11 @@ void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path
     try {
       c.source_address = drivers::io::parse_ipv4(source);
     } catch (const std::exception&) {
-      s.fail(s.key_path("source_address"), "not an IPv4 address: '" + source + "'");
+      s.fail(s.key_path("source_address"), "not an IPv4 address: " + in_quotes(source));
     }
   }
   s.read_double("cut_angle_deg", c.cut_angle_deg, 0.0, 360.0);
-  const int mode = s.read_choice("return_mode", {"auto", "strongest", "last", "dual"});
-  if (mode >= 0) c.return_mode = std::string(std::array<const char*, 4>{"auto", "strongest", "last", "dual"}[mode]);
+  if (const auto* mode = s.read_choice("return_mode", kReturnModes)) c.return_mode = *mode;
   if (s.get("rpm") && !s.get("rpm").IsNull()) {
     double rpm = 600.0;
     s.read_double("rpm", rpm, 60.0, 1500.0);
@@ -257,30 +366,25 @@ void parse_free_space(const Section& d, core::filters::FreeSpaceParams& p) {
            "half_window_cols", "wrap_columns"});
   read_float(d, "margin_m", p.margin_m, 0.0, 100.0);
   read_float(d, "relative_margin", p.relative_margin, 0.0, 10.0);
-  // Same order as core::filters::EmptyPrevious and PreviousSurface.
-  const int empty = d.read_choice("empty_previous", {"ignore", "veto", "free"});
-  if (empty >= 0) p.empty_previous = static_cast<core::filters::EmptyPrevious>(empty);
-  const int surface = d.read_choice("surface", {"nearest", "farthest"});
-  if (surface >= 0) p.surface = static_cast<core::filters::PreviousSurface>(surface);
+  if (const auto empty = d.read_enum("empty_previous", kEmptyPreviousNames)) {
+    p.empty_previous = *empty;
+  }
+  if (const auto surface = d.read_enum("surface", kPreviousSurfaceNames)) p.surface = *surface;
   read_window(d, p.window, false);
 }
 
 void parse_filter(const Section& s, FilterConfig& c, const std::filesystem::path& base) {
   s.allow({"type", "model", "precision", "backend", "threads", "threshold", "dror", "dsor",
            "lior", "freespace"});
-  // Same order as FilterType.
-  const int type = s.read_choice(
-      "type", {"passthrough", "dror", "dsor", "lior", "freespace", "freespace+dror", "4dn"});
-  if (type >= 0) c.type = static_cast<FilterType>(type);
+  if (const auto type = s.read_enum("type", kFilterTypeNames)) c.type = *type;
   s.read_path("model", c.model, base);
-  const int precision = s.read_choice("precision", {"int8", "bf16", "fp32"});
-  if (precision >= 0) c.precision = static_cast<Precision>(precision);
-  if (c.precision == Precision::kBf16) {
+  // bf16 is a precision users ask for (other engines have it): say so instead of "unknown".
+  const YAML::Node precision = s.get("precision");
+  if (precision && precision.IsScalar() && precision.Scalar() == "bf16") {
     s.fail(s.key_path("precision"), "bf16 is not available in this build (use fp32 or int8)");
   }
-  // Same order as EngineBackend.
-  const int backend = s.read_choice("backend", {"onednn", "portable", "native"});
-  if (backend >= 0) c.backend = static_cast<EngineBackend>(backend);
+  if (const auto p = s.read_enum("precision", kPrecisionNames)) c.precision = *p;
+  if (const auto backend = s.read_enum("backend", kBackendNames)) c.backend = *backend;
   s.read_int("threads", c.threads, 1, 64);
   s.read_double("threshold", c.threshold, 0.0, 1.0);
   parse_dror(s.child("dror"), c.classical.dror);
@@ -296,8 +400,7 @@ void parse_pipeline(const Section& s, PipelineConfig& c) {
   s.allow({"deadline_ms", "overload", "queue_depth", "packet_ring_bytes", "degraded",
            "stats_period_s", "stages"});
   s.read_double("deadline_ms", c.deadline_ms, 0.0, 10000.0);
-  const int overload = s.read_choice("overload", {"drop_oldest", "block"});
-  if (overload >= 0) c.overload = static_cast<OverloadPolicy>(overload);
+  if (const auto overload = s.read_enum("overload", kOverloadPolicyNames)) c.overload = *overload;
   s.read_int("queue_depth", c.queue_depth, 1, 16);
   s.read_int("packet_ring_bytes", c.packet_ring_bytes, 1 << 17, 1ll << 30);
   s.read_double("stats_period_s", c.stats_period_s, 0.0, 3600.0);
@@ -336,7 +439,7 @@ void parse_dds(const Section& s, DdsConfig& c, const std::filesystem::path& base
   if (!valid_ros_name(c.prefix)) {
     s.fail(s.key_path("prefix"),
            "must be a ROS name: letters, digits, '_' and '/' separators, no leading or trailing "
-           "'/', got '" + c.prefix + "'");
+           "'/', got " + in_quotes(c.prefix));
   }
   s.read_string("frame_id", c.frame_id);
   if (c.frame_id.empty()) s.fail(s.key_path("frame_id"), "must not be empty");
@@ -346,27 +449,66 @@ void parse_dds(const Section& s, DdsConfig& c, const std::filesystem::path& base
   t.read_bool("points_raw", c.points_raw);
   t.read_bool("points_snow", c.points_snow);
   t.read_bool("status", c.status);
-  const int layout = s.read_choice("layout", {"organized", "dense"});
-  if (layout >= 0) c.layout = static_cast<CloudLayout>(layout);
+  if (const auto layout = s.read_enum("layout", kCloudLayoutNames)) c.layout = *layout;
   s.read_double("max_blocking_ms", c.max_blocking_ms, 1.0, 10000.0);
   std::filesystem::path xml;
   s.read_path("cyclone_config", xml, base);
   c.cyclone_config = xml.string();
 }
 
+/// yaml-cpp keeps every entry of a mapping and node[key] returns the first, so a key given
+/// twice would lose its second value without a word: refuse it anywhere in the document.
+void reject_duplicate_keys(const YAML::Node& root, const std::string& file) {
+  // A configuration has a few hundred nodes; the bound also ends alias loops.
+  constexpr std::size_t kMaxNodes = 100000;
+  const auto fail = [&](const std::string& key, const std::string& problem) {
+    throw std::runtime_error(file + ": " + (key.empty() ? std::string("(document)") : key) +
+                             ": " + problem);
+  };
+  std::vector<std::pair<YAML::Node, std::string>> pending{{root, ""}};
+  std::size_t visited = 0;
+  while (!pending.empty()) {
+    const auto [node, path] = std::move(pending.back());
+    pending.pop_back();
+    if (++visited > kMaxNodes) fail(path, "more than 100000 values: not a configuration");
+    if (node.IsMap()) {
+      std::set<std::string> keys;
+      for (const auto& item : node) {
+        if (!item.first.IsScalar()) fail(path, "a key must be a plain name, not a list or mapping");
+        const std::string& key = item.first.Scalar();
+        std::string key_path = (path.empty() ? "" : path + ".") + shown(key);
+        if (!keys.insert(key).second) fail(key_path, "duplicate key (given more than once)");
+        pending.emplace_back(item.second, std::move(key_path));
+      }
+    } else if (node.IsSequence()) {
+      std::size_t index = 0;
+      for (const auto& element : node) {
+        pending.emplace_back(element, path + "[" + std::to_string(index++) + "]");
+      }
+    }
+  }
+}
+
 }  // namespace
 
 Config parse_config(const std::string& yaml, const std::string& name,
                     const std::filesystem::path& base_dir) {
-  YAML::Node root;
+  std::vector<YAML::Node> documents;
   try {
-    root = YAML::Load(yaml);
+    documents = YAML::LoadAll(yaml);
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(name + ": not valid YAML: " + e.what());
   }
+  // One file configures one pipeline; a second document would otherwise be ignored.
+  if (documents.size() > 1) {
+    throw std::runtime_error(name + ": (document): " + std::to_string(documents.size()) +
+                             " YAML documents (separated by '---'); a configuration is one");
+  }
+  const YAML::Node root = documents.empty() ? YAML::Node() : documents.front();
   Config config;
   const Section top(root, "", name);
   if (!root || root.IsNull()) top.fail("", "empty configuration");
+  reject_duplicate_keys(root, name);
   top.allow({"sensor", "filter", "pipeline", "dds"});
   if (!top.get("sensor")) top.fail("sensor", "missing section");
   parse_sensor(top.child("sensor"), config.sensor, base_dir);
@@ -404,25 +546,10 @@ void check_files(const Config& config) {
   if (!xml.empty() && xml.front() != '<') need(xml, "dds.cyclone_config");
 }
 
-const char* to_string(FilterType type) noexcept {
-  switch (type) {
-    case FilterType::kPassThrough: return "passthrough";
-    case FilterType::kDror: return "dror";
-    case FilterType::kDsor: return "dsor";
-    case FilterType::kLior: return "lior";
-    case FilterType::kFreeSpace: return "freespace";
-    case FilterType::kFreeSpaceDror: return "freespace+dror";
-    case FilterType::kDenoiseNet: return "4dn";
-  }
-  return "?";
-}
+const char* to_string(FilterType type) noexcept { return name_in(kFilterTypeNames, type); }
 
 const char* to_string(OverloadPolicy policy) noexcept {
-  switch (policy) {
-    case OverloadPolicy::kDropOldest: return "drop_oldest";
-    case OverloadPolicy::kBlock: return "block";
-  }
-  return "?";
+  return name_in(kOverloadPolicyNames, policy);
 }
 
 }  // namespace ldn::rt

@@ -1,6 +1,7 @@
 #include "ldn/rt/dds_publisher.hpp"
 
 #include <dds/dds.h>
+#include <malloc.h>
 
 #include <array>
 #include <cstring>
@@ -37,6 +38,11 @@ struct CloudWriter {
 
 std::string dds_topic_name(const std::string& prefix, const std::string& name) {
   return "rt/" + prefix + "/" + name;
+}
+
+void keep_dds_samples_in_heap() noexcept {
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
 }
 
 const char* point_cloud2_type_name() noexcept {

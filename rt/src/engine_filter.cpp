@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "ldn/rt/factory.hpp"
-
 namespace ldn::rt {
 namespace {
 
@@ -15,7 +13,7 @@ core::nn::Weights load(const FilterConfig& config) {
   } catch (const std::exception& e) {
     throw std::runtime_error(std::string("filter.model: ") + e.what());
   }
-  if (config.precision == Precision::kInt8 && !weights.quantized())
+  if (config.precision == core::nn::Precision::kInt8 && !weights.quantized())
     throw std::runtime_error("filter.model: " + config.model.string() +
                              " is a float model; filter.precision int8 needs one made by "
                              "`lidar-denoise quantize`");
@@ -31,11 +29,8 @@ EngineFilter::~EngineFilter() = default;
 void EngineFilter::prepare(const core::RangeImageGeometry& geometry) {
   core::nn::EngineConfig ec;
   ec.threads = static_cast<int>(config_.threads);
-  ec.backend = config_.backend == EngineBackend::kPortable ? core::nn::Backend::kPortable
-               : config_.backend == EngineBackend::kNative ? core::nn::Backend::kNative
-                                                           : core::nn::Backend::kOnednn;
-  ec.precision = config_.precision == Precision::kInt8 ? core::nn::Precision::kInt8
-                                                       : core::nn::Precision::kFp32;
+  ec.backend = config_.backend;
+  ec.precision = config_.precision;
   ec.geometry = {geometry.rows, geometry.cols, 1};
   ec.snow_threshold = static_cast<float>(config_.threshold);
   try {
@@ -64,7 +59,7 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
     }
     // Without a result (geometry mismatch) the frame passes through unfiltered.
     const float prob = p < layer0 && p < snow.size() ? snow[p] : 0.0f;
-    const bool keep = prob < threshold;
+    const bool keep = !core::nn::is_snow(prob, threshold);
     out.keep[p] = keep ? 1 : 0;
     out.snow_prob[p] = prob;
     if (keep) {
@@ -75,11 +70,6 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
   }
   out.kept = kept;
   out.removed = removed;
-}
-
-std::unique_ptr<FrameFilter> make_filter_with_engine(const FilterConfig& filter) {
-  if (filter.type == FilterType::kDenoiseNet) return std::make_unique<EngineFilter>(filter);
-  return make_filter(filter);
 }
 
 }  // namespace ldn::rt

@@ -11,6 +11,7 @@
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/metadata.hpp"
 #include "ldn/drivers/velodyne/decoder.hpp"
+#include "ldn/rt/engine_filter.hpp"
 
 namespace ldn::rt {
 
@@ -97,10 +98,7 @@ std::unique_ptr<FrameFilter> make_filter(const FilterConfig& filter) {
     case FilterType::kLior:
     case FilterType::kFreeSpace:
     case FilterType::kFreeSpaceDror: return make_classical(to_string(filter.type), filter.classical);
-    case FilterType::kDenoiseNet:
-      throw std::runtime_error("filter.type: 4dn: this build has no 4DenoiseNet engine adapter "
-                               "yet (model " + filter.model.string() +
-                               "); use passthrough or a classical filter");
+    case FilterType::kDenoiseNet: return std::make_unique<EngineFilter>(filter);
   }
   throw std::runtime_error("filter.type: unknown");
 }

@@ -49,7 +49,7 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   PipelineParts parts;
   parts.source = std::move(source);
   parts.assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));
-  parts.filter = options.make_filter ? options.make_filter(config.filter) : make_filter(config.filter);
+  parts.filter = make_filter(config.filter);
   if (config.pipeline.degraded_enabled) parts.fallback = make_fallback(config.filter);
   parts.publisher = &publisher;
   Pipeline pipeline(config.pipeline, std::move(parts));

@@ -63,7 +63,7 @@ TEST(ConfigExamples, EveryShippedConfigParses) {
   EXPECT_EQ(hdl.pipeline.receive.priority, 60);
   EXPECT_EQ(hdl.pipeline.queue_depth, 2u);
   EXPECT_EQ(hdl.filter.type, FilterType::kDenoiseNet);
-  EXPECT_EQ(hdl.filter.precision, Precision::kInt8);
+  EXPECT_EQ(hdl.filter.precision, core::nn::Precision::kInt8);
   EXPECT_EQ(hdl.filter.model.filename(), "4denoisenet-hdl64-int8.safetensors");
 }
 
@@ -122,6 +122,59 @@ TEST(ConfigErrors, OutOfRangeValuesAreNamed) {
   EXPECT_NE(e7.find("dds.prefix"), std::string::npos) << e7;
 }
 
+TEST(ConfigErrors, DuplicateKeyIsRejectedNotSilentlyDropped) {
+  const auto top = error_of("sensor: {model: VLP-16}\nsensor: {model: HDL-32E}\n");
+  EXPECT_NE(top.find("test.yaml: sensor: duplicate key"), std::string::npos) << top;
+  const auto nested = error_of("sensor: {model: VLP-16, port: 2368, port: 2369}\n");
+  EXPECT_NE(nested.find("sensor.port: duplicate key"), std::string::npos) << nested;
+  const auto deep = error_of(
+      "sensor: {model: VLP-16}\npipeline:\n  stages:\n    filter: {cpu: 1}\n    filter: {cpu: 2}\n");
+  EXPECT_NE(deep.find("pipeline.stages.filter: duplicate key"), std::string::npos) << deep;
+}
+
+TEST(ConfigErrors, SecondYamlDocumentIsRejected) {
+  const auto e = error_of("sensor: {model: VLP-16}\n---\nsensor: {model: HDL-32E}\n");
+  EXPECT_NE(e.find("test.yaml"), std::string::npos) << e;
+  EXPECT_NE(e.find("2 YAML documents"), std::string::npos) << e;
+  // A leading document marker alone is one document.
+  EXPECT_EQ(parse_config("---\nsensor: {model: VLP-16}\n", "t.yaml").sensor.model, "VLP-16");
+}
+
+TEST(ConfigErrors, IntegerBeyond64BitsIsOutOfRangeNotNegativeOrNotAnInteger) {
+  const auto big = error_of("sensor: {model: VLP-16, port: 18446744073709551615}\n");
+  EXPECT_NE(big.find("sensor.port: must be in [1, 65535], got '18446744073709551615'"),
+            std::string::npos) << big;
+  const auto negative = error_of("sensor: {model: VLP-16, port: -18446744073709551616}\n");
+  EXPECT_NE(negative.find("sensor.port: must be in [1, 65535]"), std::string::npos) << negative;
+  const auto depth = error_of("sensor: {model: VLP-16}\npipeline: {queue_depth: 99999999999999999999}\n");
+  EXPECT_NE(depth.find("pipeline.queue_depth: must be in [1, 16]"), std::string::npos) << depth;
+  const auto text = error_of("sensor: {model: VLP-16, port: 12ab}\n");
+  EXPECT_NE(text.find("must be an integer"), std::string::npos) << text;
+}
+
+// A multi-megabyte value (1 MB here; the cut does not depend on the size) is named, not echoed.
+TEST(ConfigErrors, HugeValueIsCutInTheMessage) {
+  const std::string huge(1u << 20, 'x');
+  for (const std::string& yaml :
+       {"sensor:\n  model: " + huge + "\n", "sensor:\n  model: VLP-16\n  port: " + huge + "\n",
+        "sensor: {model: VLP-16}\nfilter:\n  type: " + huge + "\n",
+        "sensor:\n  model: VLP-16\n  ? " + huge + "\n  : 1\n"}) {
+    const auto e = error_of(yaml);
+    EXPECT_FALSE(e.empty());
+    EXPECT_LT(e.size(), 400u) << e.substr(0, 400);
+    EXPECT_NE(e.find("1048576 bytes"), std::string::npos) << e.substr(0, 400);
+  }
+}
+
+// rpm is the only rate a configuration gives; anything a sensor cannot spin at is refused.
+TEST(ConfigErrors, RotationRateOutsideWhatASensorDoesIsRejected) {
+  for (const char* rpm : {"0", "-60", "1e308", ".nan", ".inf", "59", "1501"}) {
+    SCOPED_TRACE(rpm);
+    const auto e = error_of(std::string("sensor: {model: VLP-16, rpm: ") + rpm + "}\n");
+    EXPECT_NE(e.find("sensor.rpm: must be in [60, 1500]"), std::string::npos) << e;
+  }
+}
+
 TEST(ConfigErrors, SensorRequirementsAreChecked) {
   const auto e1 = error_of("sensor: {model: OS-1-64}\n");
   EXPECT_NE(e1.find("sensor.metadata"), std::string::npos) << e1;
@@ -161,13 +214,28 @@ TEST(ConfigFilter, EveryTypeIsAccepted) {
 
 TEST(ConfigFilter, PrecisionIsFp32OrInt8) {
   const std::string base = "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors, precision: ";
-  EXPECT_EQ(parse_config(base + "int8}\n", "t.yaml").filter.precision, Precision::kInt8);
-  EXPECT_EQ(parse_config(base + "fp32}\n", "t.yaml").filter.precision, Precision::kFp32);
+  EXPECT_EQ(parse_config(base + "int8}\n", "t.yaml").filter.precision, core::nn::Precision::kInt8);
+  EXPECT_EQ(parse_config(base + "fp32}\n", "t.yaml").filter.precision, core::nn::Precision::kFp32);
   const auto bf16 = error_of(base + "bf16}\n");
   EXPECT_NE(bf16.find("filter.precision"), std::string::npos) << bf16;
   EXPECT_NE(bf16.find("bf16"), std::string::npos) << bf16;
   const auto other = error_of(base + "int4}\n");
   EXPECT_NE(other.find("filter.precision"), std::string::npos) << other;
+}
+
+TEST(ConfigFilter, BackendIsOneOfTheEnginesBackends) {
+  const std::string base = "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors";
+  EXPECT_EQ(parse_config(base + "}\n", "t.yaml").filter.backend, core::nn::Backend::kNative);
+  for (const auto backend :
+       {core::nn::Backend::kPortable, core::nn::Backend::kOnednn, core::nn::Backend::kNative}) {
+    SCOPED_TRACE(core::nn::to_string(backend));
+    const Config c = parse_config(
+        base + ", backend: " + core::nn::to_string(backend) + "}\n", "t.yaml");
+    EXPECT_EQ(c.filter.backend, backend);
+  }
+  const auto e = error_of(base + ", backend: cuda}\n");
+  EXPECT_NE(e.find("filter.backend: must be one of onednn, portable, native, got 'cuda'"),
+            std::string::npos) << e;
 }
 
 TEST(ConfigFilter, ClassicalSectionsMapOntoTheCoreParameters) {

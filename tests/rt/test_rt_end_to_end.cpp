@@ -103,7 +103,7 @@ void replay_and_check(const std::string& sensor_yaml, const std::filesystem::pat
   ReplayOptions replay;
   replay.rate = 1.0;
   replay.filter = udp_filter(config.sensor);
-  auto* tap = new TapFilter(make_filter_with_engine(config.filter), 32, 128 * 2048);
+  auto* tap = new TapFilter(make_filter(config.filter), 32, 128 * 2048);
   PipelineParts parts;
   parts.source = std::make_unique<PcapSource>(pcap, replay);
   parts.assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));
@@ -332,7 +332,7 @@ TEST(RtEndToEnd, ShippedInt8ModelRemovesTheBundledSnow) {
 TEST(RtEndToEndErrors, Int8NeedsAQuantizedModel) {
   FilterConfig config;
   config.type = FilterType::kDenoiseNet;
-  config.precision = Precision::kInt8;
+  config.precision = core::nn::Precision::kInt8;
   config.model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
   try {
     EngineFilter filter(config);

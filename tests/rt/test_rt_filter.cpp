@@ -6,8 +6,12 @@
 #include <string>
 
 #include "common/alloc_counter.hpp"
+#include "common/test_data.hpp"
 #include "ldn/core/filters/classical.hpp"
+#include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/synthetic.hpp"
 #include "ldn/rt/config.hpp"
+#include "ldn/rt/engine_filter.hpp"
 #include "ldn/rt/factory.hpp"
 #include "ldn/rt/filter.hpp"
 
@@ -296,6 +300,47 @@ TEST(RtClassicalFilter, FactoryPassesTheConfiguredParameters) {
   const auto* dror_core = dynamic_cast<const cf::DrorFilter*>(&dror->wrapped());
   ASSERT_NE(dror_core, nullptr);
   EXPECT_EQ(dror_core->params().min_neighbours, 7u);
+}
+
+// The pipeline's 4dn stage and Engine::clean() (and so `eval`) must agree on every pixel,
+// the one whose P(snow) equals the threshold included.
+TEST(RtEngineFilter, PointAtExactlyTheThresholdIsKeptAsTheEngineKeepsIt) {
+  core::RangeImage scan({16, 64, 1});
+  core::nn::synthetic_scan(scan, 0.0f, 4);
+  FilterConfig config;
+  config.type = FilterType::kDenoiseNet;
+  config.model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
+  FilterResult out;
+  out.prepare(scan.geometry());
+  EngineFilter probe(config);
+  probe.prepare(scan.geometry());
+  probe.filter(scan, out);
+  // A valid pixel with a probability strictly between 0 and 1 becomes the threshold.
+  std::size_t at = out.snow_prob.size();
+  for (std::size_t p = 0; p < out.snow_prob.size() && at == out.snow_prob.size(); ++p) {
+    if (scan.valid(p) && out.snow_prob[p] > 0.0f && out.snow_prob[p] < 1.0f) at = p;
+  }
+  ASSERT_LT(at, out.snow_prob.size());
+  config.threshold = out.snow_prob[at];
+
+  EngineFilter filter(config);
+  filter.prepare(scan.geometry());
+  filter.filter(scan, out);
+  EXPECT_FLOAT_EQ(out.snow_prob[at], static_cast<float>(config.threshold));
+  EXPECT_EQ(out.keep[at], 1) << "P(snow) == threshold is not snow";
+
+  core::nn::EngineConfig engine_config;
+  engine_config.geometry = scan.geometry();
+  engine_config.snow_threshold = static_cast<float>(config.threshold);
+  const auto engine =
+      core::nn::Engine::create(core::nn::load_weights(config.model), engine_config);
+  ASSERT_EQ(engine->run(scan), core::nn::RunStatus::kOk);
+  core::RangeImage cleaned(scan.geometry());
+  ASSERT_TRUE(engine->clean(scan, cleaned));
+  for (std::size_t p = 0; p < scan.range_m.size(); ++p) {
+    if (!scan.valid(p)) continue;
+    EXPECT_EQ(out.keep[p] != 0, cleaned.valid(p)) << "pixel " << p;
+  }
 }
 
 }  // namespace

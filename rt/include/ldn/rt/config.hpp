@@ -13,6 +13,7 @@
 #include <string>
 
 #include "ldn/core/filters/classical.hpp"
+#include "ldn/core/nn/engine.hpp"
 #include "ldn/rt/filter.hpp"
 
 namespace ldn::rt {
@@ -42,21 +43,17 @@ enum class FilterType : std::uint8_t {
   kFreeSpaceDror,
   kDenoiseNet,
 };
-enum class Precision : std::uint8_t { kInt8, kBf16, kFp32 };
-/// Convolution backend of the 4dn engine (core::nn::Backend).
-enum class EngineBackend : std::uint8_t { kOnednn, kPortable, kNative };
-
 struct FilterConfig {
   FilterType type = FilterType::kPassThrough;
   std::filesystem::path model;   ///< 4DenoiseNet weights (type 4dn)
   /// fp32, or int8 with a model made by `lidar-denoise quantize` (checked when the model is
-  /// loaded); bf16 is rejected by the parser with a clear error.
-  Precision precision = Precision::kFp32;
+  /// loaded).
+  core::nn::Precision precision = core::nn::Precision::kFp32;
   /// native: the project's own allocation-free kernels; onednn is faster on some CPUs but
   /// allocates inside the library on every convolution.
-  EngineBackend backend = EngineBackend::kNative;
+  core::nn::Backend backend = core::nn::Backend::kNative;
   std::uint32_t threads = 1;
-  double threshold = 0.5;        ///< snow probability at or above which a point is removed
+  double threshold = 0.5;        ///< core::nn::is_snow(): removed when P(snow) is above it
   /// Parameters of the classical filters, from the filter.dror, .dsor, .lior and .freespace
   /// sections (freespace+dror uses dror and freespace). `classical.dror` also configures the
   /// degraded-mode fallback.

@@ -33,6 +33,11 @@ namespace ldn::rt {
 /// The DDS type name of sensor_msgs/msg/PointCloud2 ("sensor_msgs::msg::dds_::PointCloud2_").
 [[nodiscard]] const char* point_cloud2_type_name() noexcept;
 
+/// Cyclone mallocs a fresh serialised copy of every multi-MB sample: tells glibc to keep such
+/// blocks in the heap instead of mmap/munmap per write (first-touch page faults cost ~10 ms
+/// per sample otherwise). Process-wide; call once before publishing starts.
+void keep_dds_samples_in_heap() noexcept;
+
 class DdsPublisher final : public FramePublisher {
  public:
   /// Creates the participant (in config.domain, with config.cyclone_config when set, else

@@ -2,10 +2,9 @@
 /// @file engine_filter.hpp
 /// @brief The 4DenoiseNet engine (core::nn::Engine) as the pipeline's filter stage.
 ///
-/// Lives in its own library (ldn_rt_engine) so that ldn_rt and its tests do not depend on the
-/// network's build. prepare() loads nothing: the weights are loaded once at construction, the
-/// engine (arena, kernels, worker threads) is built for the frame geometry in prepare(), and
-/// filter() only runs it (noexcept, no allocation).
+/// make_filter() builds it for filter.type 4dn. prepare() loads nothing: the weights are loaded
+/// once at construction, the engine (arena, kernels, worker threads) is built for the frame
+/// geometry in prepare(), and filter() only runs it (noexcept, no allocation).
 
 #include <memory>
 
@@ -26,7 +25,8 @@ class EngineFilter final : public FrameFilter {
   /// Builds the engine for geometry.rows × geometry.cols (layer 0 is what the network sees).
   /// @throw whatever Engine::create throws (odd sizes, backend problems), with context.
   void prepare(const core::RangeImageGeometry& geometry) override;
-  /// P(snow) of layer 0 from the network; a valid pixel is removed when P(snow) >= threshold.
+  /// P(snow) of layer 0 from the network; a valid pixel is removed when core::nn::is_snow(P(snow),
+  /// threshold), as Engine::clean() and `eval` decide.
   /// Pixels of other layers (second returns) are kept unchanged with P(snow) 0.
   void filter(const core::RangeImage& in, FilterResult& out) noexcept override;
   /// Frames the engine could not run on (not prepared, or another geometry): passed through
@@ -39,8 +39,5 @@ class EngineFilter final : public FrameFilter {
   std::unique_ptr<core::nn::Engine> engine_;
   std::uint64_t rejected_frames_ = 0;
 };
-
-/// make_filter() for every filter type, 4dn included.
-[[nodiscard]] std::unique_ptr<FrameFilter> make_filter_with_engine(const FilterConfig& filter);
 
 }  // namespace ldn::rt

@@ -32,10 +32,10 @@ namespace ldn::rt {
 /// Socket settings for a live sensor.
 [[nodiscard]] drivers::io::UdpReceiverConfig receiver_config(const SensorConfig& sensor);
 
-/// The configured primary filter: PassThroughFilter, or a ClassicalFilter over the
-/// core::filters filter of that name built with filter.classical.
-/// @throw std::runtime_error for filter type 4dn while this build has no engine adapter, or
-///        when the model cannot be loaded (the message names filter.model and the path).
+/// The configured primary filter: PassThroughFilter, a ClassicalFilter over the
+/// core::filters filter of that name built with filter.classical, or the EngineFilter (4dn).
+/// @throw std::runtime_error when the model cannot be loaded (the message names filter.model
+///        and the path).
 [[nodiscard]] std::unique_ptr<FrameFilter> make_filter(const FilterConfig& filter);
 
 /// The degraded-mode fallback: a ClassicalFilter over core DROR with filter.classical.dror.

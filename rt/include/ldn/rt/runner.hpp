@@ -25,9 +25,6 @@ struct RunOptions {
   double wait_timeout_s = 10.0;
   /// Pre-allocate for this geometry before starting (see Pipeline::prepare()).
   std::optional<core::RangeImageGeometry> geometry;
-  /// Builds the primary filter; default make_filter() (no 4dn). The CLI passes
-  /// make_filter_with_engine when it links ldn_rt_engine.
-  std::function<std::unique_ptr<FrameFilter>(const FilterConfig&)> make_filter;
   /// Called about ten times a second from the calling thread (progress bars).
   std::function<void(const PipelineSnapshot&)> on_tick;
   /// Called every pipeline.stats_period_s with the console line (default: stderr).
