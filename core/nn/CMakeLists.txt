@@ -11,6 +11,7 @@ if(NOT LDN_OPENCL_HEADERS AND LDN_OPENCL_RUNTIME)
 endif()
 find_package(dnnl CONFIG REQUIRED)
 find_package(OpenMP REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_library(ldn_nn
   src/sha256.cpp
@@ -38,7 +39,8 @@ target_include_directories(ldn_nn
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ldn_nn
   PUBLIC ldn_core
-  PRIVATE Eigen3::Eigen DNNL::dnnl nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX)
+  PRIVATE Eigen3::Eigen DNNL::dnnl nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX
+    OpenSSL::Crypto)
 # Eigen must not start its own threads: work is split by rows in our pool.
 target_compile_definitions(ldn_nn PRIVATE EIGEN_DONT_PARALLELIZE)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen's

@@ -1,8 +1,8 @@
 #pragma once
 /// @file sha256.hpp
-/// @brief A small SHA-256 (FIPS 180-4) used to verify the tensor data of a weight file.
+/// @brief SHA-256 (OpenSSL's) used to verify the tensor data of a weight file.
 ///
-/// Only used at start-up; not tuned. Thread-safe (no shared state).
+/// Only used at start-up. Thread-safe (no shared state).
 
 #include <array>
 #include <cstddef>
@@ -12,8 +12,8 @@
 
 namespace ldn::core::nn {
 
-/// SHA-256 digest of `bytes`.
-[[nodiscard]] std::array<std::uint8_t, 32> sha256(std::span<const std::byte> bytes) noexcept;
+/// SHA-256 digest of `bytes`. @throw std::runtime_error if OpenSSL fails (out of memory).
+[[nodiscard]] std::array<std::uint8_t, 32> sha256(std::span<const std::byte> bytes);
 
 /// SHA-256 digest of `bytes` as 64 lowercase hex characters.
 [[nodiscard]] std::string sha256_hex(std::span<const std::byte> bytes);
