@@ -31,6 +31,7 @@
 #include "ldn/core/dataset/kitti.hpp"
 #include "ldn/core/dataset/label_sidecar.hpp"
 #include "ldn/core/nn/projection.hpp"
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
@@ -191,23 +192,13 @@ SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& 
   return simulated;
 }
 
-/// Keeps the complete frames one sensor's decoder releases, optionally only a range of them
-/// (a long capture is not held in memory for the few frames wanted).
-struct CompleteFrames : drivers::FrameSink {
-  std::vector<core::RangeImage> frames;
-  std::uint32_t sensor_id = 0;  ///< frames of other sensors are ignored
-  std::uint64_t skip = 0;       ///< complete frames passed over before the first one kept
-  std::uint64_t keep = std::numeric_limits<std::uint64_t>::max();
-  std::uint64_t complete = 0;   ///< complete frames of the sensor released, kept or not
-  void on_frame(core::RangeImage& frame) noexcept override {
-    if (!frame.info.complete || frame.info.sensor_id != sensor_id) return;
-    const std::uint64_t index = complete++;
-    if (index < skip || index - skip >= keep) return;
-    frames.emplace_back();
-    frames.back().swap(frame);
-    frame.allocate(frames.back().geometry());
-  }
-};
+/// Collects the complete frames of the capture's first sensor, as the decoder releases them.
+drivers::FrameCollector complete_frames() {
+  drivers::FrameCollector collector;
+  collector.complete_only = true;
+  collector.sensor_id = 0;
+  return collector;
+}
 
 struct LabelledCapture {
   std::vector<std::vector<std::uint8_t>> sidecar;
@@ -349,7 +340,7 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
   // Through the sensor's packets and the product's own decoder: the dataset holds exactly what
   // the driver makes of the capture (its column placement, its quantisation).
   const auto packets = encoder.encode_frames(simulated.images);
-  CompleteFrames decoded;
+  drivers::FrameCollector decoded = complete_frames();
   velodyne::DecoderConfig decoder_config = encoder.decoder_config();
   decoder_config.calibration = args.calibration;
   velodyne::VelodyneDecoder decoder(decoder_config, model, encoder_config.return_mode,
@@ -448,7 +439,7 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
     }
   }
   const std::size_t packet_size = encoder.packet_size();
-  CompleteFrames decoded;
+  drivers::FrameCollector decoded = complete_frames();
   for (std::size_t k = 0; k < packet_times.size(); ++k) {
     decoder->feed(std::span(bytes).subspan(k * packet_size, packet_size), packet_times[k],
                   decoded);
@@ -831,7 +822,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   capture.calibration = args.calibration;
   capture.metadata = args.metadata;
   drivers::StreamRouter router(router_options(capture));
-  CompleteFrames decoded;
+  drivers::FrameCollector decoded = complete_frames();
   decoded.skip = args.start;
   decoded.keep = args.frames;
   read_capture(capture, router, decoded);
@@ -843,7 +834,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   const drivers::SensorInfo& info = router.sensors().front().decoder->sensor();
   if (decoded.frames.size() < args.frames) {
     throw std::runtime_error(
-        "simulate: --input " + args.input + " has " + std::to_string(decoded.complete) +
+        "simulate: --input " + args.input + " has " + std::to_string(decoded.selected) +
         " complete frames of its first sensor (" + info.model + "); --start " +
         std::to_string(args.start) + " --frames " + std::to_string(args.frames) + " needs " +
         std::to_string(std::uint64_t{args.start} + args.frames));
@@ -879,7 +870,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   report["vendor"] = info.vendor;
   report["profile"] = info.profile;
   report["rate_hz"] = sensor.rate_hz;
-  report["capture_frames_complete"] = decoded.complete;
+  report["capture_frames_complete"] = decoded.selected;
   return report;
 }
 

@@ -14,12 +14,6 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr double kMaxSpeed = 20.0;
 
-double wrap_pi(double a) noexcept {
-  a = std::fmod(a + kPi, 2.0 * kPi);
-  if (a < 0.0) a += 2.0 * kPi;
-  return a - kPi;
-}
-
 void require(bool ok, const char* field, const std::string& what) {
   if (!ok) throw std::invalid_argument(std::string("SceneConfig: ") + field + " " + what);
 }

@@ -6,17 +6,13 @@
 #include <stdexcept>
 #include <string>
 
+#include "ldn/sim/geometry.hpp"
+
 namespace ldn::sim {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-
-double wrap_pi(double a) noexcept {
-  a = std::fmod(a + kPi, kTwoPi);
-  if (a < 0.0) a += kTwoPi;
-  return a - kPi;
-}
 
 // Per-scan sub-seeds: different streams for the channel mapping and the range noise.
 constexpr std::uint64_t kMapStream = 0x6D61702D63686E6Cull;

@@ -19,6 +19,7 @@
 #include "ldn/core/dataset/kitti.hpp"
 #include "ldn/core/dataset/label_sidecar.hpp"
 #include "ldn/core/nn/projection.hpp"
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/stream_router.hpp"
 
@@ -29,15 +30,12 @@ std::vector<char> read_bytes(const std::filesystem::path& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-struct CompleteFrames : ldn::drivers::FrameSink {
-  std::vector<ldn::core::RangeImage> frames;
-  void on_frame(ldn::core::RangeImage& frame) noexcept override {
-    if (!frame.info.complete) return;
-    frames.emplace_back();
-    frames.back().swap(frame);
-    frame.allocate(frames.back().geometry());
-  }
-};
+/// Collects the complete frames the decoders release.
+ldn::drivers::FrameCollector complete_frames() {
+  ldn::drivers::FrameCollector collector;
+  collector.complete_only = true;
+  return collector;
+}
 
 /// A bundled capture, the command that made it and what decodes it.
 struct BundledCapture {
@@ -82,7 +80,7 @@ void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
     options.ouster_metadata = {std::filesystem::path(path).replace_extension(".json")};
   }
   ldn::drivers::StreamRouter router(options);
-  CompleteFrames sink;
+  ldn::drivers::FrameCollector sink = complete_frames();
   ldn::drivers::io::PcapReader reader(path);
   ldn::drivers::io::UdpPacket packet;
   while (reader.next(packet)) router.route(packet, sink);
@@ -413,7 +411,7 @@ const std::string kOusterMetadata = "ouster/pcaps/OS-1-128_v2.3.0_1024x10.json";
 /// The complete frames of a capture's first sensor, as the drivers decode them.
 std::vector<ldn::core::RangeImage> decode_first_sensor(const std::filesystem::path& capture) {
   ldn::drivers::StreamRouter router({});
-  CompleteFrames sink;
+  ldn::drivers::FrameCollector sink = complete_frames();
   ldn::drivers::io::PcapReader reader(capture);
   ldn::drivers::io::UdpPacket packet;
   while (reader.next(packet)) router.route(packet, sink);

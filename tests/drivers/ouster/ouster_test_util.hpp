@@ -1,5 +1,5 @@
 #pragma once
-// Helpers shared by the Ouster test files: synthetic metadata, a collecting frame sink.
+// Helpers shared by the Ouster test files: synthetic metadata.
 
 #include <cmath>
 #include <cstdint>
@@ -12,13 +12,6 @@
 namespace ldn::test::ouster {
 
 namespace os = ldn::drivers::ouster;
-
-/// Keeps a copy of every frame it receives.
-class CollectSink final : public ldn::drivers::FrameSink {
- public:
-  void on_frame(ldn::core::RangeImage& frame) noexcept override { frames.push_back(frame); }
-  std::vector<ldn::core::RangeImage> frames;
-};
 
 /// Metadata of a made-up sensor: altitude angles deliberately not in packet order (pairs
 /// swapped) so that row sorting is exercised; a staggered pixel shift; non-trivial transforms.

@@ -12,6 +12,7 @@
 #include <tuple>
 #include <vector>
 
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
 #include "ouster_test_util.hpp"
@@ -20,7 +21,7 @@ namespace os = ldn::drivers::ouster;
 using ldn::core::RangeImage;
 using ldn::core::ReturnType;
 using ldn::drivers::PacketStatus;
-using ldn::test::ouster::CollectSink;
+using ldn::drivers::FrameCollector;
 using ldn::test::ouster::synthetic_metadata;
 
 namespace {
@@ -70,7 +71,7 @@ Packets encode_frame(const os::Encoder& enc, const RangeImage& img, std::uint32_
 }
 
 std::vector<PacketStatus> feed_all(os::OusterDecoder& dec, const Packets& packets,
-                                   CollectSink& sink, std::int64_t t0 = 0) {
+                                   FrameCollector& sink, std::int64_t t0 = 0) {
   std::vector<PacketStatus> st;
   for (std::size_t i = 0; i < packets.size(); ++i) {
     st.push_back(dec.feed(packets[i], t0 + static_cast<std::int64_t>(i) * 100'000, sink));
@@ -109,7 +110,7 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
   ASSERT_EQ(packets.size(), m.packets_per_frame());
 
   auto dec = os::make_decoder(m);
-  CollectSink sink;
+  FrameCollector sink;
   for (auto s : feed_all(*dec, packets, sink)) EXPECT_EQ(s, PacketStatus::kOk);
   ASSERT_EQ(sink.frames.size(), 1u) << "released on its own last packet";
   const RangeImage& out = sink.frames[0];
@@ -155,7 +156,7 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
   // Second round on the decoded image: now everything is exactly representable.
   const auto again = encode_frame(enc, out, 101);
   auto dec2 = os::make_decoder(m);
-  CollectSink sink2;
+  FrameCollector sink2;
   feed_all(*dec2, again, sink2);
   ASSERT_EQ(sink2.frames.size(), 1u);
   expect_same_image(sink2.frames[0], out);
@@ -191,7 +192,7 @@ class OusterFrames : public ::testing::Test {
     a_ = encode_frame(enc_, img_a_, 10);
     b_ = encode_frame(enc_, img_b_, 11);
     auto dec = os::make_decoder(meta_);
-    CollectSink sink;
+    FrameCollector sink;
     feed_all(*dec, a_, sink);
     feed_all(*dec, b_, sink);
     ref_a_ = sink.frames.at(0);
@@ -208,7 +209,7 @@ TEST_F(OusterFrames, ShuffledPacketsGiveTheSameImage) {
   std::mt19937 rng(3);
   std::shuffle(shuffled.begin(), shuffled.end(), rng);
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, shuffled, sink);
   ASSERT_EQ(sink.frames.size(), 1u);
   EXPECT_TRUE(sink.frames[0].info.complete);
@@ -222,7 +223,7 @@ TEST_F(OusterFrames, NextFramePacketsArrivingEarlyAreCachedAndReplayed) {
   stream.push_back(a_.back());
   stream.insert(stream.end(), b_.begin() + 2, b_.end());
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   const auto st = feed_all(*dec, stream, sink);
   for (auto s : st) EXPECT_EQ(s, PacketStatus::kOk);
   ASSERT_EQ(sink.frames.size(), 2u);
@@ -246,14 +247,14 @@ TEST_F(OusterFrames, CachedPacketsOfTwoLaterFramesReplayOldestFirst) {
   stream.insert(stream.end(), b_.begin() + 2, b_.end());
   stream.insert(stream.end(), c.begin() + 1, c.end());
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   for (auto s : feed_all(*dec, stream, sink)) EXPECT_EQ(s, PacketStatus::kOk);
   ASSERT_EQ(sink.frames.size(), 3u);
   for (const auto& f : sink.frames) EXPECT_TRUE(f.info.complete);
   expect_same_image(sink.frames[0], ref_a_);
   expect_same_image(sink.frames[1], ref_b_);
   auto ref_dec = os::make_decoder(meta_);
-  CollectSink ref;
+  FrameCollector ref;
   feed_all(*ref_dec, c, ref);
   ASSERT_EQ(ref.frames.size(), 1u);
   expect_same_image(sink.frames[2], ref.frames[0]);
@@ -265,7 +266,7 @@ TEST_F(OusterFrames, MinRangeDropsCloseReturns) {
   os::DecoderConfig cfg;
   cfg.min_range_m = 50.0f;
   auto dec = os::make_decoder(meta_, cfg);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, a_, sink);
   ASSERT_EQ(sink.frames.size(), 1u);
   std::size_t kept = 0;
@@ -281,7 +282,7 @@ TEST_F(OusterFrames, FullCacheReleasesTheIncompleteFrame) {
   Packets stream(a_.begin(), a_.begin() + 10);
   stream.insert(stream.end(), b_.begin(), b_.begin() + 3);
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, stream, sink);
   EXPECT_EQ(sink.frames.size(), 0u);
   EXPECT_EQ(dec->cached_packets(), 3u);
@@ -299,7 +300,7 @@ TEST_F(OusterFrames, FullCacheReleasesTheIncompleteFrame) {
 
 TEST_F(OusterFrames, StaleAndDuplicatePacketsAreDroppedAndCounted) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   EXPECT_EQ(dec->feed(a_[0], 0, sink), PacketStatus::kOk);
   EXPECT_EQ(dec->feed(a_[0], 0, sink), PacketStatus::kDuplicate);
   feed_all(*dec, Packets(a_.begin() + 1, a_.end()), sink);
@@ -316,7 +317,7 @@ TEST_F(OusterFrames, StaleAndDuplicatePacketsAreDroppedAndCounted) {
 
 TEST_F(OusterFrames, InitIdChangeReleasesAndRestarts) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, Packets(a_.begin(), a_.begin() + 5), sink);
   // The sensor restarted: new init_id, frame ids start over (lower than before).
   const auto restarted = encode_frame(enc_, img_b_, 0, 777, true);
@@ -344,7 +345,7 @@ TEST_F(OusterFrames, RandomLossInvalidatesOnlyTheLostColumns) {
   }
   ASSERT_GT(n_lost, 0u);
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, kept, sink);
   EXPECT_TRUE(sink.frames.empty());
   dec->flush(sink);
@@ -378,7 +379,7 @@ TEST_F(OusterFrames, RandomLossInvalidatesOnlyTheLostColumns) {
 
 TEST_F(OusterFrames, GapTimeoutReleasesInPoll) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   const std::int64_t t = 5'000'000'000;
   for (std::size_t i = 0; i < 6; ++i) dec->feed(a_[i], t, sink);
   dec->poll(t + 100'000'000, sink);
@@ -397,7 +398,7 @@ TEST_F(OusterFrames, KeepOnlyFirstReturn) {
   cfg.keep_second_return = false;
   auto dec = os::make_decoder(meta_, cfg);
   EXPECT_EQ(dec->sensor().geometry.layers, 1u);
-  CollectSink sink;
+  FrameCollector sink;
   feed_all(*dec, a_, sink);
   ASSERT_EQ(sink.frames.size(), 1u);
   const RangeImage& out = sink.frames[0];
@@ -413,7 +414,7 @@ TEST_F(OusterFrames, KeepOnlyFirstReturn) {
 
 TEST_F(OusterFrames, BadPacketsAreRejectedAndCounted) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   std::vector<std::uint8_t> small(a_[0].begin(), a_[0].end() - 1);
   EXPECT_EQ(dec->feed(small, 0, sink), PacketStatus::kWrongSize);
   std::vector<std::uint8_t> big(a_[0]);
@@ -440,7 +441,7 @@ TEST_F(OusterFrames, BadPacketsAreRejectedAndCounted) {
 
 TEST_F(OusterFrames, RandomBytesNeverCrash) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   std::mt19937 rng(5);
   std::vector<std::uint8_t> buf(a_[0].size());
   for (int k = 0; k < 300; ++k) {
@@ -465,7 +466,7 @@ TEST(OusterFrameIds, FrameIdWrapsAreNotStale) {
     const auto img = synthetic_image(m, m.returns(), 3);
     const std::uint32_t last = profile == os::Profile::kFusaRng15Rfl8Nir8Dual ? 0xFFFFFFFFu : 0xFFFFu;
     auto dec = os::make_decoder(m);
-    CollectSink sink;
+    FrameCollector sink;
     for (auto s : feed_all(*dec, encode_frame(enc, img, last), sink)) EXPECT_EQ(s, PacketStatus::kOk);
     for (auto s : feed_all(*dec, encode_frame(enc, img, 0), sink)) EXPECT_EQ(s, PacketStatus::kOk);
     ASSERT_EQ(sink.frames.size(), 2u);

@@ -16,6 +16,7 @@
 
 #include "common/test_data.hpp"
 #include "ldn/drivers/io/pcap.hpp"
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ouster_test_util.hpp"
 
@@ -61,7 +62,7 @@ TEST_P(OusterDigest, RangeAndTimestampMatchVendorDigest) {
 
   const auto meta = os::load_metadata(dir / (stem + ".json"));
   auto dec = os::make_decoder(meta);
-  ldn::test::ouster::CollectSink sink;
+  ldn::drivers::FrameCollector sink;
   ldn::drivers::io::PcapReader reader(dir / (stem + ".pcap"));
   ldn::drivers::io::UdpPacket p;
   while (reader.next(p)) (void)dec->feed(p.payload, p.timestamp_ns, sink);

@@ -13,6 +13,7 @@
 
 #include "common/test_data.hpp"
 #include "ldn/drivers/io/pcap.hpp"
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
 #include "ouster_test_util.hpp"
@@ -21,7 +22,7 @@ namespace os = ldn::drivers::ouster;
 namespace io = ldn::drivers::io;
 using ldn::core::RangeImage;
 using ldn::drivers::PacketStatus;
-using ldn::test::ouster::CollectSink;
+using ldn::drivers::FrameCollector;
 
 namespace {
 
@@ -55,7 +56,7 @@ Decoded decode_file(const std::string& pcap, const std::string& json, io::UdpFil
                     os::DecoderConfig cfg = {}) {
   const auto meta = os::load_metadata(pcap_dir() / json);
   auto dec = os::make_decoder(meta, cfg);
-  CollectSink sink;
+  FrameCollector sink;
   Decoded d;
   for (const auto& g : read_pcap(pcap_dir() / pcap, filter)) {
     d.status.push_back(dec->feed(g.payload, g.t, sink));
@@ -423,7 +424,7 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
     const auto packets = read_pcap(pcap_dir() / c.pcap);
     auto d1 = os::make_decoder(os::load_metadata(pcap_dir() / c.json_1));
     auto d2 = os::make_decoder(os::load_metadata(pcap_dir() / c.json_2));
-    CollectSink s1, s2;
+    FrameCollector s1, s2;
     for (const auto& g : packets) {
       EXPECT_EQ(g.dst_port, 7502u);
       const bool lidar = g.payload.size() > 48;
@@ -454,7 +455,7 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
     // With a source-address filter each decoder sees only its own sensor (IMU included).
     const auto only_2 = read_pcap(pcap_dir() / c.pcap, io::UdpFilter{std::nullopt, ip_2, std::nullopt});
     auto d2b = os::make_decoder(os::load_metadata(pcap_dir() / c.json_2));
-    CollectSink s2b;
+    FrameCollector s2b;
     for (const auto& g : only_2) EXPECT_NE(d2b->feed(g.payload, g.t, s2b), PacketStatus::kWrongSize);
     d2b->flush(s2b);
     ASSERT_EQ(s2b.frames.size(), 1u);
@@ -473,7 +474,7 @@ TEST(OusterPcapEdge, RealFrameSurvivesEncodeDecodeBitExactly) {
   std::vector<std::uint8_t> bytes;
   ASSERT_TRUE(enc.encode(d.frames[0], enc.default_header(), bytes));
   auto dec = os::make_decoder(meta);
-  CollectSink sink;
+  FrameCollector sink;
   for (std::size_t off = 0; off < bytes.size(); off += enc.packet_size()) {
     EXPECT_EQ(dec->feed(std::span<const std::uint8_t>(bytes.data() + off, enc.packet_size()), 0, sink),
               PacketStatus::kOk);

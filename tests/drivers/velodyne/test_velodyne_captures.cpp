@@ -180,7 +180,7 @@ TEST(VelodyneMrpt, Vlp16FourScansAndGpsFix) {
   const CapturedPacket* first = first_data_packet(packets);
   ASSERT_NE(first, nullptr);
   auto decoder = vd::make_decoder(DecoderConfig{}, first->bytes);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   for (const auto& p : packets) decoder->feed(p.bytes, p.time_ns, sink);
   // MRPT counts the scans completed while reading (the partial first one included), not the
   // one left in progress at the end of the file.

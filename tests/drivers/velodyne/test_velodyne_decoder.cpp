@@ -47,7 +47,7 @@ vd::DecoderConfig grid_config() {
 
 TEST(VelodyneDecoderInput, EmptyStreamReleasesNothing) {
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   d.poll(1'000'000'000'000LL, sink);
   d.flush(sink);
   EXPECT_TRUE(sink.frames.empty());
@@ -60,7 +60,7 @@ TEST(VelodyneDecoderInput, EmptyStreamReleasesNothing) {
 TEST(VelodyneDecoderInput, OnePacketGivesOnePartialFrame) {
   const auto packets = vlp16_stream();
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   EXPECT_EQ(d.feed(packets[0].bytes, packets[0].time_ns, sink), PacketStatus::kOk);
   d.flush(sink);
   // The encoder starts 1° before the cut angle: the packet straddles two rotations.
@@ -86,7 +86,7 @@ TEST(VelodyneDecoderInput, OnePacketGivesOnePartialFrame) {
 TEST(VelodyneDecoderInput, BadPacketsAreRejectedAndCounted) {
   const auto packets = vlp16_stream();
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   ASSERT_EQ(d.feed(packets[0].bytes, packets[0].time_ns, sink), PacketStatus::kOk);
   const std::span<const std::uint8_t> full(packets[1].bytes);
   EXPECT_EQ(d.feed(full.first(1205), 0, sink), PacketStatus::kWrongSize);  // truncated
@@ -128,7 +128,7 @@ TEST(VelodyneDecoderInput, BadPacketsAreRejectedAndCounted) {
 
 TEST(VelodyneDecoderInput, RandomBytesNeverCrash) {
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   std::mt19937 rng(11);
   const auto packets = vlp16_stream();
   for (int i = 0; i < 3000; ++i) {
@@ -148,7 +148,7 @@ TEST(VelodyneDecoderTimeout, PollReleasesAfterTheGapTimeout) {
   auto cfg = grid_config();
   cfg.gap_timeout_s = 0.2;
   vd::VelodyneDecoder d(cfg, Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   const std::int64_t t0 = 5'000'000'000LL;
   for (std::size_t i = 0; i < 40; ++i) d.feed(packets[i].bytes, t0 + packets[i].time_ns - packets[0].time_ns, sink);
   const std::int64_t last = t0 + packets[39].time_ns - packets[0].time_ns;
@@ -170,7 +170,7 @@ TEST(VelodyneDecoderTimeout, PollReleasesAfterTheGapTimeout) {
 TEST(VelodyneDecoderStream, CompleteRotationsAreComplete) {
   const auto packets = vlp16_stream();
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   for (const auto& p : packets) d.feed(p.bytes, p.time_ns, sink);
   d.flush(sink);
   ASSERT_GE(sink.frames.size(), 2u);
@@ -192,7 +192,7 @@ TEST(VelodyneDecoderDual, PoliciesSplitTheEchoes) {
     vd::VelodyneDecoder d(cfg, Model::kVlp16, ReturnMode::kDual, 600.0);
     EXPECT_EQ(d.sensor().geometry.layers,
               policy == vd::DualReturnPolicy::kBothLayers ? 2u : 1u);
-    CollectingSink sink;
+    drivers::FrameCollector sink;
     for (const auto& p : packets) ASSERT_EQ(d.feed(p.bytes, p.time_ns, sink), PacketStatus::kOk);
     d.flush(sink);
     ASSERT_FALSE(sink.frames.empty());

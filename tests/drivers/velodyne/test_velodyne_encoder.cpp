@@ -67,7 +67,7 @@ Decoded decode(const std::vector<vd::EncodedPacket>& packets, const vd::DecoderC
                Model model, ReturnMode mode, double rpm) {
   Decoded d;
   d.decoder = std::make_unique<vd::VelodyneDecoder>(cfg, model, mode, rpm);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   for (const auto& p : packets) {
     EXPECT_EQ(d.decoder->feed(p.bytes, p.time_ns, sink), drivers::PacketStatus::kOk);
   }

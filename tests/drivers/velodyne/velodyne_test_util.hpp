@@ -8,6 +8,7 @@
 
 #include "ldn/core/range_image.hpp"
 #include "ldn/drivers/decoder.hpp"
+#include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/velodyne/decoder.hpp"
 
@@ -30,13 +31,6 @@ inline std::vector<CapturedPacket> read_capture(const std::filesystem::path& pat
   }
   return out;
 }
-
-/// Keeps a copy of every frame it receives.
-class CollectingSink final : public drivers::FrameSink {
- public:
-  void on_frame(core::RangeImage& frame) noexcept override { frames.push_back(frame); }
-  std::vector<core::RangeImage> frames;
-};
 
 /// The first 1206-byte payload of a capture (nullptr if none).
 inline const CapturedPacket* first_data_packet(const std::vector<CapturedPacket>& packets) {
@@ -65,7 +59,7 @@ inline DecodeResult decode_capture(const std::vector<CapturedPacket>& packets,
     if (head.size() == 32) break;
   }
   r.decoder = drivers::velodyne::make_decoder(config, head);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   for (const CapturedPacket& p : packets) r.decoder->feed(p.bytes, p.time_ns, sink);
   r.decoder->flush(sink);
   r.frames = std::move(sink.frames);

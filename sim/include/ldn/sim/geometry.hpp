@@ -3,8 +3,17 @@
 /// @brief Minimal 3D vector and rigid-pose types for the scene generator (header-only values).
 
 #include <cmath>
+#include <numbers>
 
 namespace ldn::sim {
+
+/// `angle_rad` wrapped into [-pi, pi).
+[[nodiscard]] inline double wrap_pi(double angle_rad) noexcept {
+  constexpr double kPi = std::numbers::pi;
+  angle_rad = std::fmod(angle_rad + kPi, 2.0 * kPi);
+  if (angle_rad < 0.0) angle_rad += 2.0 * kPi;
+  return angle_rad - kPi;
+}
 
 struct Vec3 {
   double x = 0.0, y = 0.0, z = 0.0;
