@@ -1,5 +1,6 @@
-// Which per-ISA kernels this CPU can run. Compiled without any target options, so it runs on
-// every CPU the build supports.
+// Which per-ISA kernels this CPU can run, asked of the CPU at run time. The answer protects
+// the kernels only where this file and its callers are compiled for the baseline ISA: with
+// LDN_NATIVE (-march=native) the compiler may use the build machine's instructions anywhere.
 
 #include "kernels/kernels.hpp"
 

@@ -1,7 +1,8 @@
 #pragma once
 /// @file snowfall.hpp
 /// @brief Physics-based snowfall on a clean LiDAR scan (the model of Hahner et al., CVPR 2022,
-/// re-implemented from its description in docs/snowfall-simulation.md).
+/// re-implemented from the paper's description; this comment records the model and the choices
+/// made where the paper's text and its public code differ).
 ///
 /// Model, per channel, in the channel's 2D scan plane, horizontal beam divergence only:
 /// - A FlakePool holds precomputed 2D disk fields (dart throwing until the occupied area matches
@@ -23,7 +24,7 @@
 ///   falls under the sensor's noise floor (SensorModel::detectable) is lost (deleted), and so is
 ///   a beam whose flakes block the whole wedge but are too close to be seen (xi = 0).
 ///
-/// Target amplitude (section 2.4 of the spec), decided: TargetAmplitude::kReferenceReflector,
+/// Target amplitude (the paper's text and its public code differ), decided: TargetAmplitude::kReferenceReflector,
 /// A_t = 0.9 I_max rho_t / R_t^2, the term the public code uses (and so SnowyKITTI), for the
 /// snow-or-surface decision; an attenuated point then reports its own intensity scaled by the
 /// same peak, about I rho_t. Why, from measurements of the three candidates on the same
@@ -46,11 +47,11 @@
 ///   attenuated point's intensity a fixed function of range (a learnable artefact) and pushes
 ///   most attenuated points beyond ~20 m under the noise floor; here an attenuated point keeps
 ///   its own intensity, dimmed by the fraction of the beam the flakes took.
-/// Snow points report the raw peak power i_max, as in the spec (a flake at 5 m filling half the
+/// Snow points report the raw peak power i_max, as in the paper (a flake at 5 m filling half the
 /// wedge gives 4.6 of 255), i.e. dim, as real snow is (WADS: 98.7 % exactly 0).
 /// All three are selectable (SnowfallConfig::target_amplitude), e.g. to reproduce published data.
 ///
-/// Noise floor (replaces the original's ground-plane regression, as the spec allows): a
+/// Noise floor (replaces the original's ground-plane regression): a
 /// non-scattered point is lost when SensorModel::detectable(intensity, range) fails; scattered
 /// points are always kept, as in the original. Optionally (off by default, the paper processes
 /// existing points only) beams without a return can produce snow; those returns must clear the
@@ -80,7 +81,7 @@ enum class SizeLaw : std::uint8_t {
 };
 
 /// Parameters of a snowfall. Both ranges are those the model was designed for. Note that the
-/// spec's formulas (occupancy and size law) depend on R_s / v_t only: (3.0, 2.0) and (1.5, 1.0)
+/// paper's formulas (occupancy and size law) depend on R_s / v_t only: (3.0, 2.0) and (1.5, 1.0)
 /// give statistically identical snow.
 struct SnowfallParams {
   double rate_mm_h = 1.0;              ///< snowfall rate R_s, [0.5, 3.0] mm/h
@@ -109,7 +110,7 @@ struct FlakeSlice {
 /// Immutable after construction; share it (e.g. through a shared_ptr) between scans and threads.
 class FlakePool {
  public:
-  /// Radius of each field (R_0 of the spec).
+  /// Radius of each field (R_0 of the paper).
   static constexpr double kFieldRadius = 80.0;
   /// Diameters above this are redrawn (mm).
   static constexpr double kMaxDiameterMm = 20.0;
@@ -223,7 +224,7 @@ struct SnowfallScratch {
 
 /// Evaluates one beam: `candidates` are the flakes that may intersect the wedge, nearer than
 /// the target (any order; this sorts them in place). `target_range_m` <= 0 means a beam without
-/// a return. `intensity_max` is the sensor's full scale (I_max of the spec). No allocation.
+/// a return. `intensity_max` is the sensor's full scale (I_max of the paper). No allocation.
 [[nodiscard]] BeamResult simulate_beam(std::span<FlakeSlice> candidates, double beam_azimuth_rad,
                                        double divergence_rad, double target_range_m,
                                        double target_intensity, double intensity_max,
