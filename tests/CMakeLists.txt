@@ -1,7 +1,16 @@
 # ldn_add_gtest(<name> [ALLOC_COUNTER] SOURCES <files...> LIBS <targets...>): one GoogleTest
-# executable, registered with ctest test by test. Test names are "<Suite>.<Test>".
+# executable, registered with ctest test by test. Test names are "<Suite>.<Test>"; each test is
+# labelled with its module's folder below tests/ (ldn_module_label).
 # ALLOC_COUNTER links tests/common/alloc_counter.cpp, which replaces the binary's global
 # allocation functions (operator new and malloc & co.) to count heap allocations.
+# The label of the tests defined in the current folder: its path below tests/ ("core/nn",
+# "drivers/io", "rt"). ctest -L takes a regular expression, so `-L nn` selects one module and
+# `-L drivers` a whole layer.
+function(ldn_module_label out)
+  file(RELATIVE_PATH module ${PROJECT_SOURCE_DIR}/tests ${CMAKE_CURRENT_SOURCE_DIR})
+  set(${out} ${module} PARENT_SCOPE)
+endfunction()
+
 function(ldn_add_gtest name)
   cmake_parse_arguments(ARG "ALLOC_COUNTER" "" "SOURCES;LIBS" ${ARGN})
   if(ARG_ALLOC_COUNTER)
@@ -12,7 +21,8 @@ function(ldn_add_gtest name)
   target_compile_definitions(${name} PRIVATE
     LDN_SHARED_DATA_DIR="${LDN_SHARED_DATA_DIR}" LDN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  ldn_module_label(module)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${module})
 endfunction()
 
 add_subdirectory(core)

@@ -19,5 +19,6 @@ target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)
 # ones (training/test_model.py); skipped where Debian's python3-torch is not installed.
 add_test(NAME NnParity.GoldenFilesRegenerateFromTorchReference
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regenerate_golden.sh ${PROJECT_SOURCE_DIR})
+ldn_module_label(module)
 set_tests_properties(NnParity.GoldenFilesRegenerateFromTorchReference
-  PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS ${module})
