@@ -4,7 +4,6 @@
 #include <stdexcept>
 
 #include "ldn/core/nn/returns.hpp"
-#include "ldn/rt/factory.hpp"
 
 namespace ldn::rt {
 namespace {
@@ -16,7 +15,7 @@ core::nn::Weights load(const FilterConfig& config) {
   } catch (const std::exception& e) {
     throw std::runtime_error(std::string("filter.model: ") + e.what());
   }
-  if (config.precision == Precision::kInt8 && !weights.quantized())
+  if (config.precision == core::nn::Precision::kInt8 && !weights.quantized())
     throw std::runtime_error("filter.model: " + config.model.string() +
                              " is a float model; filter.precision int8 needs one made by "
                              "`lidar-denoise quantize`");
@@ -32,11 +31,8 @@ EngineFilter::~EngineFilter() = default;
 void EngineFilter::prepare(const core::RangeImageGeometry& geometry) {
   core::nn::EngineConfig ec;
   ec.threads = static_cast<int>(config_.threads);
-  ec.backend = config_.backend == EngineBackend::kPortable ? core::nn::Backend::kPortable
-               : config_.backend == EngineBackend::kNative ? core::nn::Backend::kNative
-                                                           : core::nn::Backend::kOnednn;
-  ec.precision = config_.precision == Precision::kInt8 ? core::nn::Precision::kInt8
-                                                       : core::nn::Precision::kFp32;
+  ec.backend = config_.backend;
+  ec.precision = config_.precision;
   ec.geometry = {geometry.rows, geometry.cols, 1};
   ec.snow_threshold = static_cast<float>(config_.threshold);
   try {
@@ -68,7 +64,7 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
     const float prob = ran ? core::nn::return_snow_probability(
                                  in, snow, static_cast<std::uint32_t>(p / layer0), p % layer0)
                            : 0.0f;
-    const bool keep = prob < threshold;
+    const bool keep = !core::nn::is_snow(prob, threshold);
     out.keep[p] = keep ? 1 : 0;
     out.snow_prob[p] = prob;
     if (keep) {
@@ -79,11 +75,6 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
   }
   out.kept = kept;
   out.removed = removed;
-}
-
-std::unique_ptr<FrameFilter> make_filter_with_engine(const FilterConfig& filter) {
-  if (filter.type == FilterType::kDenoiseNet) return std::make_unique<EngineFilter>(filter);
-  return make_filter(filter);
 }
 
 }  // namespace ldn::rt

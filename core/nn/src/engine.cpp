@@ -956,7 +956,7 @@ bool Engine::clean(const RangeImage& in, RangeImage& out) const noexcept {
   const std::size_t plane = snow.size();
   for (std::uint32_t layer = 0; layer < in.layers(); ++layer) {
     for (std::size_t p = 0; p < plane; ++p) {
-      if (return_snow_probability(in, snow, layer, p) > threshold)
+      if (is_snow(return_snow_probability(in, snow, layer, p), threshold))
         out.set_pixel(layer * plane + p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, ReturnType::kNone, 0);
     }
   }

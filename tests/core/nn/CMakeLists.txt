@@ -21,13 +21,14 @@ target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)
 # ones (training/test_model.py); skipped where Debian's python3-torch is not installed.
 add_test(NAME NnParity.GoldenFilesRegenerateFromTorchReference
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regenerate_golden.sh ${PROJECT_SOURCE_DIR})
+ldn_module_label(module)
 set_tests_properties(NnParity.GoldenFilesRegenerateFromTorchReference
-  PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS ${module})
 
 # The portable build on a CPU without AVX-512: bench and the small-grid parity under qemu-user's
 # Haswell model (AVX2 only). A -march=native build cannot pass it, so it is not registered there.
 if(NOT LDN_NATIVE)
   add_test(NAME NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_on_avx2_only_cpu.sh $<TARGET_FILE:lidar-denoise> $<TARGET_FILE:test_nn>)
-  set_tests_properties(NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  set_tests_properties(NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS ${module})
 endif()

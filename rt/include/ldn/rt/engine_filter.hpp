@@ -2,10 +2,9 @@
 /// @file engine_filter.hpp
 /// @brief The 4DenoiseNet engine (core::nn::Engine) as the pipeline's filter stage.
 ///
-/// Lives in its own library (ldn_rt_engine) so that ldn_rt and its tests do not depend on the
-/// network's build. prepare() loads nothing: the weights are loaded once at construction, the
-/// engine (arena, kernels, worker threads) is built for the frame geometry in prepare(), and
-/// filter() only runs it (noexcept, no allocation).
+/// make_filter() builds it for filter.type 4dn. prepare() loads nothing: the weights are loaded
+/// once at construction, the engine (arena, kernels, worker threads) is built for the frame
+/// geometry in prepare(), and filter() only runs it (noexcept, no allocation).
 
 #include <memory>
 
@@ -29,7 +28,8 @@ class EngineFilter final : public FrameFilter {
   void prepare(const core::RangeImageGeometry& geometry) override;
   /// P(snow) of every return, in every layer: the network's for each pixel's nearest return,
   /// the rule of core/nn/returns.hpp for the others (a second return behind a flake is voted
-  /// by its neighbours); a valid return is removed when P(snow) >= threshold.
+  /// by its neighbours); a valid return is removed when core::nn::is_snow(P(snow), threshold),
+  /// as Engine::clean() and `eval` decide.
   void filter(const core::RangeImage& in, FilterResult& out) noexcept override;
   /// Frames the engine could not run on (not prepared, or another geometry): passed through
   /// unfiltered, every valid point kept, as ClassicalFilter does.
@@ -41,8 +41,5 @@ class EngineFilter final : public FrameFilter {
   std::unique_ptr<core::nn::Engine> engine_;
   std::uint64_t rejected_frames_ = 0;
 };
-
-/// make_filter() for every filter type, 4dn included.
-[[nodiscard]] std::unique_ptr<FrameFilter> make_filter_with_engine(const FilterConfig& filter);
 
 }  // namespace ldn::rt
