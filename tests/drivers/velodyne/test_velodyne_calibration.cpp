@@ -218,6 +218,72 @@ TEST_F(VelodyneCalibrationErrors, MalformedFilesNameFileAndProblem) {
                "16 lasers", 16);
 }
 
+// One db.xml point whose fields can be replaced, for the value checks below.
+std::string xml_point(const std::string& id, const std::string& rot = "0",
+                      const std::string& dist = "0", const std::string& dist_x = "0") {
+  return "<item><px><id_>" + id + "</id_><rotCorrection_>" + rot +
+         "</rotCorrection_><vertCorrection_>1</vertCorrection_><distCorrection_>" + dist +
+         "</distCorrection_><distCorrectionX_>" + dist_x +
+         "</distCorrectionX_><distCorrectionY_>0</distCorrectionY_>"
+         "<vertOffsetCorrection_>0</vertOffsetCorrection_>"
+         "<horizOffsetCorrection_>0</horizOffsetCorrection_>"
+         "<focalDistance_>0</focalDistance_><focalSlope_>0</focalSlope_></px></item>";
+}
+
+std::string db_xml(const std::string& points) {
+  return "<boost_serialization><DB><points_>" + points + "</points_></DB></boost_serialization>";
+}
+
+TEST_F(VelodyneCalibrationErrors, DeeplyNestedXmlIsRefusedInsteadOfOverflowingTheStack) {
+  constexpr int kLevels = 1'000'000;
+  std::string text = "<boost_serialization><DB>";
+  text.reserve(text.size() + kLevels * 7 + 64);
+  for (int i = 0; i < kLevels; ++i) text += "<a>";
+  for (int i = 0; i < kLevels; ++i) text += "</a>";
+  text += "</DB></boost_serialization>";
+  expect_error(write("deep.xml", text), "nested deeper than");
+}
+
+TEST_F(VelodyneCalibrationErrors, XmlLaserIdOutsideAnyLaserCountNamesTheValue) {
+  expect_error(write("id_huge.xml", db_xml(xml_point("1e30"))), "<id_> = 1e+30");
+  expect_error(write("id_negative.xml", db_xml(xml_point("-1"))), "<id_> = -1");
+  expect_error(write("id_fraction.xml", db_xml(xml_point("0.5"))), "<id_> = 0.5");
+}
+
+TEST_F(VelodyneCalibrationErrors, ImpossibleCorrectionsNameKeyAndValue) {
+  expect_error(write("dist_huge.yaml",
+                     "lasers:\n- {laser_id: 0, vert_correction: 0.1, dist_correction: 1e308}\n"),
+               "'dist_correction' = 1e+308");
+  expect_error(write("two_point.yaml",
+                     "lasers:\n- {laser_id: 0, vert_correction: 0.1, dist_correction_x: 250,"
+                     " dist_correction_y: 0.1}\n"),
+               "'dist_correction_x' = 250");
+  expect_error(write("vert_degrees.yaml", "lasers:\n- {laser_id: 0, vert_correction: 999}\n"),
+               "'vert_correction' = 999");
+  expect_error(write("intensity.yaml",
+                     "lasers:\n- {laser_id: 0, vert_correction: 0.1, max_intensity: 1000}\n"),
+               "'max_intensity' = 1000");
+  expect_error(write("dist_huge.xml", db_xml(xml_point("0", "0", "1e308"))),
+               "<distCorrection_> = 1e+308");
+  expect_error(write("two_point.xml", db_xml(xml_point("0", "0", "0", "-90000"))),
+               "<distCorrectionX_> = -90000");
+  expect_error(write("rot_range.xml", db_xml(xml_point("0", "720"))), "<rotCorrection_> = 720");
+}
+
+TEST_F(VelodyneCalibrationErrors, NumbersInHexOrWithTrailingTextAreRefused) {
+  expect_error(write("rot_hex.xml", db_xml(xml_point("0", "0x1p3"))),
+               "<rotCorrection_> '0x1p3' is not a number");
+  expect_error(write("rot_trailing.xml", db_xml(xml_point("0", "1.5deg"))),
+               "<rotCorrection_> '1.5deg' is not a number");
+  expect_error(write("id_trailing.xml", db_xml(xml_point("0x0"))),
+               "<id_> '0x0' is not a number");
+  expect_error(write("rot_hex.yaml", "lasers:\n- {laser_id: 0, vert_correction: 0x10}\n"),
+               "'vert_correction' '0x10' is not a number");
+  // Surrounding white space is how XML files are often indented: still a number.
+  const auto spaced = write("spaced.xml", db_xml(xml_point(" 0 ", "\n  1.5\n")));
+  EXPECT_NEAR(vd::load_calibration(spaced).lasers[0].rot_correction_rad, 1.5 * kDeg, 1e-12);
+}
+
 TEST(VelodyneCalibration, ValidationRejectsWrongCountsAndUnits) {
   vd::Calibration c = vd::default_calibration(Model::kVlp16);
   EXPECT_THROW(vd::validate_calibration(c, Model::kHdl32e), std::runtime_error);
@@ -226,6 +292,16 @@ TEST(VelodyneCalibration, ValidationRejectsWrongCountsAndUnits) {
   c = vd::default_calibration(Model::kVlp16);
   c.lasers[2].vert_offset_m = 11.2;  // millimetres where metres belong
   EXPECT_THROW(vd::validate_calibration(c, Model::kVlp16), std::runtime_error);
+  c = vd::default_calibration(Model::kVlp16);
+  c.lasers[5].dist_correction_y_m = 1e30;  // two-point corrections are checked too
+  try {
+    vd::validate_calibration(c, Model::kVlp16);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("laser 5: 'dist_correction_y' = 1e+30"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

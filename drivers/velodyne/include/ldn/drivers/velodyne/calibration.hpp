@@ -60,12 +60,15 @@ struct Calibration {
 /// degrees/centimetres). The format is chosen from the content, not the extension.
 /// XML files may list more points than the sensor has lasers (VeloView pads to 64); pass
 /// `expected_lasers` to keep only the first ones, 0 to keep all.
-/// @throw std::runtime_error naming the file and the problem (missing file, parse error, missing
-///        key, duplicate or out-of-range laser_id, non-finite value).
+/// @throw std::runtime_error naming the file and the problem (missing file, parse error, XML
+///        nested too deep, missing key, duplicate or out-of-range laser_id, a value that is not a
+///        decimal number or lies outside what a sensor can have), with the key and the value.
 [[nodiscard]] Calibration load_calibration(const std::filesystem::path& file,
                                            std::uint32_t expected_lasers = 0);
 
-/// Checks a calibration against a model: laser count, finite values, angles within ±90°.
+/// Checks a calibration against a model: laser count, and every value within what a sensor can
+/// have (elevation within ±90°, azimuth correction within ±45°, distance corrections within
+/// ±5 m, offsets within ±1 m, intensities within 0..255).
 /// @throw std::runtime_error with `cal.source` in the message.
 void validate_calibration(const Calibration& cal, Model model);
 
