@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -52,6 +53,22 @@ std::uint32_t link_type_of(int dlt) noexcept {
 
 enum class Parse : std::uint8_t { kIpv4, kOther, kTruncated, kMalformed };
 
+constexpr std::uint32_t kPcapngSectionHeader = 0x0A0D0D0A;
+
+bool is_pcapng(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::array<std::uint8_t, 4> magic{};
+  in.read(reinterpret_cast<char*>(magic.data()), magic.size());
+  return in && load_le32(magic.data()) == kPcapngSectionHeader;
+}
+
+// pcapng timestamps are 64-bit counts of the interface's unit, so libpcap can hand out seconds up
+// to year 2554; nanoseconds since 1970 in an int64 end in 2262.
+bool to_nanoseconds(const timeval& ts, std::int64_t& out) noexcept {
+  return !__builtin_mul_overflow(std::int64_t{ts.tv_sec}, std::int64_t{1'000'000'000}, &out) &&
+         !__builtin_add_overflow(out, std::int64_t{ts.tv_usec}, &out);
+}
+
 }  // namespace
 
 struct PcapReader::Impl {
@@ -60,7 +77,11 @@ struct PcapReader::Impl {
   pcap_t* handle = nullptr;
   int dlt = -1;
   bool at_end = false;
-  std::array<char, PCAP_ERRBUF_SIZE> error{};  ///< why reading stopped early; empty at clean EOF
+  bool pcapng = false;
+  /// The first libpcap error since open(): why reading stopped early, or the first block read
+  /// past. Empty after a clean read.
+  std::array<char, PCAP_ERRBUF_SIZE> error{};
+  long last_error_position = -1;  ///< file offset at the last error read past
   Ipv4Reassembler reassembler;
   PcapStats stats;
 
@@ -98,8 +119,24 @@ struct PcapReader::Impl {
           (dlt_name != nullptr ? dlt_name : "unknown") +
           "); supported: Ethernet, Linux SLL/SLL2, raw IPv4, BSD loopback/NULL");
     }
+    pcapng = is_pcapng(path);
     at_end = false;
     error[0] = '\0';
+    last_error_position = -1;
+  }
+
+  // pcapng blocks carry their own length, so after libpcap refuses one block (a packet on an
+  // interface never described, an interface of a second link type) the next block is still
+  // found. Classic pcap has no such framing; nor is there a next block at the end of the file.
+  // An error that did not move the file position would repeat forever.
+  bool can_read_past_error() noexcept {
+    if (!pcapng) return false;
+    std::FILE* file = pcap_file(handle);
+    if (file == nullptr || std::feof(file) != 0 || std::ferror(file) != 0) return false;
+    const long position = std::ftell(file);
+    if (position < 0 || position <= last_error_position) return false;
+    last_error_position = position;
+    return true;
   }
 
   // Finds the IPv4 header behind the link-layer header.
@@ -166,6 +203,11 @@ struct PcapReader::Impl {
   // One record; true when `out` holds an accepted datagram.
   bool handle_record(const pcap_pkthdr& header, const std::uint8_t* data, UdpPacket& out) noexcept {
     ++stats.frames;
+    std::int64_t timestamp_ns = 0;
+    if (!to_nanoseconds(header.ts, timestamp_ns)) {
+      ++stats.malformed;
+      return false;
+    }
     const std::size_t size = header.caplen;
     const bool cut_short = header.caplen < header.len;
     auto bad = [&](Parse kind) {
@@ -218,7 +260,7 @@ struct PcapReader::Impl {
     fragment.more_fragments = (flags_offset & 0x2000U) != 0;
     fragment.payload =
         std::span<const std::uint8_t>(ip + header_bytes, total_length - header_bytes);
-    fragment.timestamp_ns = std::int64_t{header.ts.tv_sec} * 1'000'000'000 + header.ts.tv_usec;
+    fragment.timestamp_ns = timestamp_ns;
 
     std::span<const std::uint8_t> datagram;
     const ReassemblyStatus status = reassembler.add(fragment, datagram);
@@ -250,9 +292,13 @@ struct PcapReader::Impl {
       const int rc = pcap_next_ex(handle, &header, &data);
       if (rc == PCAP_ERROR_BREAK) return finish();
       if (rc == PCAP_ERROR) {
+        if (error[0] == '\0') std::snprintf(error.data(), error.size(), "%s", pcap_geterr(handle));
+        if (can_read_past_error()) {
+          ++stats.unreadable;
+          continue;
+        }
         // A record header promising more bytes than the file holds: the rest is unreadable.
         ++stats.truncated;
-        std::snprintf(error.data(), error.size(), "%s", pcap_geterr(handle));
         return finish();
       }
       if (rc != 1) continue;

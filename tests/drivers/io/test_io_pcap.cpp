@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <random>
 #include <stdexcept>
@@ -655,9 +656,18 @@ TEST(PcapReaderLinkLayers, SllAndSll2WithOtherProtocols) {
   }
 }
 
+/// How to_pcapng departs from a plain one-interface file, record by record.
+struct PcapngVariant {
+  std::vector<std::uint64_t> timestamps_ns;  ///< replaces the first records' timestamps
+  std::vector<std::uint32_t> interface_ids;  ///< the first records' interface ids (else 0)
+  /// A second interface description of this link type, right after the first one (0: none).
+  std::uint16_t second_interface_link_type = 0;
+};
+
 // pcapng: section header, one interface (nanosecond resolution), enhanced packet blocks holding
 // the records of a classic file written by PcapWriter.
-std::vector<std::uint8_t> to_pcapng(const std::vector<std::uint8_t>& classic) {
+std::vector<std::uint8_t> to_pcapng(const std::vector<std::uint8_t>& classic,
+                                    const PcapngVariant& variant = {}) {
   using ldn::test::io::put_le16;
   using ldn::test::io::put_le32;
   std::vector<std::uint8_t> out;
@@ -669,29 +679,37 @@ std::vector<std::uint8_t> to_pcapng(const std::vector<std::uint8_t>& classic) {
   put_le32(out, 0xFFFFFFFF);  // section length unknown (-1)
   put_le32(out, 0xFFFFFFFF);
   put_le32(out, 28);
-  put_le32(out, 1);  // IDB
-  put_le32(out, 32);
-  put_le16(out, 1);  // LINKTYPE_ETHERNET
-  put_le16(out, 0);
-  put_le32(out, 0);
-  put_le16(out, 9);  // if_tsresol
-  put_le16(out, 1);
-  out.insert(out.end(), {9, 0, 0, 0});  // 10^-9, padded
-  put_le32(out, 0);                     // opt_endofopt
-  put_le32(out, 32);
+  auto interface_description = [&](std::uint16_t link_type) {
+    put_le32(out, 1);  // IDB
+    put_le32(out, 32);
+    put_le16(out, link_type);
+    put_le16(out, 0);
+    put_le32(out, 0);
+    put_le16(out, 9);  // if_tsresol
+    put_le16(out, 1);
+    out.insert(out.end(), {9, 0, 0, 0});  // 10^-9, padded
+    put_le32(out, 0);                     // opt_endofopt
+    put_le32(out, 32);
+  };
+  interface_description(1);  // LINKTYPE_ETHERNET
+  if (variant.second_interface_link_type != 0) {
+    interface_description(variant.second_interface_link_type);
+  }
   auto le32 = [&](std::size_t at) {
     return std::uint32_t{classic[at]} | (std::uint32_t{classic[at + 1]} << 8) |
            (std::uint32_t{classic[at + 2]} << 16) | (std::uint32_t{classic[at + 3]} << 24);
   };
-  for (std::size_t at = 24; at + 16 <= classic.size();) {
-    const std::uint64_t ts = std::uint64_t{le32(at)} * 1'000'000'000ULL + le32(at + 4);
+  for (std::size_t at = 24, record = 0; at + 16 <= classic.size(); ++record) {
+    const std::uint64_t ts = record < variant.timestamps_ns.size()
+                                 ? variant.timestamps_ns[record]
+                                 : std::uint64_t{le32(at)} * 1'000'000'000ULL + le32(at + 4);
     const std::uint32_t caplen = le32(at + 8);
     const std::uint32_t len = le32(at + 12);
     const std::uint32_t padded = (caplen + 3) & ~3U;
     const std::uint32_t total = 32 + padded;
     put_le32(out, 6);  // EPB
     put_le32(out, total);
-    put_le32(out, 0);
+    put_le32(out, record < variant.interface_ids.size() ? variant.interface_ids[record] : 0);
     put_le32(out, static_cast<std::uint32_t>(ts >> 32));
     put_le32(out, static_cast<std::uint32_t>(ts));
     put_le32(out, caplen);
@@ -727,6 +745,75 @@ TEST(PcapReaderPcapng, HandWrittenPcapngWithFragments) {
   EXPECT_EQ(packets[1].timestamp_ns, t0 + 5);
   EXPECT_EQ(reader.stats().reassembled, 1U);
   reader.rewind();
+  EXPECT_EQ(read_all(reader).size(), 2U);
+}
+
+/// Three small datagrams, 1 ms apart, as a pcapng file built from `variant`.
+std::filesystem::path three_datagram_pcapng(TempDir& dir, const std::string& name,
+                                            const PcapngVariant& variant) {
+  const auto classic = dir.file(name + ".pcap");
+  {
+    io::PcapWriter writer(classic);
+    for (std::uint8_t i = 0; i < 3; ++i) {
+      writer.write(pattern(100, i), 1'000'000'000LL + i * 1'000'000LL, kSensorIp, 2368, kHostIp,
+                   2368);
+    }
+  }
+  const auto path = dir.file(name + ".pcapng");
+  ldn::test::io::write_bytes(path, to_pcapng(ldn::test::io::read_bytes(classic), variant));
+  return path;
+}
+
+TEST(PcapReaderPcapng, TimestampsBeyondTheNanosecondRangeAreRejectedAndCounted) {
+  TempDir dir;
+  constexpr auto kMax = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+  // 2^64 - 1 ns is year 2554: seconds x 1e9 no longer fits the signed 64-bit nanoseconds.
+  PcapngVariant variant;
+  variant.timestamps_ns = {std::numeric_limits<std::uint64_t>::max(), kMax};
+  const auto path = three_datagram_pcapng(dir, "far_future", variant);
+  io::PcapReader reader(path);
+  std::vector<std::vector<std::uint8_t>> payloads;
+  const auto packets = read_all(reader, &payloads);
+  ASSERT_EQ(packets.size(), 2U);
+  EXPECT_EQ(payloads[0], pattern(100, 1));
+  EXPECT_EQ(packets[0].timestamp_ns, std::numeric_limits<std::int64_t>::max());
+  EXPECT_EQ(reader.stats().malformed, 1U);
+  EXPECT_EQ(reader.stats().frames, 3U);
+}
+
+TEST(PcapReaderPcapng, PacketOnAnUndescribedInterfaceIsCountedAndReadingGoesOn) {
+  TempDir dir;
+  PcapngVariant variant;
+  variant.interface_ids = {0, 7, 0};
+  const auto path = three_datagram_pcapng(dir, "no_idb", variant);
+  io::PcapReader reader(path);
+  std::vector<std::vector<std::uint8_t>> payloads;
+  const auto packets = read_all(reader, &payloads);
+  ASSERT_EQ(packets.size(), 2U);
+  EXPECT_EQ(payloads[1], pattern(100, 2));
+  EXPECT_EQ(reader.stats().unreadable, 1U);
+  EXPECT_NE(reader.error().find("interface"), std::string_view::npos) << reader.error();
+}
+
+TEST(PcapReaderPcapng, InterfaceOfAnotherLinkTypeIsCountedAndItsPacketsSkipped) {
+  TempDir dir;
+  // Interface 1 is raw IP, which one libpcap handle cannot mix with Ethernet.
+  PcapngVariant variant;
+  variant.interface_ids = {0, 1, 0};
+  variant.second_interface_link_type = 101;
+  const auto path = three_datagram_pcapng(dir, "two_links", variant);
+  io::PcapReader reader(path);
+  std::vector<std::vector<std::uint8_t>> payloads;
+  const auto packets = read_all(reader, &payloads);
+  ASSERT_EQ(packets.size(), 2U);
+  EXPECT_EQ(payloads[0], pattern(100, 0));
+  EXPECT_EQ(payloads[1], pattern(100, 2));
+  EXPECT_EQ(reader.stats().unreadable, 2U);  // the interface, then its packet
+  EXPECT_NE(reader.error().find("different from the type of the first interface"),
+            std::string_view::npos)
+      << reader.error();
+  reader.rewind();
+  EXPECT_TRUE(reader.error().empty());
   EXPECT_EQ(read_all(reader).size(), 2U);
 }
 

@@ -30,10 +30,16 @@ struct PcapStats {
   std::uint64_t reassembled = 0;        ///< datagrams rebuilt from fragments
   std::uint64_t reassembly_failed = 0;  ///< overlap, oversize, timeout, eviction, incomplete at end
   std::uint64_t filtered_out = 0;       ///< complete UDP datagrams the filter rejected
-  std::uint64_t malformed = 0;          ///< bogus IPv4 version/IHL/lengths, bad UDP length
+  /// Bogus IPv4 version/IHL/lengths, bad UDP length, a timestamp beyond year 2262 (the end of
+  /// int64 nanoseconds; pcapng can state later ones).
+  std::uint64_t malformed = 0;
   /// Unfragmented IPv4 packets claiming more bytes than the complete record holds (Velodyne
   /// position packets do); decoded by their UDP length when it fits, else counted malformed.
   std::uint64_t length_mismatch = 0;
+  /// pcapng blocks libpcap refuses though the file goes on (a packet naming an interface the file
+  /// never described, an interface of another link type than the first): skipped, and the first
+  /// such message kept in PcapReader::error().
+  std::uint64_t unreadable = 0;
 };
 
 /// Link-layer header types (LINKTYPE_* values as stored in a pcap file header).
@@ -63,6 +69,7 @@ class PcapReader {
 
   /// Reads up to the next complete UDP datagram the filter accepts. Returns false at the end of
   /// the file (or at a damaged record that makes the rest unreadable, counted as truncated).
+  /// pcapng blocks libpcap refuses mid-file are read past and counted as unreadable.
   /// `out.payload` stays valid until the next call to next() or rewind().
   bool next(UdpPacket& out) noexcept;
 
@@ -76,8 +83,9 @@ class PcapReader {
   /// LINKTYPE_* of the file.
   [[nodiscard]] std::uint32_t link_type() const noexcept;
   [[nodiscard]] const std::filesystem::path& path() const noexcept;
-  /// Why next() stopped before the end of the file (libpcap's message, e.g. "truncated dump
-  /// file; ..."); empty after a clean end. Valid until the next call to next() or rewind().
+  /// libpcap's first error message since opening or rewinding: why next() stopped before the end
+  /// of the file (e.g. "truncated dump file; ..."), or the first pcapng block it read past.
+  /// Empty when the whole file was read. Valid until the next call to next() or rewind().
   [[nodiscard]] std::string_view error() const noexcept;
 
  private:
