@@ -156,6 +156,7 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     ++bad_columns_;
     return PacketStatus::kMalformed;
   }
+  if (!column_times_plausible(packet)) return PacketStatus::kMalformed;
   const auto fid = static_cast<std::uint32_t>(format_.frame_id.get(packet));
   const auto init = static_cast<std::uint32_t>(format_.legacy ? 0 : format_.init_id.get(packet));
 
@@ -197,6 +198,27 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     drain_cache(sink);
   }
   return status;
+}
+
+bool OusterDecoder::column_times_plausible(const std::uint8_t* packet) const noexcept {
+  // Frame times are signed 64-bit nanoseconds, and the columns of one packet lie a fraction of a
+  // rotation apart (at most 0.2 s, at 5 Hz). A time beyond either comes from a corrupted packet,
+  // and its difference to the other columns' times would overflow.
+  constexpr auto kMaxTimeNs = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+  constexpr std::uint64_t kMaxSpreadNs = 1'000'000'000;
+  std::uint64_t earliest = kMaxTimeNs;
+  std::uint64_t latest = 0;
+  for (std::uint32_t i = 0; i < format_.columns_per_packet; ++i) {
+    const std::uint8_t* col = format_.column(packet, i);
+    if (format_.col_measurement_id.get(col) >= width_ || (format_.col_status.get(col) & 1u) == 0) {
+      continue;  // not decoded
+    }
+    const std::uint64_t ts = format_.col_timestamp.get(col);
+    if (ts > kMaxTimeNs) return false;
+    earliest = std::min(earliest, ts);
+    latest = std::max(latest, ts);
+  }
+  return latest < earliest || latest - earliest <= kMaxSpreadNs;
 }
 
 void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init) noexcept {

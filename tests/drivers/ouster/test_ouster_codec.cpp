@@ -438,6 +438,33 @@ TEST_F(OusterFrames, BadPacketsAreRejectedAndCounted) {
   EXPECT_TRUE(sink.frames.empty());
 }
 
+TEST_F(OusterFrames, ColumnTimestampsNoClockCanGiveRejectThePacket) {
+  auto dec = os::make_decoder(meta_);
+  CollectSink sink;
+  const os::PacketFormat& f = enc_.format();
+  // Beyond the signed 64-bit nanoseconds: differences to the other columns would overflow.
+  auto beyond = a_[1];
+  f.col_timestamp.set(f.column(beyond.data(), 3), 0xFFFF'FFFF'FFFF'FFF0ull);
+  // One column a minute after its neighbours in the same packet.
+  auto spread = a_[2];
+  std::uint8_t* column = f.column(spread.data(), 5);
+  f.col_timestamp.set(column, f.col_timestamp.get(column) + 60'000'000'000ull);
+  std::vector<PacketStatus> statuses;
+  for (std::size_t i = 0; i < a_.size(); ++i) {
+    const auto& packet = i == 1 ? beyond : (i == 2 ? spread : a_[i]);
+    statuses.push_back(dec->feed(packet, 0, sink));
+  }
+  dec->flush(sink);
+  EXPECT_EQ(statuses[1], PacketStatus::kMalformed);
+  EXPECT_EQ(statuses[2], PacketStatus::kMalformed);
+  EXPECT_EQ(dec->stats().packets_rejected, 2u);
+  ASSERT_EQ(sink.frames.size(), 1u);
+  const RangeImage& frame = sink.frames[0];
+  EXPECT_EQ(frame.info.start_time_ns, ref_a_.info.start_time_ns);
+  EXPECT_EQ(frame.info.end_time_ns, ref_a_.info.end_time_ns);
+  EXPECT_FALSE(frame.info.complete);
+}
+
 TEST_F(OusterFrames, RandomBytesNeverCrash) {
   auto dec = os::make_decoder(meta_);
   CollectSink sink;

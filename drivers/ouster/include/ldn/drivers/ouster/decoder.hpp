@@ -100,6 +100,7 @@ class OusterDecoder final : public Decoder {
 
   PacketStatus process(const std::uint8_t* packet, std::int64_t receive_time_ns, FrameSink& sink) noexcept;
   PacketStatus decode_into_frame(const std::uint8_t* packet) noexcept;
+  [[nodiscard]] bool column_times_plausible(const std::uint8_t* packet) const noexcept;
   template <bool kWide>
   void decode_columns(const std::uint8_t* packet) noexcept;
   void start_frame(std::uint32_t frame_id, std::uint32_t init_id) noexcept;
