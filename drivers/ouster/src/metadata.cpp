@@ -10,6 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "ldn/drivers/number_text.hpp"
+
 namespace ldn::drivers::ouster {
 namespace {
 
@@ -23,6 +25,22 @@ constexpr std::array<double, 16> kDefaultImuToSensor{1, 0, 0, 6.253, 0, 1, 0, -1
                                                      0, 0, 1, 7.645, 0, 0, 0, 1};
 constexpr std::uint32_t kDefaultPixelsPerColumn = 64;  // gen-1 OS-1-64
 constexpr std::uint32_t kDefaultColumnsPerPacket = 16;
+
+// What a real sensor can report: lidar modes go up to 4096 columns (4096x5), sensors up to 128
+// beams, frame rates from 5 to 20 Hz. Larger grids only cost memory (a 1024 x 65536 grid is
+// gigabytes of frames) and no sensor sends them.
+constexpr std::uint64_t kMaxColumnsPerFrame = 4096;
+constexpr std::uint64_t kMaxPixelsPerColumn = 128;
+constexpr double kMaxFps = 100.0;
+constexpr std::size_t kMaxUdpPayload = 65507;
+// Beam intrinsics (degrees) and transform translations (mm); the real files stay below 47°,
+// 12° and 80 mm.
+constexpr double kMaxAltitudeDeg = 90.0;
+constexpr double kMaxAzimuthDeg = 180.0;
+constexpr double kMaxTranslationMm = 10'000.0;
+constexpr double kMaxExtrinsicTranslationM = 1'000.0;  // sensor to body, metres
+// Rotation entries lie in [-1, 1]; this leaves room for rounding in the files.
+constexpr double kMaxRotationEntry = 1.001;
 
 // Sections whose joint presence marks the current (non-legacy) layout. A file with some but not
 // all of them is neither layout, and the vendor rejects it as such.
@@ -66,12 +84,23 @@ class Parser {
     return it == obj->end() ? nullptr : &*it;
   }
 
-  std::uint64_t get_uint(const json& v, const std::string& path, std::uint64_t max) const {
+  std::uint64_t get_uint(const json& v, const std::string& path, std::uint64_t min,
+                         std::uint64_t max) const {
     if (!v.is_number_integer() && !v.is_number_unsigned()) fail(path + " must be an integer");
-    if (v.is_number_integer() && v.get<std::int64_t>() < 0) fail(path + " must not be negative");
+    if (!v.is_number_unsigned() && v.get<std::int64_t>() < 0) fail(path + " must not be negative");
     const auto value = v.get<std::uint64_t>();
-    if (value > max) fail(path + " = " + std::to_string(value) + " is out of range");
+    if (value < min || value > max) {
+      fail(path + " = " + std::to_string(value) + " is outside [" + std::to_string(min) + ", " +
+           std::to_string(max) + "]");
+    }
     return value;
+  }
+
+  void check_range(double value, const std::string& path, double min, double max) const {
+    if (!(value >= min && value <= max)) {
+      fail(path + " = " + number_text(value) + " is outside [" + number_text(min) + ", " +
+           number_text(max) + "]");
+    }
   }
 
   std::vector<double> get_numbers(const json& v, const std::string& path) const {
@@ -86,15 +115,31 @@ class Parser {
     return out;
   }
 
+  /// A 4x4 row-major rigid transform: rotation entries within [-1, 1], translations within
+  /// `max_translation`, bottom row 0 0 0 1.
   std::array<double, 16> get_transform(const json* v, const std::string& path,
-                                       const std::array<double, 16>& fallback) const {
+                                       const std::array<double, 16>& fallback,
+                                       double max_translation) const {
     if (v == nullptr || v->is_null()) return fallback;
     const auto values = get_numbers(*v, path);
     if (values.size() != 16) {
       fail(path + " must have 16 values (4x4 row-major), has " + std::to_string(values.size()));
     }
     std::array<double, 16> out{};
-    std::copy(values.begin(), values.end(), out.begin());
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      const std::string entry = path + "[" + std::to_string(i) + "]";
+      const std::size_t row = i / 4;
+      const std::size_t col = i % 4;
+      if (row == 3) {
+        const double expected = col == 3 ? 1.0 : 0.0;
+        check_range(values[i], entry, expected, expected);
+      } else if (col == 3) {
+        check_range(values[i], entry, -max_translation, max_translation);
+      } else {
+        check_range(values[i], entry, -kMaxRotationEntry, kMaxRotationEntry);
+      }
+      out[i] = values[i];
+    }
     return out;
   }
 
@@ -199,7 +244,7 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     if (r.ec == std::errc{} && r.ptr == sn.data() + sn.size()) m.serial = value;
   }
   if (const json* v = Parser::find(sensor, "initialization_id"); v != nullptr && !v->is_null()) {
-    m.init_id = static_cast<std::uint32_t>(p.get_uint(*v, "initialization_id", 0xFFFFFFu));
+    m.init_id = static_cast<std::uint32_t>(p.get_uint(*v, "initialization_id", 0, 0xFFFFFFu));
   }
 
   // Configuration.
@@ -213,10 +258,10 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     }
   }
   if (const json* v = Parser::find(config, "udp_port_lidar"); v != nullptr && !v->is_null()) {
-    m.udp_port_lidar = static_cast<std::uint16_t>(p.get_uint(*v, cfg + "udp_port_lidar", 65535));
+    m.udp_port_lidar = static_cast<std::uint16_t>(p.get_uint(*v, cfg + "udp_port_lidar", 0, 65535));
   }
   if (const json* v = Parser::find(config, "udp_port_imu"); v != nullptr && !v->is_null()) {
-    m.udp_port_imu = static_cast<std::uint16_t>(p.get_uint(*v, cfg + "udp_port_imu", 65535));
+    m.udp_port_imu = static_cast<std::uint16_t>(p.get_uint(*v, cfg + "udp_port_imu", 0, 65535));
   }
 
   // Data format: a present block must be complete; an absent one means the vendor's defaults
@@ -224,12 +269,15 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
   if (format != nullptr) {
     const json* cols = Parser::find(format, "columns_per_frame");
     if (cols == nullptr) p.fail("missing key " + fmt + "columns_per_frame");
-    m.columns_per_frame = static_cast<std::uint32_t>(p.get_uint(*cols, fmt + "columns_per_frame", 65536));
+    m.columns_per_frame = static_cast<std::uint32_t>(
+        p.get_uint(*cols, fmt + "columns_per_frame", 1, kMaxColumnsPerFrame));
     const json* rows = Parser::find(format, "pixels_per_column");
     if (rows == nullptr) p.fail("missing key " + fmt + "pixels_per_column");
-    m.pixels_per_column = static_cast<std::uint32_t>(p.get_uint(*rows, fmt + "pixels_per_column", 1024));
+    m.pixels_per_column = static_cast<std::uint32_t>(
+        p.get_uint(*rows, fmt + "pixels_per_column", 1, kMaxPixelsPerColumn));
     if (const json* v = Parser::find(format, "columns_per_packet"); v != nullptr) {
-      m.columns_per_packet = static_cast<std::uint32_t>(p.get_uint(*v, fmt + "columns_per_packet", 1024));
+      m.columns_per_packet = static_cast<std::uint32_t>(
+          p.get_uint(*v, fmt + "columns_per_packet", 1, kMaxColumnsPerFrame));
     }
   } else {
     if (m.lidar_mode.empty()) {
@@ -239,9 +287,7 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     m.pixels_per_column = kDefaultPixelsPerColumn;
     m.columns_per_packet = kDefaultColumnsPerPacket;
   }
-  if (m.columns_per_frame == 0) p.fail(fmt + "columns_per_frame must be positive");
-  if (m.pixels_per_column == 0) p.fail(fmt + "pixels_per_column must be positive");
-  if (m.columns_per_packet == 0 || m.columns_per_packet > m.columns_per_frame) {
+  if (m.columns_per_packet > m.columns_per_frame) {
     p.fail(fmt + "columns_per_packet = " + std::to_string(m.columns_per_packet) +
            " must be in [1, columns_per_frame]");
   }
@@ -253,7 +299,14 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
              " entries, expected pixels_per_column = " + std::to_string(m.pixels_per_column));
     }
     m.pixel_shift_by_row.reserve(shifts.size());
-    for (double s : shifts) m.pixel_shift_by_row.push_back(static_cast<int>(s));
+    const auto width = static_cast<double>(m.columns_per_frame);
+    for (std::size_t i = 0; i < shifts.size(); ++i) {
+      const std::string entry = fmt + "pixel_shift_by_row[" + std::to_string(i) + "]";
+      if (shifts[i] != std::floor(shifts[i])) p.fail(entry + " = " + number_text(shifts[i]) +
+                                                     " is not an integer");
+      p.check_range(shifts[i], entry, -width, width);
+      m.pixel_shift_by_row.push_back(static_cast<int>(shifts[i]));
+    }
   } else {
     m.pixel_shift_by_row = default_pixel_shift(m.columns_per_frame, m.pixels_per_column);
   }
@@ -302,7 +355,7 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
   if (const json* imu_fmt = Parser::find(&root, "imu_data_format"); imu_fmt != nullptr) {
     if (const json* v = Parser::find(imu_fmt, "imu_measurements_per_packet"); v != nullptr) {
       m.imu_measurements_per_packet = static_cast<std::uint32_t>(
-          p.get_uint(*v, "imu_data_format.imu_measurements_per_packet", 1024));
+          p.get_uint(*v, "imu_data_format.imu_measurements_per_packet", 0, 1024));
     }
   }
 
@@ -321,8 +374,13 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     m.header_type = HeaderType::kFusa;
   }
 
-  if (const json* v = Parser::find(format, "fps"); v != nullptr && v->is_number()) {
+  if (const json* v = Parser::find(format, "fps"); v != nullptr && !v->is_null()) {
+    if (!v->is_number()) p.fail(fmt + "fps must be a number");
     m.fps = v->get<double>();
+    if (!(m.fps > 0.0 && m.fps <= kMaxFps)) {
+      p.fail(fmt + "fps = " + number_text(m.fps) + " is outside (0, " + number_text(kMaxFps) +
+             "]");
+    }
   } else {
     m.fps = mode_fps;
   }
@@ -351,7 +409,12 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
       p.fail(bi + key + " has " + std::to_string(angles.size()) +
              " entries, expected pixels_per_column = " + std::to_string(m.pixels_per_column));
     }
-    if (std::string_view(key) == "beam_altitude_angles") {
+    const bool altitude = std::string_view(key) == "beam_altitude_angles";
+    const double limit = altitude ? kMaxAltitudeDeg : kMaxAzimuthDeg;
+    for (std::size_t i = 0; i < angles.size(); ++i) {
+      p.check_range(angles[i], bi + key + "[" + std::to_string(i) + "]", -limit, limit);
+    }
+    if (altitude) {
       if (std::all_of(angles.begin(), angles.end(), [](double a) { return a == 0.0; })) {
         p.fail(bi + key + " are all zero (uncalibrated sensor)");
       }
@@ -362,20 +425,31 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
   }
   if (const json* v = Parser::find(beam, "lidar_origin_to_beam_origin_mm"); v != nullptr && v->is_number()) {
     m.lidar_origin_to_beam_origin_mm = v->get<double>();
+    p.check_range(m.lidar_origin_to_beam_origin_mm, bi + "lidar_origin_to_beam_origin_mm",
+                  -kMaxTranslationMm, kMaxTranslationMm);
   } else {
     m.lidar_origin_to_beam_origin_mm = default_lidar_origin_to_beam_origin(m.prod_line);
   }
   auto beam_default = kIdentity;
   beam_default[3] = m.lidar_origin_to_beam_origin_mm;
   m.beam_to_lidar_transform = p.get_transform(Parser::find(beam, "beam_to_lidar_transform"),
-                                              bi + "beam_to_lidar_transform", beam_default);
+                                              bi + "beam_to_lidar_transform", beam_default,
+                                              kMaxTranslationMm);
   m.lidar_to_sensor_transform =
       p.get_transform(Parser::find(lidar_intr, "lidar_to_sensor_transform"),
-                      "lidar_to_sensor_transform", kDefaultLidarToSensor);
+                      "lidar_to_sensor_transform", kDefaultLidarToSensor, kMaxTranslationMm);
   m.imu_to_sensor_transform = p.get_transform(Parser::find(imu_intr, "imu_to_sensor_transform"),
-                                              "imu_to_sensor_transform", kDefaultImuToSensor);
+                                              "imu_to_sensor_transform", kDefaultImuToSensor,
+                                              kMaxTranslationMm);
   m.extrinsic = p.get_transform(Parser::find(Parser::find(&root, "ouster-sdk"), "extrinsic"),
-                                "ouster-sdk.extrinsic", kIdentity);
+                                "ouster-sdk.extrinsic", kIdentity, kMaxExtrinsicTranslationM);
+
+  if (const std::size_t bytes = lidar_packet_size(m); bytes > kMaxUdpPayload) {
+    p.fail(fmt + "pixels_per_column = " + std::to_string(m.pixels_per_column) +
+           " and columns_per_packet = " + std::to_string(m.columns_per_packet) + " make " +
+           m.udp_profile_lidar_name + " lidar packets of " + std::to_string(bytes) +
+           " bytes, more than a UDP datagram holds (" + std::to_string(kMaxUdpPayload) + ")");
+  }
   return m;
 }
 

@@ -6,7 +6,6 @@
 #include <boost/property_tree/xml_parser.hpp>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <fstream>
 #include <numbers>
 #include <optional>
@@ -14,6 +13,8 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+
+#include "ldn/drivers/number_text.hpp"
 
 namespace ldn::drivers::velodyne {
 namespace {
@@ -68,12 +69,6 @@ constexpr Field kFields[] = {
 
 [[noreturn]] void fail(const std::filesystem::path& file, const std::string& problem) {
   throw std::runtime_error("velodyne calibration '" + file.string() + "': " + problem);
-}
-
-std::string number_text(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
 }
 
 /// A decimal number, possibly surrounded by white space: what the files hold. std::stod would

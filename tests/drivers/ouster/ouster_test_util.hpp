@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the Ouster test files: synthetic metadata, a collecting frame sink.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -40,9 +41,11 @@ inline os::SensorMetadata synthetic_metadata(os::Profile profile, std::uint32_t 
                                                                  : os::HeaderType::kStandard;
   m.column_window = (window[0] == 0 && window[1] == 0) ? std::array<std::uint32_t, 2>{0, cols - 1}
                                                        : window;
+  // 2° apart, closer for many beams so that every angle stays a real elevation (within ±90°).
+  const double step = std::min(2.0, 90.0 / rows);
   for (std::uint32_t b = 0; b < rows; ++b) {
     const std::uint32_t k = (b % 2 == 0) ? b + 1 : b - 1;  // swapped pairs
-    m.beam_altitude_angles.push_back(15.0 - 2.0 * k);
+    m.beam_altitude_angles.push_back(15.0 - step * k);
     m.beam_azimuth_angles.push_back((b % 4 == 0) ? 3.1 : ((b % 4 == 1) ? 1.0 : ((b % 4 == 2) ? -1.0 : -3.1)));
     m.pixel_shift_by_row.push_back(static_cast<int>(3 * (3 - b % 4)));
   }

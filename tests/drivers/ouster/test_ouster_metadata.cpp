@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <stdexcept>
 #include <string>
@@ -208,6 +210,87 @@ TEST(OusterMetadata, SyntheticErrorsNameKeyAndProblem) {
                   "beam_altitude_angles": [1], "beam_azimuth_angles": [0]})",
                "lidar_to_sensor_transform must have 16 values");
   EXPECT_THROW((void)os::load_metadata("/nonexistent/dir/meta.json"), std::runtime_error);
+}
+
+// The current-layout JSON of a synthetic 1024 x 64 sensor, for one key to be spoiled.
+nlohmann::json current_layout_json() {
+  const auto m = ldn::test::ouster::synthetic_metadata(os::Profile::kRng19Rfl8Sig16Nir16, 1024, 64);
+  return nlohmann::json::parse(os::write_metadata(m));
+}
+
+void expect_rejected(const nlohmann::json& j, const std::string& fragment) {
+  try {
+    (void)os::parse_metadata(j.dump(), "spoiled.json");
+    ADD_FAILURE() << "accepted; expected an error with: " << fragment;
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("spoiled.json"), std::string::npos) << what;
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+  }
+}
+
+TEST(OusterMetadata, PixelShiftBeyondTheFrameWidthIsRejected) {
+  ASSERT_NO_THROW((void)os::parse_metadata(current_layout_json().dump(), "good.json"));
+  auto j = current_layout_json();
+  j["lidar_data_format"]["pixel_shift_by_row"][5] = 1e30;
+  expect_rejected(j, "lidar_data_format.pixel_shift_by_row[5] = 1e+30");
+  j["lidar_data_format"]["pixel_shift_by_row"][5] = 2.5;
+  expect_rejected(j, "lidar_data_format.pixel_shift_by_row[5] = 2.5");
+}
+
+TEST(OusterMetadata, ImpossibleBeamAnglesAndTransformsAreRejected) {
+  auto j = current_layout_json();
+  j["beam_intrinsics"]["beam_altitude_angles"][3] = 1e308;
+  expect_rejected(j, "beam_intrinsics.beam_altitude_angles[3] = 1e+308");
+  j = current_layout_json();
+  j["beam_intrinsics"]["beam_altitude_angles"][0] = 999;
+  expect_rejected(j, "beam_intrinsics.beam_altitude_angles[0] = 999");
+  j = current_layout_json();
+  j["beam_intrinsics"]["beam_azimuth_angles"][63] = -720;
+  expect_rejected(j, "beam_intrinsics.beam_azimuth_angles[63] = -720");
+  j = current_layout_json();
+  j["lidar_intrinsics"]["lidar_to_sensor_transform"][11] = 1e30;
+  expect_rejected(j, "lidar_to_sensor_transform[11] = 1e+30");
+  j = current_layout_json();
+  j["lidar_intrinsics"]["lidar_to_sensor_transform"][0] = 1e30;
+  expect_rejected(j, "lidar_to_sensor_transform[0] = 1e+30");
+  j = current_layout_json();
+  j["beam_intrinsics"]["lidar_origin_to_beam_origin_mm"] = -1e300;
+  expect_rejected(j, "beam_intrinsics.lidar_origin_to_beam_origin_mm = -1e+300");
+}
+
+TEST(OusterMetadata, FrameRateAndGridBeyondAnySensorAreRejected) {
+  for (const double fps : {0.0, -1.0, 1e308}) {
+    auto j = current_layout_json();
+    j["lidar_data_format"]["fps"] = fps;
+    expect_rejected(j, "lidar_data_format.fps = ");
+  }
+  auto j = current_layout_json();
+  j["lidar_data_format"]["fps"] = "ten";
+  expect_rejected(j, "lidar_data_format.fps must be a number");
+
+  // 1024 beams x 65536 columns: 537 M pixels a frame, and packets no UDP datagram can hold.
+  j = current_layout_json();
+  auto& format = j["lidar_data_format"];
+  format["pixels_per_column"] = 1024;
+  format["columns_per_frame"] = 65536;
+  format["column_window"] = {0, 65535};
+  format["pixel_shift_by_row"] = std::vector<int>(1024, 0);
+  j["beam_intrinsics"]["beam_altitude_angles"] = std::vector<double>(1024, 1.0);
+  j["beam_intrinsics"]["beam_azimuth_angles"] = std::vector<double>(1024, 0.0);
+  expect_rejected(j, "lidar_data_format.columns_per_frame = 65536 is outside [1, 4096]");
+  format["columns_per_frame"] = 1024;
+  format["column_window"] = {0, 1023};
+  expect_rejected(j, "lidar_data_format.pixels_per_column = 1024 is outside [1, 128]");
+  // 128 beams of a dual-return profile in 64-column packets: more than a UDP datagram holds.
+  j = current_layout_json();
+  j["lidar_data_format"]["udp_profile_lidar"] = "RNG19_RFL8_SIG16_NIR16_DUAL";
+  j["lidar_data_format"]["pixels_per_column"] = 128;
+  j["lidar_data_format"]["columns_per_packet"] = 64;
+  j["lidar_data_format"]["pixel_shift_by_row"] = std::vector<int>(128, 0);
+  j["beam_intrinsics"]["beam_altitude_angles"] = std::vector<double>(128, 1.0);
+  j["beam_intrinsics"]["beam_azimuth_angles"] = std::vector<double>(128, 0.0);
+  expect_rejected(j, "lidar packets of 131904 bytes");
 }
 
 TEST(OusterMetadata, ProfileNamesAndPacketSizes) {

@@ -98,7 +98,11 @@ struct SensorMetadata {
 
 /// Parses metadata JSON text. `name_for_errors` (usually the file name) starts every error message.
 /// @throw std::runtime_error on invalid JSON, a mixed legacy/current layout, a missing required key,
-///        a wrong beam-angle count, all-zero altitude angles, or an unknown profile name.
+///        a wrong beam-angle count, all-zero altitude angles, an unknown profile name, or a value no
+///        real sensor reports (more than 4096 columns or 128 beams, packets larger than a UDP
+///        datagram, fps outside (0, 100], beam angles beyond ±90° / ±180°, pixel shifts beyond the
+///        frame width, transforms that are not rigid or move more than 10 m); the message names
+///        the key and the value.
 [[nodiscard]] SensorMetadata parse_metadata(std::string_view json, std::string_view name_for_errors);
 
 /// Metadata JSON in the current layout (all seven sections), as the sensor serves it, so that
