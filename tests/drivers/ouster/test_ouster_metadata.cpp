@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -291,6 +292,12 @@ TEST(OusterMetadata, FrameRateAndGridBeyondAnySensorAreRejected) {
   j["beam_intrinsics"]["beam_altitude_angles"] = std::vector<double>(128, 1.0);
   j["beam_intrinsics"]["beam_azimuth_angles"] = std::vector<double>(128, 0.0);
   expect_rejected(j, "lidar packets of 131904 bytes");
+}
+
+TEST(OusterMetadata, HugeUnsignedValueIsReportedOutOfRangeNotNegative) {
+  auto j = current_layout_json();
+  j["config_params"]["udp_port_lidar"] = std::numeric_limits<std::uint64_t>::max();
+  expect_rejected(j, "config_params.udp_port_lidar = 18446744073709551615 is outside [0, 65535]");
 }
 
 TEST(OusterMetadata, ProfileNamesAndPacketSizes) {
