@@ -1,6 +1,7 @@
 #include "capture.hpp"
 
 #include <filesystem>
+#include <stdexcept>
 
 #include "progress.hpp"
 
@@ -41,8 +42,8 @@ drivers::RouterOptions router_options(const CaptureArgs& args) {
   return options;
 }
 
-drivers::io::PcapStats read_capture(const CaptureArgs& args, drivers::StreamRouter& router,
-                           drivers::FrameSink& sink) {
+CaptureRead read_capture(const CaptureArgs& args, drivers::StreamRouter& router,
+                         drivers::FrameSink& sink) {
   drivers::io::UdpFilter filter;
   filter.dst_port = args.port;
   if (!args.source_address.empty()) filter.src_ip = drivers::io::parse_ipv4(args.source_address);
@@ -60,7 +61,19 @@ drivers::io::PcapStats read_capture(const CaptureArgs& args, drivers::StreamRout
     progress.update(bytes_seen);
   }
   router.flush(sink);
-  return reader.stats();
+  return {reader.stats(), std::string(reader.error())};
+}
+
+void throw_on_read_error(const CaptureArgs& args, const CaptureRead& read) {
+  if (read.error.empty()) return;
+  std::string message = args.pcap + ": read error: " + read.error;
+  if (read.stats.unreadable != 0) {
+    message += " (" + std::to_string(read.stats.unreadable) +
+               " unreadable pcapng blocks skipped; the frames around them were decoded)";
+  } else if (read.stats.truncated != 0) {
+    message += " (reading stopped there; the frames before were decoded)";
+  }
+  throw std::runtime_error(message);
 }
 
 }  // namespace ldn::apps

@@ -88,10 +88,11 @@ void add_decode_command(CLI::App& app) {
     std::filesystem::create_directories(decode->out);
     drivers::StreamRouter router(router_options(*args));
     FrameWriter writer(*decode);
-    read_capture(*args, router, writer);
+    const CaptureRead read = read_capture(*args, router, writer);
     if (!writer.error().empty()) throw std::runtime_error(writer.error());
     nlohmann::json summary;
     summary["frames"] = writer.frames();
+    summary["read_error"] = read.error;
     summary["sensors"] = nlohmann::json::array();
     for (const auto& sensor : router.sensors()) {
       const auto& info = sensor.decoder->sensor();
@@ -110,6 +111,7 @@ void add_decode_command(CLI::App& app) {
                   writer.frames().size(), router.sensors().size(), decode->out.c_str(),
                   summary_path.string().c_str());
     }
+    throw_on_read_error(*args, read);
   });
 }
 

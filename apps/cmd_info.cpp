@@ -106,7 +106,8 @@ void add_info_command(CLI::App& app) {
   cmd->callback([args, json] {
     drivers::StreamRouter router(router_options(*args));
     FrameTally tally;
-    const drivers::io::PcapStats pcap = read_capture(*args, router, tally);
+    const CaptureRead read = read_capture(*args, router, tally);
+    const drivers::io::PcapStats& pcap = read.stats;
     nlohmann::json report;
     report["sensors"] = nlohmann::json::array();
     for (const auto& sensor : router.sensors()) report["sensors"].push_back(describe(sensor, tally));
@@ -122,13 +123,17 @@ void add_info_command(CLI::App& app) {
                          {"udp_packets", pcap.udp_packets},
                          {"non_udp", pcap.non_udp},
                          {"truncated", pcap.truncated},
+                         {"malformed", pcap.malformed},
+                         {"unreadable", pcap.unreadable},
                          {"reassembly_failed", pcap.reassembly_failed},
-                         {"filtered_out", pcap.filtered_out}};
+                         {"filtered_out", pcap.filtered_out},
+                         {"read_error", read.error}};
     if (*json) {
       std::cout << report.dump() << "\n";
     } else {
       print_text(report);
     }
+    throw_on_read_error(*args, read);
   });
 }
 

@@ -834,7 +834,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   CompleteFrames decoded;
   decoded.skip = args.start;
   decoded.keep = args.frames;
-  read_capture(capture, router, decoded);
+  throw_on_read_error(capture, read_capture(capture, router, decoded));
   if (router.sensors().empty()) {
     throw std::runtime_error("simulate: --input " + args.input +
                              " holds no lidar sensor the drivers recognise (an Ouster capture "

@@ -22,7 +22,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const std::exception& e) {
-    // Bad input (unreadable capture, unknown sensor, bad metadata): one clear line.
+    // Bad input (unreadable capture, unknown sensor, bad metadata): one clear line, after
+    // whatever the command already printed.
+    std::fflush(stdout);
     std::fprintf(stderr, "lidar-denoise: error: %s\n", e.what());
     return 1;
   }

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -63,6 +64,29 @@ TEST(CliErrors, BadOusterMetadataIsRejected) {
   const Result r = run_cli("info " + quoted(pcap) + " --metadata " + quoted(bad));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.out.find("incomplete_data_format_nonlegacy.json"), std::string::npos) << r.out;
+}
+
+TEST(CliErrors, ReadErrorShowsLibpcapsMessageAndExitsNonZero) {
+  const auto pcap = ldn::test::shared_data("velodyne/mrpt/sample_velodyne_hdl32.pcap");
+  LDN_REQUIRE_SHARED_DATA(pcap);
+  // The capture cut inside its last record, as a recorder killed mid-write leaves it.
+  const auto cut = std::filesystem::temp_directory_path() / "ldn_cli_cut.pcap";
+  {
+    std::ifstream in(pcap, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    bytes.resize(bytes.size() - 500);
+    std::ofstream(cut, std::ios::binary) << bytes;
+  }
+  const Result info = run_cli("info " + quoted(cut));
+  EXPECT_NE(info.exit_code, 0) << info.out;
+  EXPECT_NE(info.out.find("truncated dump file"), std::string::npos) << info.out;
+  EXPECT_NE(info.out.find("HDL-32E"), std::string::npos) << info.out;  // what was read is shown
+  const auto out = std::filesystem::temp_directory_path() / "ldn_cli_cut_decode";
+  const Result decode = run_cli("decode " + quoted(cut) + " --out " + quoted(out));
+  EXPECT_NE(decode.exit_code, 0) << decode.out;
+  EXPECT_NE(decode.out.find("truncated dump file"), std::string::npos) << decode.out;
+  std::filesystem::remove_all(out);
+  std::filesystem::remove(cut);
 }
 
 TEST(CliInfo, VeloviewVlp16JsonMatchesExpectedFrames) {
