@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <span>
 #include <stdexcept>
 
 #include "ldn/core/nn/sha256.hpp"
@@ -13,6 +15,23 @@ namespace {
 
 [[noreturn]] void fail(std::string_view source, const std::string& what) {
   throw std::runtime_error("weights file '" + std::string(source) + "': " + what);
+}
+
+// Trained weights stay far below this (the shipped model's largest is a batch-norm scale of
+// 175). Larger finite values overflow the activations to inf and the logits to NaN.
+constexpr float kMaxWeightMagnitude = 1e4f;
+
+void check_values(std::string_view source, const std::string& tensor, std::span<const float> data) {
+  for (std::size_t i = 0; i < data.size(); ++i) {
+    const float v = data[i];
+    if (!std::isfinite(v)) fail(source, "tensor '" + tensor + "' contains a non-finite value");
+    if (std::abs(v) > kMaxWeightMagnitude) {
+      char value[32];
+      std::snprintf(value, sizeof value, "%g", static_cast<double>(v));
+      fail(source, "tensor '" + tensor + "' holds " + value + " at index " + std::to_string(i) +
+                       ", beyond the ±1e4 of any trained network");
+    }
+  }
 }
 
 void add_conv(std::vector<ParameterSpec>& p, const std::string& name, std::int64_t out,
@@ -207,8 +226,7 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     if (it->second.shape != spec.shape)
       fail(source, "tensor '" + spec.name + "' has shape " + shape_str(it->second.shape) +
                        ", expected " + shape_str(spec.shape));
-    for (float v : it->second.data)
-      if (!std::isfinite(v)) fail(source, "tensor '" + spec.name + "' contains a non-finite value");
+    check_values(source, spec.name, it->second.data);
     w.tensors_.emplace(spec.name, std::move(it->second));
     file.tensors.erase(it);
   }

@@ -325,6 +325,13 @@ TEST(NnKernels, ExpOfNonPositiveMatchesLibm) {
   EXPECT_EQ(d::exp_nonpositive(-INFINITY), 0.0f);
 }
 
+TEST(NnKernels, ExpOfNanOrPositiveInputStaysFinite) {
+  // Logits of an overflowed network: NaN must not reach the float-to-integer conversion.
+  EXPECT_EQ(d::exp_nonpositive(NAN), 0.0f);
+  EXPECT_EQ(d::exp_nonpositive(1e30f), 1.0f);
+  EXPECT_EQ(d::exp_nonpositive(INFINITY), 1.0f);
+}
+
 namespace {
 
 // Channels-last 4-channel image with quantised ranges (many exact ties, including ties with

@@ -238,6 +238,20 @@ TEST(NnWeights, MissingExtraAndMisshapenTensorsAreNamed) {
   EXPECT_NE(error_of(nan).find("non-finite"), std::string::npos) << error_of(nan);
 }
 
+TEST(NnWeights, AbsurdButFiniteWeightsAreRefusedNamingTheTensor) {
+  // Finite, so no non-finite check catches them, yet the first convolution overflows to inf.
+  const auto huge = edited([](nn::SafeTensorsFile& f) {
+    f.tensors["resBlock7.conv3.weight"].data[42] = -1e38f;
+  });
+  EXPECT_NE(error_of(huge).find("tensor 'resBlock7.conv3.weight' holds -1e+38 at index 42"),
+            std::string::npos)
+      << error_of(huge);
+  const auto large_bias = edited([](nn::SafeTensorsFile& f) { f.tensors["logits.bias"].data[0] = 2e5f; });
+  EXPECT_NE(error_of(large_bias).find("tensor 'logits.bias' holds 200000 at index 0"),
+            std::string::npos)
+      << error_of(large_bias);
+}
+
 TEST(NnWeights, WrongArchitectureVersionOrKeyIsRefused) {
   const auto version = edited([](nn::SafeTensorsFile& f) { f.metadata["version"] = "2"; });
   EXPECT_NE(error_of(version).find("version is '2'"), std::string::npos) << error_of(version);

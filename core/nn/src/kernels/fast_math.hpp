@@ -31,12 +31,14 @@ inline float atan2_nonneg(float y, float x) noexcept {
 
 /// e^x for x <= 0 (softmax after subtracting the maximum); 0 below -87.3 (where e^x would
 /// become denormal). Cephes' single-precision polynomial after reduction by ln 2: within
-/// 2 ulp of libm (checked by NnKernels.ExpOfNonPositiveMatchesLibm).
+/// 2 ulp of libm (checked by NnKernels.ExpOfNonPositiveMatchesLibm). NaN gives 0 and x > 0
+/// gives 1: logits of an overflowed network must not reach the float-to-integer conversion,
+/// where NaN or a large n is undefined behaviour.
 inline float exp_nonpositive(float x) noexcept {
   constexpr float kLog2e = 1.44269504088896341f, kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;
   constexpr float kRound = 12582912.0f;  // 1.5 * 2^23: adding it rounds to an integer
-  const bool underflow = x < -87.3f;
-  x = underflow ? -87.3f : x;
+  const bool underflow = !(x >= -87.3f);  // NaN included
+  x = underflow ? -87.3f : (x > 0.0f ? 0.0f : x);
   const float n = (x * kLog2e + kRound) - kRound;
   const float r = (x - n * kLn2Hi) - n * kLn2Lo;
   float p = 1.9875691500e-4f;
