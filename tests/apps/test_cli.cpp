@@ -89,6 +89,26 @@ TEST(CliErrors, ReadErrorShowsLibpcapsMessageAndExitsNonZero) {
   std::filesystem::remove(cut);
 }
 
+TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
+  const Result bench = run_cli("bench --random-weights --size 4096x65536 --runs 1 --warmup 0");
+  EXPECT_NE(bench.exit_code, 0) << bench.out;
+  EXPECT_NE(bench.out.find("inference arena for this input size needs"), std::string::npos)
+      << bench.out;
+  EXPECT_EQ(bench.out.find("bad_alloc"), std::string::npos) << bench.out;
+  const auto scans = ldn::test::shared_data("snowykitti-dev/sequences/22");
+  LDN_REQUIRE_SHARED_DATA(scans);
+  const auto out = std::filesystem::temp_directory_path() / "ldn_cli_huge_int8.safetensors";
+  const Result quantize = run_cli("quantize --model " +
+                                  quoted(std::filesystem::path(LDN_SOURCE_DIR) /
+                                         "models/4denoisenet-hdl64.safetensors") +
+                                  " --calibration " + quoted(scans) + "@0-1 --out " + quoted(out) +
+                                  " --width 65536 --height 4096");
+  EXPECT_NE(quantize.exit_code, 0) << quantize.out;
+  EXPECT_NE(quantize.out.find("inference arena for this input size needs"), std::string::npos)
+      << quantize.out;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
 TEST(CliInfo, VeloviewVlp16JsonMatchesExpectedFrames) {
   const auto pcap = ldn::test::shared_data("velodyne/veloview/vlp-16-test-90deg-1-50-frames.pcap");
   LDN_REQUIRE_SHARED_DATA(pcap);

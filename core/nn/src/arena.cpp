@@ -1,13 +1,16 @@
 #include "ldn/core/nn/arena.hpp"
 
 #include <sys/mman.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <new>
 #include <numeric>
 #include <stdexcept>
+#include <string>
 
 namespace ldn::core::nn {
 int ArenaPlanner::add(std::string name, std::size_t bytes, int first, int last) {
@@ -64,7 +67,41 @@ std::size_t ArenaPlanner::plan() {
 
 void Arena::Free::operator()(std::byte* p) const noexcept { std::free(p); }
 
+namespace {
+
+constexpr double kGiB = 1024.0 * 1024.0 * 1024.0;
+
+std::string gib_text(std::size_t bytes) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.1f GiB", static_cast<double>(bytes) / kGiB);
+  return text;
+}
+
+std::size_t physical_memory_bytes() noexcept {
+  const long pages = sysconf(_SC_PHYS_PAGES);
+  const long page_size = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page_size <= 0) return 0;  // unknown: only kMaxArenaBytes applies
+  return static_cast<std::size_t>(pages) * static_cast<std::size_t>(page_size);
+}
+
+}  // namespace
+
+void check_arena_size(std::size_t bytes) {
+  // The arena is pre-faulted, so one that the allocator grants beyond physical memory ends in
+  // the OOM killer, and one it refuses in a bare std::bad_alloc: neither names the cause.
+  const std::size_t physical = physical_memory_bytes();
+  const std::size_t usable = physical == 0 ? kMaxArenaBytes : std::min(kMaxArenaBytes, physical / 2);
+  if (bytes > usable) {
+    throw std::runtime_error(
+        "the inference arena for this input size needs " + std::to_string(bytes) + " bytes (" +
+        gib_text(bytes) + "), more than the " + gib_text(usable) + " allowed (" +
+        gib_text(kMaxArenaBytes) + " at most, half of the " + gib_text(physical) +
+        " of physical memory): use a smaller input size");
+  }
+}
+
 Arena::Arena(std::size_t bytes) : size_(bytes) {
+  check_arena_size(bytes);
   // Transparent huge pages where the kernel offers them on request (THP "madvise" mode, the
   // Debian default): the network's tensors are tens of MB, streamed layer after layer, and
   // with 4 KiB pages the TLB misses cost the convolutions up to a third of their time.

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include "ldn/core/nn/arena.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
@@ -64,6 +66,20 @@ TEST(NnArena, ArenaIsAlignedAndZeroed) {
   ASSERT_NE(a.data(), nullptr);
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(a.data()) % nn::kArenaAlignment, 0u);
   for (std::size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a.data()[i], std::byte{0});
+}
+
+TEST(NnArena, AbsurdSizeIsRefusedNamingItBeforeAllocating) {
+  // 137 GB: what a 4096 x 65536 input plans. The allocator would answer with a bare bad_alloc.
+  constexpr std::size_t kBytes = std::size_t{137} << 30;
+  try {
+    nn::Arena arena(kBytes);
+    ADD_FAILURE() << "allocated " << arena.size() << " bytes";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(std::to_string(kBytes) + " bytes (137.0 GiB)"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_NO_THROW(nn::check_arena_size(std::size_t{256} << 20));
 }
 
 TEST(NnThreadPool, EveryIndexRunsExactlyOnce) {

@@ -55,11 +55,20 @@ class ArenaPlanner {
   std::size_t total_ = 0;
 };
 
+/// The largest arena allowed on any machine. A 64 x 2048 scan needs a few hundred MB; a grid
+/// that needs more than this is a mistyped size, not a sensor.
+inline constexpr std::size_t kMaxArenaBytes = std::size_t{32} << 30;
+
+/// Refuses an arena larger than kMaxArenaBytes or half of the physical memory, before anything
+/// is allocated. @throw std::runtime_error naming the size and the limit.
+void check_arena_size(std::size_t bytes);
+
 /// One 64-byte-aligned block, zero-filled and pre-faulted at construction (first touch of a
 /// page is expensive; never in the hot path). Move-only.
 class Arena {
  public:
   Arena() = default;
+  /// @throw std::runtime_error (check_arena_size) for a size beyond the limit.
   explicit Arena(std::size_t bytes);
   [[nodiscard]] std::byte* data() const noexcept { return data_.get(); }
   [[nodiscard]] std::size_t size() const noexcept { return size_; }
