@@ -139,6 +139,9 @@ PacketStatus OusterDecoder::feed(std::span<const std::uint8_t> payload, std::int
              (zone_size_ != 0 && payload.size() == zone_size_)) {
     status = PacketStatus::kAuxiliary;
   }
+  if (open_ && (status == PacketStatus::kWrongSize || status == PacketStatus::kMalformed)) {
+    ++rejected_in_frame_;
+  }
   stats_.count(status);
   return status;
 }
@@ -326,7 +329,11 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     }
   }
 
-  if (packets_per_frame_ > frame_packets_) stats_.packets_lost += packets_per_frame_ - frame_packets_;
+  if (packets_per_frame_ > frame_packets_) {
+    const std::uint32_t missing = packets_per_frame_ - frame_packets_;
+    stats_.packets_lost += missing - std::min(missing, rejected_in_frame_);
+  }
+  rejected_in_frame_ = 0;
   if (valid_columns == 0) {
     ++stats_.frames_dropped;
   } else {

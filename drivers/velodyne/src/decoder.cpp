@@ -94,6 +94,9 @@ struct VelodyneDecoder::Impl {
   int cur = 0;
   std::uint64_t next_frame_id = 0;
   bool gap_before_packet = false;  ///< packets were lost right before the one being decoded
+  /// Data packets that arrived but were rejected (truncated, malformed) since the last one
+  /// decoded: they fill part of the next time gap, and are counted rejected, not also lost.
+  std::uint64_t rejected_since_decoded = 0;
 
   Frame& current() noexcept { return frames[static_cast<std::size_t>(cur)]; }
   Frame& next() noexcept { return frames[static_cast<std::size_t>(1 - cur)]; }
@@ -280,8 +283,12 @@ PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_n
     if (extra < 0) extra = 0;
     u0 = prev_u0 + d + 36000 * extra;
     if (dt_us > 1.5 * layout.packet_us) {
-      const auto missing = std::llround(dt_us / layout.packet_us) - 1;
-      stats.packets_lost += static_cast<std::uint64_t>(std::max<long long>(missing, 1));
+      // A gap longer than a rotation is an outage or a corrupted or stepped clock, whose length
+      // says nothing about packets: it costs at most one rotation's worth.
+      const auto gap = static_cast<std::uint64_t>(
+          std::clamp<double>(std::round(dt_us / layout.packet_us) - 1.0, 1.0,
+                             std::max<double>(packets_per_rotation, 1.0)));
+      stats.packets_lost += gap - std::min(gap, rejected_since_decoded);
       lost_here = true;
     }
   } else {
@@ -640,8 +647,14 @@ PacketStatus VelodyneDecoder::feed(std::span<const std::uint8_t> payload,
     }
   } else if (payload.size() != kDataPacketSize) {
     status = PacketStatus::kWrongSize;
+    ++d.rejected_since_decoded;
   } else {
     status = d.decode(Packet(payload.data(), kDataPacketSize), receive_time_ns, sink);
+    if (status == PacketStatus::kOk) {
+      d.rejected_since_decoded = 0;
+    } else if (status == PacketStatus::kMalformed) {
+      ++d.rejected_since_decoded;
+    }
   }
   d.stats.count(status);
   return status;

@@ -465,6 +465,19 @@ TEST_F(OusterFrames, ColumnTimestampsNoClockCanGiveRejectThePacket) {
   EXPECT_FALSE(frame.info.complete);
 }
 
+TEST_F(OusterFrames, TruncatedPacketIsCountedRejectedNotAlsoLost) {
+  auto dec = os::make_decoder(meta_);
+  CollectSink sink;
+  for (std::size_t i = 0; i < a_.size(); ++i) {
+    if (i == 5) continue;  // lost on the way
+    const std::span<const std::uint8_t> bytes(a_[i]);
+    (void)dec->feed(i == 3 ? bytes.first(bytes.size() / 2) : bytes, 0, sink);
+  }
+  dec->flush(sink);
+  EXPECT_EQ(dec->stats().packets_rejected, 1u);
+  EXPECT_EQ(dec->stats().packets_lost, 1u);  // packet 5 only
+}
+
 TEST_F(OusterFrames, RandomBytesNeverCrash) {
   auto dec = os::make_decoder(meta_);
   CollectSink sink;

@@ -123,7 +123,35 @@ TEST(VelodyneDecoderInput, BadPacketsAreRejectedAndCounted) {
   EXPECT_EQ(s.packets_stale, 2u);
   EXPECT_EQ(d.positions_received(), 1u);
   EXPECT_FALSE(d.last_position().has_value());
-  EXPECT_EQ(s.packets_lost, 1u);  // packets[1] never decoded: a gap between 0 and 2
+  // packets[1] came, truncated (and as a bad azimuth): counted rejected, so not also lost.
+  EXPECT_EQ(s.packets_lost, 0u);
+}
+
+TEST(VelodyneDecoderInput, TruncatedPacketIsCountedRejectedNotAlsoLost) {
+  const auto packets = vlp16_stream();
+  vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
+  CollectingSink sink;
+  for (std::size_t i = 0; i < 40; ++i) {
+    if (i == 20) continue;  // lost on the way
+    const std::span<const std::uint8_t> bytes(packets[i].bytes);
+    (void)d.feed(i == 10 ? bytes.first(1000) : bytes, packets[i].time_ns, sink);
+  }
+  EXPECT_EQ(d.stats().packets_rejected, 1u);
+  EXPECT_EQ(d.stats().packets_lost, 1u);  // packet 20 only
+}
+
+TEST(VelodyneDecoderInput, CorruptedTimestampCostsAtMostOneRotationOfLoss) {
+  auto packets = vlp16_stream();
+  vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
+  CollectingSink sink;
+  // 20 minutes ahead: 900,000 packet intervals, though one packet came.
+  std::uint8_t* stamp_bytes = packets[30].bytes.data() + vd::kTimestampOffset;
+  const std::uint32_t stamp = vd::detail::load_u32(stamp_bytes) + 1'200'000'000u;
+  ASSERT_LT(stamp, 3'600'000'000u);  // still inside the hour
+  vd::detail::store_u32(stamp_bytes, stamp);
+  for (std::size_t i = 0; i <= 30; ++i) (void)d.feed(packets[i].bytes, packets[i].time_ns, sink);
+  EXPECT_LE(d.stats().packets_lost, d.sensor().packets_per_frame);
+  EXPECT_GE(d.stats().packets_lost, 1u);
 }
 
 TEST(VelodyneDecoderInput, RandomBytesNeverCrash) {

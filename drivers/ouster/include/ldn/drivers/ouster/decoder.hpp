@@ -137,6 +137,9 @@ class OusterDecoder final : public Decoder {
   std::uint64_t unwrapped_frame_id_ = 0;
   bool have_unwrapped_ = false;
   std::uint32_t frame_packets_ = 0;
+  /// Packets rejected (wrong size, malformed) while the frame was open: they took the place of
+  /// some of its missing packets, which are then counted rejected and not also lost.
+  std::uint32_t rejected_in_frame_ = 0;
   std::int64_t last_receive_ns_ = 0;
 
   // Future-frame cache: fixed slots, each one packet.
