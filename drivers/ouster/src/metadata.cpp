@@ -27,8 +27,8 @@ constexpr std::uint32_t kDefaultPixelsPerColumn = 64;  // gen-1 OS-1-64
 constexpr std::uint32_t kDefaultColumnsPerPacket = 16;
 
 // What a real sensor can report: lidar modes go up to 4096 columns (4096x5), sensors up to 128
-// beams, frame rates from 5 to 20 Hz. Larger grids only cost memory (a 1024 x 65536 grid is
-// gigabytes of frames) and no sensor sends them.
+// beams, frame rates from 5 to 20 Hz (100 Hz leaves room for what may come). Larger grids only
+// cost memory (a 1024 x 65536 grid is gigabytes of frames) and no sensor sends them.
 constexpr std::uint64_t kMaxColumnsPerFrame = 4096;
 constexpr std::uint64_t kMaxPixelsPerColumn = 128;
 constexpr double kMaxFps = 100.0;
