@@ -825,7 +825,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   drivers::FrameCollector decoded = complete_frames();
   decoded.skip = args.start;
   decoded.keep = args.frames;
-  read_capture(capture, router, decoded);
+  throw_on_read_error(capture, read_capture(capture, router, decoded));
   if (router.sensors().empty()) {
     throw std::runtime_error("simulate: --input " + args.input +
                              " holds no lidar sensor the drivers recognise (an Ouster capture "

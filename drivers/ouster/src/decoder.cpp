@@ -139,6 +139,9 @@ PacketStatus OusterDecoder::feed(std::span<const std::uint8_t> payload, std::int
              (zone_size_ != 0 && payload.size() == zone_size_)) {
     status = PacketStatus::kAuxiliary;
   }
+  if (open_ && (status == PacketStatus::kWrongSize || status == PacketStatus::kMalformed)) {
+    ++rejected_in_frame_;
+  }
   stats_.count(status);
   return status;
 }
@@ -156,6 +159,7 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     ++bad_columns_;
     return PacketStatus::kMalformed;
   }
+  if (!column_times_plausible(packet)) return PacketStatus::kMalformed;
   const auto fid = static_cast<std::uint32_t>(format_.frame_id.get(packet));
   const auto init = static_cast<std::uint32_t>(format_.legacy ? 0 : format_.init_id.get(packet));
 
@@ -197,6 +201,27 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     drain_cache(sink);
   }
   return status;
+}
+
+bool OusterDecoder::column_times_plausible(const std::uint8_t* packet) const noexcept {
+  // Frame times are signed 64-bit nanoseconds, and the columns of one packet lie a fraction of a
+  // rotation apart (at most 0.2 s, at 5 Hz). A time beyond either comes from a corrupted packet,
+  // and its difference to the other columns' times would overflow.
+  constexpr auto kMaxTimeNs = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+  constexpr std::uint64_t kMaxSpreadNs = 1'000'000'000;
+  std::uint64_t earliest = kMaxTimeNs;
+  std::uint64_t latest = 0;
+  for (std::uint32_t i = 0; i < format_.columns_per_packet; ++i) {
+    const std::uint8_t* col = format_.column(packet, i);
+    if (format_.col_measurement_id.get(col) >= width_ || (format_.col_status.get(col) & 1u) == 0) {
+      continue;  // not decoded
+    }
+    const std::uint64_t ts = format_.col_timestamp.get(col);
+    if (ts > kMaxTimeNs) return false;
+    earliest = std::min(earliest, ts);
+    latest = std::max(latest, ts);
+  }
+  return latest < earliest || latest - earliest <= kMaxSpreadNs;
 }
 
 void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init) noexcept {
@@ -304,7 +329,11 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     }
   }
 
-  if (packets_per_frame_ > frame_packets_) stats_.packets_lost += packets_per_frame_ - frame_packets_;
+  if (packets_per_frame_ > frame_packets_) {
+    const std::uint32_t missing = packets_per_frame_ - frame_packets_;
+    stats_.packets_lost += missing - std::min(missing, rejected_in_frame_);
+  }
+  rejected_in_frame_ = 0;
   if (valid_columns == 0) {
     ++stats_.frames_dropped;
   } else {
