@@ -4,6 +4,7 @@ add_library(ldn_sim
   src/snowfall.cpp
   src/scene.cpp
   src/raycast.cpp
+  src/snow_clouds.cpp
 )
 target_include_directories(ldn_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ldn_sim PUBLIC ldn_core PRIVATE ldn_velodyne)
