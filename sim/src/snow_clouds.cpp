@@ -467,21 +467,19 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         }
         continue;
       }
-      core::ReturnType type = image.return_type[p];
-      if (dual && config_.dual_return_surface) {
-        const std::size_t q = image.index(1, row, col);
-        if (!image.valid(q) && sensor_.detectable(surface, range)) {
-          image.set_pixel(q, range, image.x_m[p], image.y_m[p], image.z_m[p],
-                          sensor_.quantize_intensity(surface), surface_type_dual,
-                          image.time_offset_ns[p]);
-          ++local.second_returns;
-          if (!outcome.empty()) outcome[q] = SnowOutcome::kAttenuated;
-          if (!label.empty()) label[q] = label[p];
-        } else {
-          ++local.surfaces_lost;
-        }
-        type = snow_type_dual;
+      const std::size_t q = dual ? image.index(1, row, col) : p;
+      if (dual && config_.dual_return_surface && !image.valid(q) &&
+          sensor_.detectable(surface, range)) {
+        image.set_pixel(q, range, image.x_m[p], image.y_m[p], image.z_m[p],
+                        sensor_.quantize_intensity(surface), surface_type_dual,
+                        image.time_offset_ns[p]);
+        ++local.second_returns;
+        if (!outcome.empty()) outcome[q] = SnowOutcome::kAttenuated;
+        if (!label.empty()) label[q] = label[p];
+      } else {
+        ++local.surfaces_hidden;
       }
+      const core::ReturnType type = dual ? snow_type_dual : image.return_type[p];
       const auto r = static_cast<float>(drawn.range_m);
       image.set_pixel(p, r, r * d[0], r * d[1], r * d[2],
                       sensor_.quantize_intensity(drawn.intensity), type, image.time_offset_ns[p]);
@@ -559,7 +557,7 @@ SnowCloudStats SnowClouds::apply(std::vector<SimPoint>& points, std::uint64_t se
         behind_source.push_back(i);
         ++stats.second_returns;
       } else {
-        ++stats.surfaces_lost;
+        ++stats.surfaces_hidden;
       }
       const auto s = static_cast<float>(drawn.range_m / range);
       out.push_back(SimPoint{pt.x * s, pt.y * s, pt.z * s,

@@ -2,6 +2,7 @@
 // Shared, lazily built inputs of the sim tests: building pools and rendering scans is the
 // expensive part, so each is made once per test binary.
 
+#include <cmath>
 #include <map>
 #include <memory>
 #include <tuple>
@@ -80,6 +81,31 @@ inline SnowyFrame snow(const CleanFrame& clean, std::shared_ptr<const FlakePool>
   const bool ok = snowfall.apply(out.image, seed, out.outcome, out.label, *scratch, &out.stats);
   if (!ok) out.outcome.clear();
   return out;
+}
+
+// Histogram of range mod 0.1 m in 25 bins of 4 mm. Ranges are multiples of the 2 mm quantum,
+// i.e. one of 50 phases within 0.1 m; bins of two phases each keep bin edges off the lattice.
+inline constexpr int kPhaseBins = 25;
+inline std::vector<double> phase_histogram(const std::vector<double>& values) {
+  std::vector<double> count(kPhaseBins, 0.0);
+  for (const double v : values) {
+    const long long q = std::llround(v / 0.002);
+    count[static_cast<std::size_t>(((q % 50) + 50) % 50) / 2] += 1.0;
+  }
+  return count;
+}
+
+// Total variation distance between two histograms: 0 = identical, 1 = disjoint. It bounds
+// what any classifier that looks only at range mod 0.1 m can gain over chance.
+inline double total_variation(const std::vector<double>& a, const std::vector<double>& b) {
+  double na = 0.0, nb = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    na += a[i];
+    nb += b[i];
+  }
+  double tv = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) tv += std::abs(a[i] / na - b[i] / nb);
+  return 0.5 * tv;
 }
 
 }  // namespace ldn::sim::test

@@ -226,14 +226,206 @@ TEST(SnowCloudScan, ClusteredSnowLooksLikeTheMeasuredRealSnowOnHdl64e) {
   const SnowStatistics s = clustered_statistics(SensorKind::kHdl64e, city_clouds());
   const auto differences = differences_from_real_snow(s);
   EXPECT_TRUE(differences.empty()) << joined(differences) << "\n" << describe(s);
-  std::cout << "HDL-64E " << describe(s) << "\n";
+  RecordProperty("statistics", describe(s));
 }
 
 TEST(SnowCloudScan, ClusteredSnowLooksLikeTheMeasuredRealSnowOnVlp32c) {
   const SnowStatistics s = clustered_statistics(SensorKind::kVlp32c, city_clouds());
   const auto differences = differences_from_real_snow(s);
   EXPECT_TRUE(differences.empty()) << joined(differences) << "\n" << describe(s);
-  std::cout << "VLP-32C " << describe(s) << "\n";
+  RecordProperty("statistics", describe(s));
+}
+
+template <typename T>
+bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
+}
+
+TEST(SnowCloudScan, SameSeedAndTimeGiveBitIdenticalScansAndAnotherSeedOthers) {
+  const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
+  const CloudyFrame a = cloudy(clean, 3, city_clouds(), 1, 11);
+  const CloudyFrame b = cloudy(clean, 3, city_clouds(), 1, 11);
+  const CloudyFrame c = cloudy(clean, 3, city_clouds(), 1, 12);
+  ASSERT_FALSE(a.outcome.empty());
+  ASSERT_GT(a.stats.snow + a.stats.snow_in_empty, 1000u);
+  EXPECT_TRUE(same_bytes(a.image.range_m, b.image.range_m));
+  EXPECT_TRUE(same_bytes(a.image.x_m, b.image.x_m));
+  EXPECT_TRUE(same_bytes(a.image.intensity, b.image.intensity));
+  EXPECT_TRUE(same_bytes(a.label, b.label));
+  EXPECT_FALSE(same_bytes(a.label, c.label));
+}
+
+TEST(SnowCloudScan, CloudsMoveOnCoherentlyFromOneScanToTheNext) {
+  // Consecutive scans of one drive see the same puffs moved on (what a temporal network sees),
+  // not new clouds: most puffs are within a metre of where they were 0.1 s before.
+  const SnowClouds clouds(make_sensor_model(SensorKind::kHdl64e), city_clouds());
+  auto before = std::make_unique<SnowCloudScratch>();
+  auto after = std::make_unique<SnowCloudScratch>();
+  clouds.place_puffs(7, 1.0, *before);
+  clouds.place_puffs(7, 1.1, *after);
+  ASSERT_EQ(before->puff_count, after->puff_count);
+  ASSERT_GT(before->puff_count, 20u);
+  std::size_t near = 0;
+  for (std::uint32_t i = 0; i < before->puff_count; ++i) {
+    const SnowPuff& p = before->puffs[i];
+    const SnowPuff& q = after->puffs[i];
+    near += std::hypot(p.cx - q.cx, p.cy - q.cy, p.cz - q.cz) < 1.5;
+  }
+  EXPECT_GT(near, before->puff_count * 3 / 4);
+  // Every puff keeps its near side away from the sensor.
+  for (std::uint32_t i = 0; i < after->puff_count; ++i) {
+    const SnowPuff& q = after->puffs[i];
+    const double reach = std::max({q.ax, q.ay, q.az});
+    EXPECT_GE(std::hypot(q.cx, q.cy, q.cz) - reach, city_clouds().min_cloud_range_m - 1e-3) << i;
+  }
+}
+
+TEST(SnowCloudScan, SnowIsDimQuantisedLikeTheSensorAndOnNoRangeGrid) {
+  std::vector<double> snow_r, other_r;
+  std::size_t zero = 0;
+  float brightest = 0.0f;
+  for (const std::uint64_t seed : kSeeds) {
+    const CloudyFrame s = cloudy(clean_frame(SensorKind::kHdl64e, 3), 3, city_clouds(), 1, seed);
+    const double q = clean_frame(SensorKind::kHdl64e, 3).sensor.range_quantum_m;
+    for (std::size_t p = 0; p < s.label.size(); ++p) {
+      if (!s.image.valid(p)) continue;
+      const bool snow = s.label[p] == kLabelSnow;
+      (snow ? snow_r : other_r).push_back(s.image.range_m[p]);
+      if (!snow) continue;
+      zero += s.image.intensity[p] == 0.0f;
+      brightest = std::max(brightest, s.image.intensity[p]);
+      EXPECT_EQ(s.image.intensity[p], std::round(s.image.intensity[p]));
+      const double steps = s.image.range_m[p] / q;
+      ASSERT_NEAR(steps, std::round(steps), 1e-2);
+      // On its own ray: the stored range is the point's distance.
+      const double r = std::sqrt(double(s.image.x_m[p]) * s.image.x_m[p] +
+                                 double(s.image.y_m[p]) * s.image.y_m[p] +
+                                 double(s.image.z_m[p]) * s.image.z_m[p]);
+      ASSERT_NEAR(r, s.image.range_m[p], 1e-3);
+    }
+  }
+  ASSERT_GT(snow_r.size(), 5000u);
+  EXPECT_GT(static_cast<double>(zero) / snow_r.size(), 0.95);
+  EXPECT_LE(brightest, 30.0f);
+  // Range modulo 0.1 m tells snow from surfaces no better than chance.
+  EXPECT_LT(test::total_variation(test::phase_histogram(snow_r), test::phase_histogram(other_r)),
+            0.08);
+}
+
+TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn) {
+  for (const DualReturnNaming naming :
+       {DualReturnNaming::kStrongestLast, DualReturnNaming::kFirstSecond}) {
+    const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
+    SnowCloudConfig config = city_clouds();
+    config.dual_naming = naming;
+    const CloudyFrame s = cloudy(clean, 3, config, 2, 2);
+    ASSERT_FALSE(s.outcome.empty());
+    ASSERT_GT(s.stats.second_returns, 500u);
+    const std::size_t n = s.image.geometry().pixels_per_layer();
+    const bool ouster = naming == DualReturnNaming::kFirstSecond;
+    std::size_t pairs = 0;
+    for (std::size_t p = 0; p < n; ++p) {
+      if (s.outcome[p] != SnowOutcome::kScattered || !s.image.valid(p + n)) continue;
+      ++pairs;
+      EXPECT_EQ(s.label[p], kLabelSnow);
+      EXPECT_EQ(s.label[p + n], kLabelNotSnow);
+      EXPECT_EQ(s.image.return_type[p],
+                ouster ? core::ReturnType::kFirst : core::ReturnType::kStrongest);
+      EXPECT_EQ(s.image.return_type[p + n],
+                ouster ? core::ReturnType::kSecond : core::ReturnType::kLast);
+      EXPECT_EQ(s.image.range_m[p + n], clean.image.range_m[p]);  // the surface, in place
+      EXPECT_LT(s.image.range_m[p], s.image.range_m[p + n]);     // snow is the nearer return
+      EXPECT_LE(s.image.intensity[p + n], clean.image.intensity[p]);
+    }
+    EXPECT_EQ(pairs, s.stats.second_returns);
+    // Snow in front of a surface mostly keeps it as the second return (real: 77 % of falling
+    // snow is the nearer return of a pair; the rest is in front of the sky or lost surfaces).
+    EXPECT_GT(static_cast<double>(pairs) / s.stats.snow, 0.6);
+    EXPECT_EQ(pairs + s.stats.surfaces_hidden, s.stats.snow);
+    // The single-layer image loses those surfaces instead.
+    const CloudyFrame single = cloudy(clean, 3, config, 1, 2);
+    EXPECT_EQ(single.stats.second_returns, 0u);
+    EXPECT_EQ(single.stats.snow, s.stats.snow);
+    EXPECT_EQ(single.stats.surfaces_hidden, single.stats.snow);
+  }
+}
+
+TEST(SnowCloudScan, ApplyAllocatesNothingOnceTheScratchExists) {
+  const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
+  const SnowClouds clouds(clean.sensor, city_clouds());
+  core::RangeImage image = clean.image;
+  std::vector<SnowOutcome> outcome(image.geometry().pixels(), SnowOutcome::kUnchanged);
+  std::vector<std::uint8_t> label(image.geometry().pixels(), kLabelNotSnow);
+  auto scratch = std::make_unique<SnowCloudScratch>();
+  SnowCloudStats stats;
+  const std::uint64_t before = ldn::test::allocation_count();
+  ASSERT_TRUE(clouds.apply(image, 3, 0.3, outcome, label, *scratch, &stats));
+  EXPECT_EQ(ldn::test::allocation_count(), before);
+  EXPECT_GT(stats.snow, 0u);
+}
+
+TEST(SnowCloudScan, WorksForEverySensorGeometryAndRejectsAMismatch) {
+  for (const SensorKind kind : kAllSensorKinds) {
+    const auto& clean = clean_frame(kind, 3);
+    const CloudyFrame s = cloudy(clean, 3, city_clouds(), 1, 4);
+    ASSERT_FALSE(s.outcome.empty()) << clean.sensor.name;
+    EXPECT_GT(s.stats.snow + s.stats.snow_in_empty, 100u) << clean.sensor.name;
+    const double q = clean.sensor.range_quantum_m;
+    for (std::size_t p = 0; p < s.label.size(); ++p) {
+      if (s.label[p] != kLabelSnow) continue;
+      const double steps = s.image.range_m[p] / q;
+      ASSERT_NEAR(steps, std::round(steps), 1e-2) << clean.sensor.name;
+    }
+  }
+  const SnowClouds vlp16(make_sensor_model(SensorKind::kVlp16), city_clouds());
+  core::RangeImage image = clean_frame(SensorKind::kHdl64e, 3).image;
+  auto scratch = std::make_unique<SnowCloudScratch>();
+  EXPECT_FALSE(vlp16.apply(image, 1, 0.0, {}, {}, *scratch));
+  EXPECT_EQ(image.range_m, clean_frame(SensorKind::kHdl64e, 3).image.range_m);
+  const SnowClouds hdl(clean_frame(SensorKind::kHdl64e, 3).sensor, city_clouds());
+  std::vector<std::uint8_t> short_labels(10);
+  EXPECT_FALSE(hdl.apply(image, 1, 0.0, {}, short_labels, *scratch));
+}
+
+TEST(SnowCloudScan, AStandingCarRaisesNoWakeOrSpray) {
+  SnowCloudConfig standing = city_clouds();
+  standing.ego_speed_m_s = 0.0;
+  const SnowClouds clouds(make_sensor_model(SensorKind::kHdl64e), standing);
+  auto scratch = std::make_unique<SnowCloudScratch>();
+  clouds.place_puffs(3, 0.5, *scratch);
+  for (std::uint32_t i = 0; i < scratch->puff_count; ++i) {
+    EXPECT_NE(scratch->puffs[i].source, CloudSource::kWake);
+    EXPECT_NE(scratch->puffs[i].source, CloudSource::kWheelSpray);
+  }
+  const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
+  EXPECT_LT(cloudy(clean, 3, standing, 1, 3).stats.snow, cloudy(clean, 3, city_clouds(), 1, 3).stats.snow);
+}
+
+TEST(SnowCloudScan, PointListGivesSnowLikeTheRangeImage) {
+  const auto& clean = clean_frame(SensorKind::kVlp32c, 3);
+  std::vector<SimPoint> points = to_points(clean.image);
+  const std::size_t before = points.size();
+  std::vector<std::uint8_t> label(points.size(), kLabelNotSnow);
+  std::vector<std::size_t> source;
+  const SnowClouds clouds(clean.sensor, city_clouds());
+  const SnowCloudStats st = clouds.apply(points, 4, 0.3, label, source);
+  ASSERT_EQ(label.size(), points.size());
+  ASSERT_EQ(source.size(), points.size());
+  EXPECT_EQ(points.size(), before + st.second_returns + st.snow_in_empty - st.surfaces_lost);
+  std::size_t snow = 0;
+  for (std::size_t j = 0; j < points.size(); ++j) {
+    snow += label[j] == kLabelSnow;
+    if (source[j] == SnowClouds::kNoSource) {
+      EXPECT_EQ(label[j], kLabelSnow);
+    } else {
+      ASSERT_LT(source[j], before);
+    }
+  }
+  EXPECT_EQ(snow, st.snow + st.snow_in_empty);
+  const CloudyFrame image = cloudy(clean, 3, city_clouds(), 1, 4);
+  const double image_snow = static_cast<double>(image.stats.snow + image.stats.snow_in_empty);
+  EXPECT_NEAR(static_cast<double>(snow), image_snow, 0.1 * image_snow);
+  EXPECT_THROW(clouds.apply(points, 4, 0.3, label = {}, source), std::invalid_argument);
 }
 
 TEST(SnowStatisticsOnRealSnow, WadsTrainMatchesTheMeasuredTable) {
@@ -266,7 +458,7 @@ TEST(SnowStatisticsOnRealSnow, WadsTrainMatchesTheMeasuredTable) {
   // And the real snow passes the check the simulation is held to.
   const auto differences = differences_from_real_snow(s);
   EXPECT_TRUE(differences.empty()) << joined(differences);
-  std::cout << "WADS " << describe(s) << "\n";
+  RecordProperty("statistics", describe(s));
 }
 
 TEST(SnowCloudScan, PhysicsFlakesAloneDoNotLookLikeRealSnow) {
@@ -280,7 +472,7 @@ TEST(SnowCloudScan, PhysicsFlakesAloneDoNotLookLikeRealSnow) {
   }
   const SnowStatistics s = statistics.result();
   EXPECT_FALSE(differences_from_real_snow(s).empty()) << describe(s);
-  std::cout << "physics " << describe(s) << "\n";
+  RecordProperty("statistics", describe(s));
 }
 
 }  // namespace

@@ -20,7 +20,9 @@ namespace {
 
 using test::clean_frame;
 using test::pool;
+using test::phase_histogram;
 using test::snow;
+using test::total_variation;
 
 constexpr double kPi = std::numbers::pi;
 constexpr double kFlakePeak = 0.9 * 255.0;
@@ -33,18 +35,6 @@ bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0.0 : v[v.size() / 2];
-}
-
-// Histogram of range mod 0.1 m in 25 bins of 4 mm. Ranges are multiples of the 2 mm quantum,
-// i.e. one of 50 phases within 0.1 m; bins of two phases each keep bin edges off the lattice.
-constexpr int kPhaseBins = 25;
-std::vector<double> phase_histogram(const std::vector<double>& values) {
-  std::vector<double> count(kPhaseBins, 0.0);
-  for (const double v : values) {
-    const long long q = std::llround(v / 0.002);
-    count[static_cast<std::size_t>(((q % 50) + 50) % 50) / 2] += 1.0;
-  }
-  return count;
 }
 
 // Chi-square statistic of a phase histogram against the uniform distribution.
@@ -65,19 +55,6 @@ double max_relative_deviation(const std::vector<double>& count) {
   double worst = 0.0;
   for (const double c : count) worst = std::max(worst, std::abs(c - mean) / mean);
   return worst;
-}
-
-// Total variation distance between two histograms: 0 = identical, 1 = disjoint. It bounds
-// what any classifier that looks only at range mod 0.1 m can gain over chance.
-double total_variation(const std::vector<double>& a, const std::vector<double>& b) {
-  double na = 0.0, nb = 0.0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    na += a[i];
-    nb += b[i];
-  }
-  double tv = 0.0;
-  for (std::size_t i = 0; i < a.size(); ++i) tv += std::abs(a[i] / na - b[i] / nb);
-  return 0.5 * tv;
 }
 
 // Snow IoU of the SnowyKITTI grid rule: "snow iff the range is k * 0.1 m + 1.04 mm".

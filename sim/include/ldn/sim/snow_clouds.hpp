@@ -134,7 +134,8 @@ struct SnowCloudStats {
   std::size_t snow = 0;            ///< surfaces replaced by (or moved behind) a snow return
   std::size_t snow_in_empty = 0;   ///< snow in beams that had no return
   std::size_t second_returns = 0;  ///< surfaces kept as the second layer behind snow
-  std::size_t surfaces_lost = 0;   ///< surfaces under the noise floor behind a cloud, or displaced
+  std::size_t surfaces_lost = 0;   ///< surfaces dimmed under the noise floor by a cloud (removed)
+  std::size_t surfaces_hidden = 0; ///< surfaces behind snow not kept (one layer, or too dim)
   std::size_t attenuated = 0;      ///< surfaces dimmed by a cloud they were seen through
   std::size_t beams_in_clouds = 0; ///< beams that crossed at least one puff
   std::size_t crossings_truncated = 0;  ///< beams that crossed more puffs than kMaxCrossings
