@@ -18,6 +18,7 @@
 #include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -40,6 +41,7 @@
 #include "ldn/sim/raycast.hpp"
 #include "ldn/sim/scene.hpp"
 #include "ldn/sim/sensor_model.hpp"
+#include "ldn/sim/snow_clouds.hpp"
 #include "ldn/sim/snowfall.hpp"
 #include "progress.hpp"
 
@@ -54,6 +56,7 @@ struct SimulateArgs {
   std::string sensor = "VLP-32C";
   double snowfall_rate = 1.5;
   double terminal_velocity = 1.5;
+  std::string snow = "physics";  ///< physics (isolated flakes), clustered (snow clouds) or both
   std::uint32_t frames = 5;
   std::uint64_t seed = 1;
   double speed = 8.0;
@@ -116,6 +119,68 @@ sim::Snowfall make_snowfall(const SimulateArgs& args, const sim::SensorModel& se
   return sim::Snowfall(sensor, pool);
 }
 
+/// Throws for a --snow mode that is not physics, clustered or both.
+void check_snow_mode(const std::string& mode) {
+  if (mode != "physics" && mode != "clustered" && mode != "both") {
+    throw std::runtime_error("simulate: --snow '" + mode +
+                             "' is not supported (supported: physics, clustered, both)");
+  }
+}
+
+/// The snow of --snow: the physics model's isolated flakes, the snow clouds of a moving car, or
+/// both (flakes first, then the clouds in front of whatever the flakes left). Clouds are one
+/// drive's: seeded by --seed and moved on by each frame's time, so consecutive frames see the
+/// same clouds; flakes are new in every frame (frame_seed).
+class SnowModels {
+ public:
+  /// `args.snow` must have passed check_snow_mode; `cloud_config` is used when the mode has
+  /// clouds.
+  SnowModels(const SimulateArgs& args, const sim::SensorModel& sensor,
+             const sim::SnowCloudConfig& cloud_config)
+      : seed_(args.seed) {
+    if (args.snow != "clustered") flakes_.emplace(make_snowfall(args, sensor));
+    if (args.snow != "physics") clouds_.emplace(sensor, cloud_config);
+  }
+
+  [[nodiscard]] bool has_clouds() const noexcept { return clouds_.has_value(); }
+
+  /// Snows `image` (frame `frame`, taken at `time_s`); `snow` (one entry per pixel of every
+  /// layer) receives kLabelSnow where the snow is. Returns false when the image does not have
+  /// the sensor's grid.
+  bool apply(core::RangeImage& image, std::uint64_t frame, double time_s,
+             std::span<std::uint8_t> snow) {
+    if (flakes_) {
+      if (!flakes_->apply(image, frame_seed(seed_, frame), {}, snow, flake_scratch_)) return false;
+    } else {
+      std::fill(snow.begin(), snow.end(), sim::kLabelNotSnow);
+    }
+    return !clouds_ || clouds_->apply(image, seed_, time_s, {}, snow, *cloud_scratch_);
+  }
+
+  /// Point-list version (datasets): `after` starts as the clean points and ends as the snowy
+  /// ones; `snow` and `source` (index into the clean points; SnowClouds::kNoSource for snow in
+  /// an empty beam) get one entry per output point. Returns the clean points lost.
+  std::size_t apply(std::span<const sim::SimPoint> before, std::vector<sim::SimPoint>& after,
+                    std::uint64_t frame, double time_s, std::vector<std::uint8_t>& snow,
+                    std::vector<std::size_t>& source);
+
+ private:
+  std::uint64_t seed_;
+  std::optional<sim::Snowfall> flakes_;
+  std::optional<sim::SnowClouds> clouds_;
+  sim::SnowfallScratch flake_scratch_;
+  std::unique_ptr<sim::SnowCloudScratch> cloud_scratch_ = std::make_unique<sim::SnowCloudScratch>();
+};
+
+/// Clouds for a procedural scene: the ego speed and sensor height of that scene.
+sim::SnowCloudConfig procedural_clouds(const SimulateArgs& args) {
+  sim::SnowCloudConfig config;
+  config.ego_speed_m_s = args.speed;
+  config.sensor_height_m = sim::SceneConfig{}.sensor_height_m;
+  config.validate();
+  return config;
+}
+
 sim::Scene make_procedural_scene(const SimulateArgs& args, double rate_hz) {
   sim::SceneConfig scene_config;
   scene_config.seed = args.seed;
@@ -164,8 +229,7 @@ SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& 
                               const core::RangeImageGeometry& geometry) {
   const sim::Scene scene = make_procedural_scene(args, sensor.rate_hz);
   sim::Raycaster raycaster(scene, sensor);
-  const sim::Snowfall snowfall = make_snowfall(args, sensor);
-  sim::SnowfallScratch scratch;
+  SnowModels snow_models(args, sensor, procedural_clouds(args));
 
   const std::size_t pixels = geometry.pixels_per_layer();
   SimulatedFrames simulated;
@@ -179,7 +243,7 @@ SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& 
     core::RangeImage& image = simulated.images[f];
     image.allocate(geometry);
     raycaster.render(f, image, semantic, instance);
-    snowfall.apply(image, frame_seed(args.seed, f), {}, snow, scratch);
+    snow_models.apply(image, f, static_cast<double>(image.info.start_time_ns) * 1e-9, snow);
     auto& labels = simulated.labels[f];
     labels.assign(pixels, 0);
     for (std::size_t p = 0; p < pixels; ++p) {
@@ -278,6 +342,7 @@ nlohmann::json dataset_report(const SimulateArgs& args, const std::string& senso
                               const core::RangeImageGeometry& geometry, std::size_t points,
                               std::size_t snow_points) {
   return {{"frames", args.frames},   {"scene", args.scene},
+          {"snow", args.snow},
           {"sensor", sensor_name},   {"rows", geometry.rows},
           {"columns", geometry.cols}, {"points", points},
           {"snow_points", snow_points}, {"dataset", output_sequence(args).string()}};
@@ -297,15 +362,17 @@ struct ScanCounts {
   std::size_t points = 0, snow_points = 0;
 };
 
-/// Writes every return of the image's first layer as frame `frame` of `sequence`, with the
-/// label word `label_of(pixel)`.
+/// Writes every return of the image's first `layers` layers as frame `frame` of `sequence`, with
+/// the label word `label_of(pixel)`.
 template <typename LabelOf>
 ScanCounts write_image_scan(const std::filesystem::path& sequence, std::uint32_t frame,
-                            const core::RangeImage& image, LabelOf&& label_of) {
+                            const core::RangeImage& image, LabelOf&& label_of,
+                            std::uint32_t layers = 1) {
   std::vector<core::nn::Point> points;
   std::vector<std::uint32_t> labels;
   ScanCounts counts;
-  for (std::size_t p = 0; p < image.geometry().pixels_per_layer(); ++p) {
+  const std::size_t end = image.geometry().pixels_per_layer() * std::min(layers, image.layers());
+  for (std::size_t p = 0; p < end; ++p) {
     if (!image.valid(p)) continue;
     points.push_back({image.x_m[p], image.y_m[p], image.z_m[p], image.intensity[p]});
     labels.push_back(label_of(p));
@@ -488,8 +555,7 @@ nlohmann::json simulate_procedural_image(const SimulateArgs& args, sim::SensorKi
   const sim::SensorModel sensor = sim::make_sensor_model(kind);
   const sim::Scene scene = make_procedural_scene(args, sensor.rate_hz);
   sim::Raycaster raycaster(scene, sensor);
-  const sim::Snowfall snowfall = make_snowfall(args, sensor);
-  sim::SnowfallScratch scratch;
+  SnowModels snow_models(args, sensor, procedural_clouds(args));
 
   const core::RangeImageGeometry geometry{sensor.rows(), sensor.cols, 1};
   const std::size_t pixels = geometry.pixels_per_layer();
@@ -503,7 +569,7 @@ nlohmann::json simulate_procedural_image(const SimulateArgs& args, sim::SensorKi
   ProgressBar progress("simulating", args.frames);
   for (std::uint32_t f = 0; f < args.frames; ++f) {
     raycaster.render(f, image, semantic, instance);
-    snowfall.apply(image, frame_seed(args.seed, f), {}, snow, scratch);
+    snow_models.apply(image, f, static_cast<double>(image.info.start_time_ns) * 1e-9, snow);
     const ScanCounts counts = write_image_scan(
         sequence, f, image, [&](std::size_t p) { return pixel_label(snow[p], semantic[p]); });
     total_points += counts.points;
@@ -591,6 +657,34 @@ std::vector<std::size_t> survivor_sources(std::span<const sim::SimPoint> before,
   return sources;
 }
 
+std::size_t SnowModels::apply(std::span<const sim::SimPoint> before,
+                              std::vector<sim::SimPoint>& after, std::uint64_t frame,
+                              double time_s, std::vector<std::uint8_t>& snow,
+                              std::vector<std::size_t>& source) {
+  after.assign(before.begin(), before.end());
+  std::size_t lost = 0;
+  if (flakes_) {
+    std::vector<sim::SnowOutcome> outcome;
+    flakes_->apply(after, frame_seed(seed_, frame), outcome, snow);
+    source = survivor_sources(before, after, outcome);
+    lost = before.size() - after.size();
+  } else {
+    snow.assign(after.size(), sim::kLabelNotSnow);
+    source.resize(after.size());
+    std::iota(source.begin(), source.end(), std::size_t{0});
+  }
+  if (!clouds_) return lost;
+  std::vector<std::size_t> cloud_source;
+  const sim::SnowCloudStats stats = clouds_->apply(after, seed_, time_s, snow, cloud_source);
+  std::vector<std::size_t> composed(cloud_source.size());
+  for (std::size_t j = 0; j < cloud_source.size(); ++j) {
+    composed[j] = cloud_source[j] == sim::SnowClouds::kNoSource ? sim::SnowClouds::kNoSource
+                                                                : source[cloud_source[j]];
+  }
+  source.swap(composed);
+  return lost + stats.surfaces_lost;
+}
+
 /// Clean geometry from a labelled dataset on disk: its snow removed, this project's snowfall
 /// added. Output frames keep the input's frame numbers, and frame N's snow is seeded by N, so
 /// a range simulated in pieces equals the range simulated at once.
@@ -616,7 +710,7 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
 
   const std::filesystem::path sequence = output_sequence(args);
   sim::SensorModel sensor = sim::make_sensor_model(kind);
-  std::optional<sim::Snowfall> snowfall;  // its intensity scale is the first scan's
+  std::optional<SnowModels> snow_models;  // its intensity scale is the first scan's
   std::size_t snow_points = 0, total_points = 0, input_snow_removed = 0, lost = 0;
   ProgressBar progress("simulating", args.frames);
   for (std::size_t k = 0; k < frames.size(); ++k) {
@@ -636,20 +730,20 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
       clean.push_back(scan.points[i]);
       clean_labels.push_back(scan.labels[i]);
     }
-    if (!snowfall) {
+    if (!snow_models) {
       float intensity_max = 0.0f;
       for (const auto& p : clean) intensity_max = std::max(intensity_max, p.intensity);
       adapt_to_intensity_scale(sensor, intensity_max);
-      snowfall.emplace(make_snowfall(args, sensor));
+      // The dataset's ego speed is not known: the clouds' default speed stands for it.
+      snow_models.emplace(args, sensor, sim::SnowCloudConfig{});
     }
 
     const std::vector<sim::SimPoint> before = to_sim_points(clean, sensor, kind);
-    std::vector<sim::SimPoint> after = before;
-    std::vector<sim::SnowOutcome> outcome;
+    std::vector<sim::SimPoint> after;
     std::vector<std::uint8_t> snow;
-    snowfall->apply(after, frame_seed(args.seed, frame.index), outcome, snow);
-    const std::vector<std::size_t> sources = survivor_sources(before, after, outcome);
-    lost += before.size() - after.size();
+    std::vector<std::size_t> sources;
+    lost += snow_models->apply(before, after, frame.index, frame.index / sensor.rate_hz, snow,
+                               sources);
 
     std::vector<core::nn::Point> points;
     std::vector<std::uint32_t> labels;
@@ -657,6 +751,7 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
     labels.reserve(after.size());
     for (std::size_t j = 0; j < after.size(); ++j) {
       points.push_back({after[j].x, after[j].y, after[j].z, after[j].intensity});
+      // Only snow comes from no clean point (a beam that had no return).
       labels.push_back(snow[j] == sim::kLabelSnow ? kSnowLabel : clean_labels[sources[j]]);
       snow_points += snow[j] == sim::kLabelSnow;
     }
@@ -668,6 +763,7 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
   progress.finish();
   return {{"frames", args.frames},
           {"scene", args.scene},
+          {"snow", args.snow},
           {"input", args.input},
           {"input_layout", core::dataset::to_string(dataset.layout())},
           {"input_sequence", input_sequence},
@@ -850,8 +946,10 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   }
 
   const sim::SensorModel sensor = decoded_sensor_model(info, decoded.frames.front());
-  const sim::Snowfall snowfall = make_snowfall(args, sensor);
-  sim::SnowfallScratch scratch;
+  // The capture's ego speed is not known: the clouds' default speed stands for it.
+  sim::SnowCloudConfig cloud_config;
+  if (info.vendor == "ouster") cloud_config.dual_naming = sim::DualReturnNaming::kFirstSecond;
+  SnowModels snow_models(args, sensor, cloud_config);
   const std::filesystem::path sequence = output_sequence(args);
   std::vector<std::uint8_t> snow;
   std::size_t snow_points = 0, total_points = 0;
@@ -860,13 +958,17 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
     const std::uint32_t frame = args.start + k;
     core::RangeImage& image = decoded.frames[k];
     snow.assign(image.geometry().pixels(), sim::kLabelNotSnow);
-    if (!snowfall.apply(image, frame_seed(args.seed, frame), {}, snow, scratch)) {
+    const double time_s = static_cast<double>(image.info.start_time_ns) * 1e-9;
+    if (!snow_models.apply(image, frame, time_s, snow)) {
       throw std::runtime_error("simulate: frame " + std::to_string(frame) +
                                " of the capture does not have the sensor's grid");
     }
-    const ScanCounts counts = write_image_scan(sequence, frame, image, [&](std::size_t p) {
-      return snow[p] == sim::kLabelSnow ? kSnowLabel : 0u;
-    });
+    // Clustered snow puts the surfaces behind it into a dual-return capture's second layer,
+    // so those datasets hold every layer; physics snow keeps writing the first, as it did.
+    const ScanCounts counts = write_image_scan(
+        sequence, frame, image,
+        [&](std::size_t p) { return snow[p] == sim::kLabelSnow ? kSnowLabel : 0u; },
+        snow_models.has_clouds() ? image.layers() : 1u);
     total_points += counts.points;
     snow_points += counts.snow_points;
     progress.update(k + 1);
@@ -899,6 +1001,7 @@ void reject_given_options(const SimulateArgs& args, std::initializer_list<std::s
 
 nlohmann::json simulate(const SimulateArgs& args) {
   if (args.frames == 0) throw std::runtime_error("simulate: --frames must be at least 1");
+  check_snow_mode(args.snow);
   if (args.scene == "capture") {
     // The sensor and, through --calibration and --metadata, its decoding are the capture's.
     reject_given_options(args, {"--speed", "--turn", "--sensor", "--input-snow-label"}, "capture");
@@ -961,6 +1064,13 @@ void add_simulate_command(CLI::App& app) {
                   "and decoder), OS-1-64, OS-1-128 (1024x10, LEGACY packets, through the Ouster "
                   "encoder and decoder)")
                      ->default_val("VLP-32C");
+  cmd->add_option("--snow", args->snow,
+                  "Snow model: physics (isolated flakes, SnowyKITTI-like; --snowfall-rate and "
+                  "--terminal-velocity), clustered (the snow clouds a moving car sees: its own "
+                  "wake, wheel spray, passing vehicles, gusts; tuned to real snow, "
+                  "docs/snowfall-simulation.md section 6; capture scenes then write both layers "
+                  "of dual-return captures) or both (flakes, then clouds)")
+      ->default_val("physics");
   cmd->add_option("--snowfall-rate", args->snowfall_rate, "Snowfall rate, mm/h (0.5 to 3.0)")
       ->default_val(1.5);
   cmd->add_option("--terminal-velocity", args->terminal_velocity,

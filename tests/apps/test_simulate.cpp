@@ -18,6 +18,7 @@
 #include "common/test_data.hpp"
 #include "ldn/core/dataset/kitti.hpp"
 #include "ldn/core/dataset/label_sidecar.hpp"
+#include "ldn/core/dataset/snow_statistics.hpp"
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/stream_router.hpp"
@@ -541,4 +542,133 @@ TEST(SimulateCaptureScene, ErrorsAreClear) {
   EXPECT_NE(speed.exit_code, 0);
   EXPECT_NE(speed.out.find("--speed"), std::string::npos) << speed.out;
   std::filesystem::remove_all("/tmp/ldn_simulate_capture_errors_out");
+}
+
+// ---- snow models -----------------------------------------------------------------------------
+
+namespace {
+
+/// Snow statistics of the first `frames` scans of a simulated dataset.
+dataset::SnowStatistics output_statistics(const std::filesystem::path& out, std::uint32_t frames,
+                                          std::uint32_t first = 0) {
+  dataset::SnowStatisticsAccumulator statistics;
+  for (std::uint32_t f = first; f < first + frames; ++f) {
+    const OutputFrame frame = read_output_frame(out, f);
+    statistics.add_scan(frame.points, frame.labels, 110);
+  }
+  return statistics.result();
+}
+
+}  // namespace
+
+TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto procedural = tmp / "ldn_simulate_clustered_procedural";
+  const auto dir = tmp / "ldn_simulate_clustered_dir";
+  const auto capture = tmp / "ldn_simulate_clustered_capture";
+  for (const auto& path : {procedural, dir, capture}) std::filesystem::remove_all(path);
+
+  const Result p = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+                       "--out '" + procedural.string() + "' --json",
+                       false);
+  ASSERT_EQ(p.exit_code, 0) << p.out;
+  EXPECT_EQ(nlohmann::json::parse(p.out)["snow"], "clustered");
+  const dataset::SnowStatistics s = output_statistics(procedural, 2);
+  EXPECT_GT(s.snow_share(), 0.01);
+  EXPECT_GT(s.snow_within_0_5m, 0.95);
+  EXPECT_NEAR(s.snow_within_0_2m, 0.843, 0.08);
+  EXPECT_NEAR(s.range_m[2], 6.6, 1.5);
+  EXPECT_GE(s.range_m[0], 3.0);
+
+  // The procedural scans as a dataset: their snow is removed and new clouds are added.
+  const Result d = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+                       "--input '" + procedural.string() + "' --out '" + dir.string() + "' --json",
+                       false);
+  ASSERT_EQ(d.exit_code, 0) << d.out;
+  const auto dir_report = nlohmann::json::parse(d.out);
+  EXPECT_EQ(dir_report["snow"], "clustered");
+  EXPECT_GT(dir_report["input_snow_removed"].get<std::size_t>(), 0u);
+  const dataset::SnowStatistics ds = output_statistics(dir, 2);
+  EXPECT_GT(ds.snow_share(), 0.01);
+  EXPECT_GT(ds.snow_within_0_5m, 0.95);
+  EXPECT_GE(ds.range_m[0], 3.0);
+
+  // A capture decoded by the drivers.
+  const Result c = run("simulate --scene capture --snow clustered --frames 2 --input '" +
+                           capture_path(kVlp32c).string() + "' --out '" + capture.string() +
+                           "' --json",
+                       false);
+  ASSERT_EQ(c.exit_code, 0) << c.out;
+  const dataset::SnowStatistics cs = output_statistics(capture, 2);
+  EXPECT_GT(cs.snow_points, 500u);
+  EXPECT_GE(cs.range_m[0], 3.0);
+  for (const auto& path : {procedural, dir, capture}) std::filesystem::remove_all(path);
+}
+
+TEST(SimulateSnowModels, BothAddsCloudsToTheFlakesAndPhysicsStaysTheDefault) {
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto physics = tmp / "ldn_simulate_snow_physics";
+  const auto fallback = tmp / "ldn_simulate_snow_default";
+  const auto both = tmp / "ldn_simulate_snow_both";
+  const std::string common = "simulate --sensor HDL-64E --frames 1 --seed 4 --speed 12 --json";
+  const Result a = run(common + " --snow physics --out '" + physics.string() + "'", false);
+  const Result b = run(common + " --out '" + fallback.string() + "'", false);
+  const Result c = run(common + " --snow both --out '" + both.string() + "'", false);
+  ASSERT_EQ(a.exit_code, 0) << a.out;
+  ASSERT_EQ(b.exit_code, 0) << b.out;
+  ASSERT_EQ(c.exit_code, 0) << c.out;
+  EXPECT_EQ(output_file(physics, "velodyne", 0, ".bin"), output_file(fallback, "velodyne", 0, ".bin"));
+  EXPECT_EQ(output_file(physics, "labels", 0, ".label"), output_file(fallback, "labels", 0, ".label"));
+  const dataset::SnowStatistics flakes = output_statistics(physics, 1);
+  const dataset::SnowStatistics mixed = output_statistics(both, 1);
+  EXPECT_GT(mixed.snow_points, flakes.snow_points);
+  // The flakes still crowd the first metres; the clouds add the snow 4-11 m away.
+  EXPECT_LT(mixed.range_m[0], 3.0);
+  EXPECT_GT(mixed.range_m[2], flakes.range_m[2]);
+  for (const auto& path : {physics, fallback, both}) std::filesystem::remove_all(path);
+
+  const Result bad = run("simulate --snow flurries --out /tmp/ldn_simulate_snow_bad", true);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.out.find("--snow 'flurries' is not supported"), std::string::npos) << bad.out;
+}
+
+TEST(SimulateSnowModels, ClusteredSnowOnADualReturnCaptureWritesBothLayers) {
+  const auto capture = ldn::test::shared_data("velodyne/nebula/vlp16/1673400471837873222.pcap");
+  LDN_REQUIRE_SHARED_DATA(capture);
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto physics = tmp / "ldn_simulate_dual_physics";
+  const auto clustered = tmp / "ldn_simulate_dual_clustered";
+  const std::string common =
+      "simulate --scene capture --frames 1 --input '" + capture.string() + "' --json";
+  ASSERT_EQ(run(common + " --out '" + physics.string() + "'", false).exit_code, 0);
+  ASSERT_EQ(run(common + " --snow clustered --out '" + clustered.string() + "'", false).exit_code,
+            0);
+  // Physics snow writes the first layer, as before; clustered snow both layers, where the
+  // surfaces behind snow go too: the decoded second returns are in its dataset only.
+  const std::vector<ldn::core::RangeImage> decoded = decode_first_sensor(capture);
+  ASSERT_FALSE(decoded.empty());
+  const ldn::core::RangeImage& image = decoded.front();
+  ASSERT_EQ(image.layers(), 2u);
+  const auto found_in = [](const OutputFrame& frame, const ldn::core::RangeImage& image,
+                           std::size_t p) {
+    for (const auto& q : frame.points) {
+      if (q.x == image.x_m[p] && q.y == image.y_m[p] && q.z == image.z_m[p]) return true;
+    }
+    return false;
+  };
+  const OutputFrame first = read_output_frame(physics, 0);
+  const OutputFrame all = read_output_frame(clustered, 0);
+  std::size_t second = 0, in_first = 0, in_all = 0;
+  for (std::size_t p = image.geometry().pixels_per_layer(); p < image.geometry().pixels(); ++p) {
+    if (!image.valid(p)) continue;
+    ++second;
+    in_first += found_in(first, image, p);
+    in_all += found_in(all, image, p);
+  }
+  ASSERT_GT(second, 50u);
+  EXPECT_LT(in_first, second / 10);
+  EXPECT_GT(in_all, second * 9 / 10);
+  EXPECT_GT(count_label(all, 110), 20u);
+  std::filesystem::remove_all(physics);
+  std::filesystem::remove_all(clustered);
 }
