@@ -1,5 +1,5 @@
 // Cost of adding snow to one scan: 64 x 2048 (HDL-64E, SnowyKITTI grid) and the other sensor
-// grids, for a light, a medium and a heavy snowfall. Pools and clean scans are built once,
+// grids, for a light, a medium and a heavy snowfall, and the clustered snow (default clouds). Pools and clean scans are built once,
 // outside the timed region; each iteration snows a fresh copy of the clean scan.
 //
 // Report the median: bench_snowfall --benchmark_repetitions=10 --benchmark_report_aggregates_only
@@ -11,6 +11,7 @@
 
 #include "ldn/sim/raycast.hpp"
 #include "ldn/sim/scene.hpp"
+#include "ldn/sim/snow_clouds.hpp"
 #include "ldn/sim/snowfall.hpp"
 
 namespace {
@@ -81,6 +82,31 @@ BENCHMARK(BM_SnowfallScan)
     ->ArgsProduct({{static_cast<int>(SensorKind::kHdl64e)}, {0, 1, 2}})
     ->Args({static_cast<int>(SensorKind::kVlp16), 1})
     ->Args({static_cast<int>(SensorKind::kOs1_128), 1})
+    ->Unit(benchmark::kMicrosecond);
+
+void BM_SnowCloudScan(benchmark::State& state) {
+  const auto kind = static_cast<SensorKind>(state.range(0));
+  const ldn::core::RangeImage& input = clean(kind);
+  const SnowClouds clouds(make_sensor_model(kind));
+  ldn::core::RangeImage work = input;
+  auto scratch = std::make_unique<SnowCloudScratch>();
+  std::uint64_t frame = 0;
+  SnowCloudStats stats;
+  for (auto _ : state) {
+    state.PauseTiming();
+    work = input;  // same geometry: copies into the existing storage
+    state.ResumeTiming();
+    clouds.apply(work, 1, 0.1 * static_cast<double>(frame++), {}, {}, *scratch, &stats);
+    benchmark::DoNotOptimize(work.range_m.data());
+  }
+  state.counters["points"] = static_cast<double>(input.count_valid());
+  state.counters["snow"] = static_cast<double>(stats.snow + stats.snow_in_empty);
+  state.SetLabel(make_sensor_model(kind).name);
+}
+BENCHMARK(BM_SnowCloudScan)
+    ->Arg(static_cast<int>(SensorKind::kHdl64e))
+    ->Arg(static_cast<int>(SensorKind::kVlp32c))
+    ->Arg(static_cast<int>(SensorKind::kOs1_128))
     ->Unit(benchmark::kMicrosecond);
 
 void BM_FlakePoolField(benchmark::State& state) {
