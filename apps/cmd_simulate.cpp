@@ -133,13 +133,16 @@ void check_snow_mode(const std::string& mode) {
 /// same clouds; flakes are new in every frame (frame_seed).
 class SnowModels {
  public:
-  /// `args.snow` must have passed check_snow_mode; `cloud_config` is used when the mode has
-  /// clouds.
+  /// `args.snow` must have passed check_snow_mode; `cloud_config` and `cloud_sensor` (the
+  /// flakes' sensor when not given) are used when the mode has clouds.
   SnowModels(const SimulateArgs& args, const sim::SensorModel& sensor,
-             const sim::SnowCloudConfig& cloud_config)
+             const sim::SnowCloudConfig& cloud_config,
+             const sim::SensorModel* cloud_sensor = nullptr)
       : seed_(args.seed) {
     if (args.snow != "clustered") flakes_.emplace(make_snowfall(args, sensor));
-    if (args.snow != "physics") clouds_.emplace(sensor, cloud_config);
+    if (args.snow != "physics") {
+      clouds_.emplace(cloud_sensor != nullptr ? *cloud_sensor : sensor, cloud_config);
+    }
   }
 
   [[nodiscard]] bool has_clouds() const noexcept { return clouds_.has_value(); }
@@ -592,6 +595,23 @@ void adapt_to_intensity_scale(sim::SensorModel& sensor, float input_intensity_ma
   sensor.intensity_resolution = 0.0f;
 }
 
+/// Step of a dataset's intensities (the smallest gap between two distinct values, to the
+/// micro-unit), or 0 when there are fewer than two. KITTI-style reflectance comes in steps of
+/// 0.01: snow must come in the same steps, or "tiny but not 0" would give it away.
+double intensity_step(std::span<const core::nn::Point> points) {
+  std::vector<float> values;
+  values.reserve(points.size());
+  for (const auto& p : points) values.push_back(p.intensity);
+  std::sort(values.begin(), values.end());
+  values.erase(std::unique(values.begin(), values.end()), values.end());
+  double step = 0.0;
+  for (std::size_t i = 1; i < values.size(); ++i) {
+    const double gap = static_cast<double>(values[i]) - values[i - 1];
+    if (gap > 1e-6 && (step == 0.0 || gap < step)) step = gap;
+  }
+  return std::round(step * 1e6) * 1e-6;
+}
+
 /// Row of the sensor model each point belongs to. HDL-64E is the SnowyKITTI projection grid, so
 /// its rows are the paper's spherical projection's; other sensors take the row whose elevation
 /// is nearest to the point's.
@@ -734,8 +754,14 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
       float intensity_max = 0.0f;
       for (const auto& p : clean) intensity_max = std::max(intensity_max, p.intensity);
       adapt_to_intensity_scale(sensor, intensity_max);
+      // Cloud snow is mostly exactly 0, in the dataset's own intensity steps (the flakes keep
+      // the continuous scale they always had).
+      sim::SensorModel cloud_sensor = sensor;
+      if (cloud_sensor.intensity_resolution == 0.0f) {
+        cloud_sensor.intensity_resolution = static_cast<float>(intensity_step(clean));
+      }
       // The dataset's ego speed is not known: the clouds' default speed stands for it.
-      snow_models.emplace(args, sensor, sim::SnowCloudConfig{});
+      snow_models.emplace(args, sensor, sim::SnowCloudConfig{}, &cloud_sensor);
     }
 
     const std::vector<sim::SimPoint> before = to_sim_points(clean, sensor, kind);

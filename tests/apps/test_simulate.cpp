@@ -593,6 +593,28 @@ TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
   EXPECT_GT(ds.snow_within_0_5m, 0.95);
   EXPECT_GE(ds.range_m[0], 3.0);
 
+  // The same scans with KITTI-style reflectance (0..1 in steps of 0.01): cloud snow comes in
+  // the dataset's steps too, mostly exactly 0, not "tiny but not 0".
+  const auto kitti_style = tmp / "ldn_simulate_clustered_kitti_style";
+  const auto kitti_out = tmp / "ldn_simulate_clustered_kitti_style_out";
+  std::filesystem::remove_all(kitti_style);
+  std::filesystem::remove_all(kitti_out);
+  for (std::uint32_t f = 0; f < 2; ++f) {
+    OutputFrame frame = read_output_frame(procedural, f);
+    for (auto& p : frame.points) p.intensity = std::round(p.intensity / 2.55f) / 100.0f;
+    dataset::write_scan(kitti_style / "sequences" / "00", dataset::Layout::kSemanticKitti, f,
+                        frame.points, frame.labels);
+  }
+  const Result k = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+                       "--input '" + kitti_style.string() + "' --out '" + kitti_out.string() + "'",
+                       false);
+  ASSERT_EQ(k.exit_code, 0) << k.out;
+  const dataset::SnowStatistics ks = output_statistics(kitti_out, 2);
+  EXPECT_GT(ks.snow_points, 1000u);
+  EXPECT_GT(ks.intensity_zero, 0.95);
+  std::filesystem::remove_all(kitti_style);
+  std::filesystem::remove_all(kitti_out);
+
   // A capture decoded by the drivers.
   const Result c = run("simulate --scene capture --snow clustered --frames 2 --input '" +
                            capture_path(kVlp32c).string() + "' --out '" + capture.string() +
