@@ -434,10 +434,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
                                   scratch, rng, drawn);
       if (!has_target) {
         if (!snow) continue;
-        const std::uint32_t t = image.column_valid[col] != 0
-                                    ? static_cast<std::uint32_t>(std::max<std::int64_t>(
-                                          0, image.column_time_ns[col] - image.info.start_time_ns))
-                                    : sensor_.column_time_offset_ns(col);
+        const std::uint32_t t = added_return_time_offset_ns(image, sensor_, col);
         const auto r = static_cast<float>(drawn.range_m);
         image.set_pixel(p, r, r * d[0], r * d[1], r * d[2],
                         sensor_.quantize_intensity(drawn.intensity),

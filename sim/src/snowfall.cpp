@@ -463,6 +463,13 @@ double Snowfall::finish_range(double range, Rng& rng) const noexcept {
   return sensor_.quantize_range(range + sensor_.range_noise_sigma_m * rng.normal());
 }
 
+std::uint32_t added_return_time_offset_ns(const core::RangeImage& image,
+                                          const SensorModel& sensor, std::uint32_t col) noexcept {
+  if (image.column_valid[col] == 0) return sensor.column_time_offset_ns(col);
+  return static_cast<std::uint32_t>(
+      std::max<std::int64_t>(0, image.column_time_ns[col] - image.info.start_time_ns));
+}
+
 bool Snowfall::apply(core::RangeImage& image, std::uint64_t seed, std::span<SnowOutcome> outcome,
                      std::span<std::uint8_t> label, SnowfallScratch& scratch,
                      SnowfallStats* stats) const noexcept {
@@ -556,11 +563,7 @@ bool Snowfall::apply(core::RangeImage& image, std::uint64_t seed, std::span<Snow
               ++local.snow_in_empty;
               const double ce = std::cos(elevation);
               const double r = new_range;
-              const std::uint32_t t = image.column_valid[col] != 0
-                                          ? static_cast<std::uint32_t>(std::max<std::int64_t>(
-                                                0, image.column_time_ns[col] -
-                                                       image.info.start_time_ns))
-                                          : sensor_.column_time_offset_ns(col);
+              const std::uint32_t t = added_return_time_offset_ns(image, sensor_, col);
               image.set_pixel(p, static_cast<float>(r),
                               static_cast<float>(r * ce * std::cos(azimuth)),
                               static_cast<float>(r * ce * std::sin(azimuth)),

@@ -240,6 +240,12 @@ struct SnowfallStats {
   std::size_t second_returns = 0;  ///< surfaces kept as the last return behind snow
 };
 
+/// Firing time (relative to the frame start) of a return added to an empty pixel of column
+/// `col`: the column's measured time when the image has one, else the sensor model's.
+[[nodiscard]] std::uint32_t added_return_time_offset_ns(const core::RangeImage& image,
+                                                        const SensorModel& sensor,
+                                                        std::uint32_t col) noexcept;
+
 /// An unordered point with its channel (row of the sensor model).
 struct SimPoint {
   float x = 0.0f, y = 0.0f, z = 0.0f, intensity = 0.0f;
