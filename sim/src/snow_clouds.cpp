@@ -340,6 +340,14 @@ double SnowClouds::path_end(double elevation_sin) const noexcept {
 
 namespace {
 
+/// Whether a surface of (range-normalised) intensity `original`, dimmed to `dimmed` by the cloud
+/// in front of it, is still detected. A clean return the noise-floor model would not detect in
+/// the first place (real scans report dark surfaces at 0) says nothing about its echo: it stays.
+bool still_detected(const SensorModel& sensor, double original, double dimmed,
+                    double range) noexcept {
+  return !sensor.detectable(original, range) || sensor.detectable(dimmed, range);
+}
+
 /// The beams' draws of one scan: their own stream per (seed, time), bit for bit.
 Rng beam_rng(std::uint64_t seed, double time_s) noexcept {
   const auto microseconds = static_cast<std::int64_t>(std::round(time_s * 1e6));
@@ -449,8 +457,9 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
       // The surface's echo crosses the cloud twice, less the particle's share when one was hit.
       const double surface =
           image.intensity[p] * std::exp(-2.0 * c.depth) * (1.0 - (snow ? drawn.share : 0.0));
+      const bool surface_detected = still_detected(sensor_, image.intensity[p], surface, range);
       if (!snow) {
-        if (!sensor_.detectable(surface, range)) {
+        if (!surface_detected) {
           image.set_pixel(p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, core::ReturnType::kNone, 0);
           ++local.surfaces_lost;
           if (!outcome.empty()) outcome[p] = SnowOutcome::kLost;
@@ -465,8 +474,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         continue;
       }
       const std::size_t q = dual ? image.index(1, row, col) : p;
-      if (dual && config_.dual_return_surface && !image.valid(q) &&
-          sensor_.detectable(surface, range)) {
+      if (dual && config_.dual_return_surface && !image.valid(q) && surface_detected) {
         image.set_pixel(q, range, image.x_m[p], image.y_m[p], image.z_m[p],
                         sensor_.quantize_intensity(surface), surface_type_dual,
                         image.time_offset_ns[p]);
@@ -544,7 +552,7 @@ SnowCloudStats SnowClouds::apply(std::vector<SimPoint>& points, std::uint64_t se
         draw_snow(c, range - kMergeWindowM, sensor_, config_, *scratch, rng, drawn);
     const double surface =
         pt.intensity * std::exp(-2.0 * c.depth) * (1.0 - (snow ? drawn.share : 0.0));
-    const bool surface_detected = sensor_.detectable(surface, range);
+    const bool surface_detected = still_detected(sensor_, pt.intensity, surface, range);
     if (snow) {
       if (surface_detected && config_.dual_return_surface) {
         SimPoint kept = pt;

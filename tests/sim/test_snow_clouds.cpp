@@ -350,6 +350,21 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
   }
 }
 
+TEST(SnowCloudScan, DarkReturnsTheNoiseFloorModelWouldNotDetectAreNotLostBehindClouds) {
+  // Real scans report dark surfaces at intensity 0 although the sensor detected them: the noise
+  // floor model cannot judge their dimmed echo, so the clouds keep them.
+  test::CleanFrame dark = clean_frame(SensorKind::kHdl64e, 3);
+  std::fill(dark.image.intensity.begin(), dark.image.intensity.end(), 0.0f);
+  const CloudyFrame s = cloudy(dark, 3, city_clouds(), 2, 1);
+  ASSERT_GT(s.stats.beams_in_clouds, 1000u);
+  EXPECT_EQ(s.stats.surfaces_lost, 0u);
+  EXPECT_EQ(s.stats.second_returns, s.stats.snow);
+  // Bright surfaces keep being judged: with the floor raised, some are lost behind clouds.
+  test::CleanFrame floor = clean_frame(SensorKind::kHdl64e, 3);
+  floor.sensor.detection_floor = 2.0f;
+  EXPECT_GT(cloudy(floor, 3, city_clouds(), 2, 1).stats.surfaces_lost, 0u);
+}
+
 TEST(SnowCloudScan, ApplyAllocatesNothingOnceTheScratchExists) {
   const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
   const SnowClouds clouds(clean.sensor, city_clouds());

@@ -35,7 +35,9 @@
 ///   echo clears the sensor's noise floor (SensorModel::detectable), else it is lost; in a
 ///   single-layer image the snow return replaces it.
 /// - A beam that crosses a cloud unhit keeps its surface dimmed by the same two-way
-///   transmission; under the noise floor it is lost.
+///   transmission; under the noise floor it is lost. A clean return the noise-floor model would
+///   not have detected in the first place (real scans report dark surfaces at 0) is never lost
+///   for it: its echo is unknown.
 /// - A beam without a return (sky, far away) can return snow; its path ends at the flat ground
 ///   (sensor_height_m below the sensor) or the sensor's maximum range.
 ///
