@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   ldn::apps::add_replay_command(app);
   ldn::apps::add_echo_command(app);
   ldn::apps::add_quantize_command(app);
+  ldn::apps::add_snow_stats_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -694,3 +694,44 @@ TEST(SimulateSnowModels, ClusteredSnowOnADualReturnCaptureWritesBothLayers) {
   std::filesystem::remove_all(physics);
   std::filesystem::remove_all(clustered);
 }
+
+TEST(SnowStatsCommand, ReportsTheStatisticsOfASimulatedDataset) {
+  const auto out = std::filesystem::temp_directory_path() / "ldn_snow_stats_input";
+  std::filesystem::remove_all(out);
+  const Result s = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+                       "--out '" + out.string() + "' --json",
+                       false);
+  ASSERT_EQ(s.exit_code, 0) << s.out;
+  const auto simulated = nlohmann::json::parse(s.out);
+  const Result r = run("snow-stats --dataset '" + out.string() + "' --json", false);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["scans"], 2);
+  EXPECT_EQ(report["snow_label"], 110);
+  EXPECT_EQ(report["points"], simulated["points"]);
+  EXPECT_EQ(report["snow_points"], simulated["snow_points"]);
+  // The same figures as the library's on the same scans.
+  const dataset::SnowStatistics expected = output_statistics(out, 2);
+  EXPECT_DOUBLE_EQ(report["snow_within_0_2m"].get<double>(), expected.snow_within_0_2m);
+  EXPECT_DOUBLE_EQ(report["isolated_0_5m"].get<double>(), expected.isolated_0_5m);
+  EXPECT_DOUBLE_EQ(report["range_m"]["p50"].get<double>(), expected.range_m[2]);
+  EXPECT_DOUBLE_EQ(report["height_m"]["p95"].get<double>(), expected.height_m[2]);
+  ASSERT_EQ(report["elevation_bands"].size(), 4u);
+  EXPECT_TRUE(report["elevation_bands"][0]["low_deg"].is_null());
+  EXPECT_EQ(report["elevation_bands"][1]["low_deg"], -6.0);
+  EXPECT_TRUE(report["elevation_bands"][3]["high_deg"].is_null());
+  // One frame, and the text form.
+  const Result one = run("snow-stats --dataset '" + out.string() + "' --frames 1", false);
+  ASSERT_EQ(one.exit_code, 0) << one.out;
+  EXPECT_NE(one.out.find("1 scans"), std::string::npos) << one.out;
+  EXPECT_NE(one.out.find("within 0.2 m"), std::string::npos) << one.out;
+
+  const Result none = run("snow-stats --dataset '" + out.string() + "' --frames 5-9", true);
+  EXPECT_NE(none.exit_code, 0);
+  EXPECT_NE(none.out.find("has no frame in --frames 5-9"), std::string::npos) << none.out;
+  std::filesystem::remove(out / "sequences" / "00" / "labels" / "000000.label");
+  const Result unlabelled = run("snow-stats --dataset '" + out.string() + "'", true);
+  EXPECT_NE(unlabelled.exit_code, 0);
+  EXPECT_NE(unlabelled.out.find("has no labels"), std::string::npos) << unlabelled.out;
+  std::filesystem::remove_all(out);
+}
