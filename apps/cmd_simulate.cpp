@@ -777,7 +777,7 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
     labels.reserve(after.size());
     for (std::size_t j = 0; j < after.size(); ++j) {
       points.push_back({after[j].x, after[j].y, after[j].z, after[j].intensity});
-      // Only snow comes from no clean point (a beam that had no return).
+      // Every point but snow in a beam that had no return comes from a clean point.
       labels.push_back(snow[j] == sim::kLabelSnow ? kSnowLabel : clean_labels[sources[j]]);
       snow_points += snow[j] == sim::kLabelSnow;
     }
