@@ -27,8 +27,9 @@
 /// - Snow return: at that range plus the sensor's own range noise, rounded to the sensor's
 ///   range quantum (never a grid of its own). Intensity: the echo of one particle of diameter
 ///   D ~ Exp(mean) filling the share (D / (R divergence))^2 of the beam spot, 0.9 I_max share /
-///   R^2 as the physics model's flakes, rounded like the sensor's: a 1 mm flake at 6 m is 0.4 of
-///   255, i.e. mostly exactly 0 (real: 98.7 % exactly 0, max about 22).
+///   R^2 as the physics model's flakes, rounded like the sensor's: a 1 mm flake at 6 m gives
+///   0.02 of 255, a 5 mm clump at 4 m 2.5, a beam-filling one at 4 m 14: mostly exactly 0
+///   (real: 98.7 % exactly 0, max about 22).
 /// - The surface behind: its echo crosses the cloud twice, exp(-2 tau(target)), and loses the
 ///   particle's share of the spot. In a two-layer (dual return) image it becomes the second
 ///   layer (Velodyne last return, Ouster DUAL second return) when that layer is free and the
