@@ -227,6 +227,12 @@ TEST(SnowCloudScan, ClusteredSnowLooksLikeTheMeasuredRealSnowOnHdl64e) {
   const auto differences = differences_from_real_snow(s);
   EXPECT_TRUE(differences.empty()) << joined(differences) << "\n" << describe(s);
   RecordProperty("statistics", describe(s));
+  // The defaults hold for a car at 10-15 m/s (real: about 13 m/s).
+  SnowCloudConfig faster = city_clouds();
+  faster.ego_speed_m_s = 15.0;
+  const SnowStatistics f = clustered_statistics(SensorKind::kHdl64e, faster);
+  const auto faster_differences = differences_from_real_snow(f);
+  EXPECT_TRUE(faster_differences.empty()) << joined(faster_differences) << "\n" << describe(f);
 }
 
 TEST(SnowCloudScan, ClusteredSnowLooksLikeTheMeasuredRealSnowOnVlp32c) {
