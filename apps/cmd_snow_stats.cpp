@@ -100,8 +100,8 @@ void snow_stats(const SnowStatsArgs& args) {
   }
   const dataset::SnowStatistics s = statistics.result();
   if (s.scans == 0) {
-    throw std::runtime_error("snow-stats: --dataset " + args.dataset + " has no frame in --frames " +
-                             args.frames);
+    throw std::runtime_error("snow-stats: --dataset " + args.dataset +
+                             " has no frame in --frames " + args.frames);
   }
   if (args.json) {
     nlohmann::json report = to_json(s);

@@ -1,6 +1,7 @@
 // Cost of adding snow to one scan: 64 x 2048 (HDL-64E, SnowyKITTI grid) and the other sensor
-// grids, for a light, a medium and a heavy snowfall, and the clustered snow (default clouds). Pools and clean scans are built once,
-// outside the timed region; each iteration snows a fresh copy of the clean scan.
+// grids, for a light, a medium and a heavy snowfall, and the clustered snow (default clouds).
+// Pools and clean scans are built once, outside the timed region; each iteration snows a fresh
+// copy of the clean scan.
 //
 // Report the median: bench_snowfall --benchmark_repetitions=10 --benchmark_report_aggregates_only
 

@@ -83,7 +83,9 @@ void SnowCloudConfig::validate() const {
                      {"spray_extinction_per_m", spray_extinction_per_m},
                      {"passing_extinction_per_m", passing_extinction_per_m},
                      {"gust_extinction_per_m", gust_extinction_per_m}};
-  for (const auto& e : extinctions) require(e.value >= 0.0 && e.value <= 20.0, e.name, e.value, "[0, 20] 1/m");
+  for (const auto& e : extinctions) {
+    require(e.value >= 0.0 && e.value <= 20.0, e.name, e.value, "[0, 20] 1/m");
+  }
   const struct {
     const char* name;
     double value;
@@ -91,7 +93,9 @@ void SnowCloudConfig::validate() const {
                {"spray_lifetime_s", spray_lifetime_s},
                {"passing_cycle_s", passing_cycle_s},
                {"gust_lifetime_s", gust_lifetime_s}};
-  for (const auto& e : times) require(e.value >= 0.05 && e.value <= 60.0, e.name, e.value, "[0.05, 60] s");
+  for (const auto& e : times) {
+    require(e.value >= 0.05 && e.value <= 60.0, e.name, e.value, "[0.05, 60] s");
+  }
   if (total_puffs() > SnowCloudScratch::kMaxPuffs) {
     throw std::invalid_argument("SnowCloudConfig: " + std::to_string(total_puffs()) +
                                 " puffs in all (wake_puffs + spray_puffs + passing_vehicles x "
@@ -237,8 +241,8 @@ void SnowClouds::select_column_puffs(double azimuth, SnowCloudScratch& scratch,
   count = 0;
   for (std::uint32_t i = 0; i < scratch.puff_count; ++i) {
     const SnowPuff& p = scratch.puffs[i];
-    if (p.half_azimuth_rad >= kPi ||
-        std::abs(angle_difference(azimuth, p.azimuth_rad)) <= p.half_azimuth_rad + column_margin_rad_) {
+    const double reach = p.half_azimuth_rad + column_margin_rad_;
+    if (p.half_azimuth_rad >= kPi || std::abs(angle_difference(azimuth, p.azimuth_rad)) <= reach) {
       scratch.column_puffs[count++] = static_cast<std::uint8_t>(i);
     }
   }
@@ -391,7 +395,8 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
       image.layers() > 2) {
     return false;
   }
-  if ((!outcome.empty() && outcome.size() != pixels) || (!label.empty() && label.size() != pixels)) {
+  if ((!outcome.empty() && outcome.size() != pixels) ||
+      (!label.empty() && label.size() != pixels)) {
     return false;
   }
   place_puffs(seed, time_s, scratch);

@@ -639,8 +639,10 @@ TEST(SimulateSnowModels, BothAddsCloudsToTheFlakesAndPhysicsStaysTheDefault) {
   ASSERT_EQ(a.exit_code, 0) << a.out;
   ASSERT_EQ(b.exit_code, 0) << b.out;
   ASSERT_EQ(c.exit_code, 0) << c.out;
-  EXPECT_EQ(output_file(physics, "velodyne", 0, ".bin"), output_file(fallback, "velodyne", 0, ".bin"));
-  EXPECT_EQ(output_file(physics, "labels", 0, ".label"), output_file(fallback, "labels", 0, ".label"));
+  EXPECT_EQ(output_file(physics, "velodyne", 0, ".bin"),
+            output_file(fallback, "velodyne", 0, ".bin"));
+  EXPECT_EQ(output_file(physics, "labels", 0, ".label"),
+            output_file(fallback, "labels", 0, ".label"));
   const dataset::SnowStatistics flakes = output_statistics(physics, 1);
   const dataset::SnowStatistics mixed = output_statistics(both, 1);
   EXPECT_GT(mixed.snow_points, flakes.snow_points);

@@ -419,7 +419,8 @@ TEST(SnowCloudScan, AStandingCarRaisesNoWakeOrSpray) {
     EXPECT_NE(scratch->puffs[i].source, CloudSource::kWheelSpray);
   }
   const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
-  EXPECT_LT(cloudy(clean, 3, standing, 1, 3).stats.snow, cloudy(clean, 3, city_clouds(), 1, 3).stats.snow);
+  EXPECT_LT(cloudy(clean, 3, standing, 1, 3).stats.snow,
+            cloudy(clean, 3, city_clouds(), 1, 3).stats.snow);
 }
 
 TEST(SnowCloudScan, PointListGivesSnowLikeTheRangeImage) {

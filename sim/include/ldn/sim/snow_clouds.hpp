@@ -78,7 +78,7 @@ struct SnowCloudConfig {
   double vehicle_half_width_m = 0.9;  ///< [0.3, 2]
 
   std::uint32_t wake_puffs = 28;
-  double wake_length_m = 9.0;             ///< how far behind the bumper puffs drift, at the reference speed
+  double wake_length_m = 9.0;             ///< drift behind the bumper at the reference speed
   double wake_extinction_per_m = 0.14;    ///< k of a fresh wake puff at the reference speed
   double wake_lifetime_s = 0.8;
 
