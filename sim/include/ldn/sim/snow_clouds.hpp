@@ -13,8 +13,9 @@
 /// then is replaced by the next one of its slot; while it lives it moves with its own velocity
 /// relative to the car and grows. Puffs are a function of (seed, time), so consecutive scans of
 /// one sequence see the same clouds moved on, as a network's temporal input needs.
-/// - Wake: behind and beside the car, from bumper height to above the roof, drifting backwards
-///   as the car leaves the air it stirred. Length and particle load grow with the ego speed.
+/// - Wake: behind and beside the car, from about 1.3 m above the ground to above the roof,
+///   drifting backwards as the car leaves the air it stirred. Length and particle load grow
+///   with the ego speed (none when standing).
 /// - Wheel spray: low (0.2-0.8 m above the ground), just beside and behind the wheels.
 /// - Passing vehicles: a plume trailing another car in the next lane on either side, travelling
 ///   with it (oncoming or same direction). The plume does not need the car in the scene.
@@ -24,6 +25,7 @@
 /// tau(r) = integral of k along the beam up to range r; it is hit by a particle before its target
 /// with probability 1 - exp(-tau(target)), at the range where tau reaches an Exp(1) draw (the
 /// first event of the particles' Poisson process along the beam, exact for overlapping puffs).
+/// A particle within 0.2 m in front of the surface merges with the surface's echo (no snow).
 /// - Snow return: at that range plus the sensor's own range noise, rounded to the sensor's
 ///   range quantum (never a grid of its own). Intensity: the echo of one particle of diameter
 ///   D ~ Exp(mean) filling the share (D / (R divergence))^2 of the beam spot, 0.9 I_max share /
@@ -34,7 +36,8 @@
 ///   particle's share of the spot. In a two-layer (dual return) image it becomes the second
 ///   layer (Velodyne last return, Ouster DUAL second return) when that layer is free and the
 ///   echo clears the sensor's noise floor (SensorModel::detectable), else it is lost; in a
-///   single-layer image the snow return replaces it.
+///   single-layer image the snow return replaces it. A second layer that already holds a
+///   return (a real dual-return capture) is left as it is.
 /// - A beam that crosses a cloud unhit keeps its surface dimmed by the same two-way
 ///   transmission; under the noise floor it is lost. A clean return the noise-floor model would
 ///   not have detected in the first place (real scans report dark surfaces at 0) is never lost
