@@ -18,6 +18,7 @@
 #include "common/test_data.hpp"
 #include "ldn/core/dataset/kitti.hpp"
 #include "ldn/core/dataset/label_sidecar.hpp"
+#include "ldn/core/dataset/snow_statistics.hpp"
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
@@ -539,4 +540,198 @@ TEST(SimulateCaptureScene, ErrorsAreClear) {
   EXPECT_NE(speed.exit_code, 0);
   EXPECT_NE(speed.out.find("--speed"), std::string::npos) << speed.out;
   std::filesystem::remove_all("/tmp/ldn_simulate_capture_errors_out");
+}
+
+// ---- snow models -----------------------------------------------------------------------------
+
+namespace {
+
+/// Snow statistics of the first `frames` scans of a simulated dataset.
+dataset::SnowStatistics output_statistics(const std::filesystem::path& out, std::uint32_t frames,
+                                          std::uint32_t first = 0) {
+  dataset::SnowStatisticsAccumulator statistics;
+  for (std::uint32_t f = first; f < first + frames; ++f) {
+    const OutputFrame frame = read_output_frame(out, f);
+    statistics.add_scan(frame.points, frame.labels, 110);
+  }
+  return statistics.result();
+}
+
+}  // namespace
+
+TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto procedural = tmp / "ldn_simulate_clustered_procedural";
+  const auto dir = tmp / "ldn_simulate_clustered_dir";
+  const auto capture = tmp / "ldn_simulate_clustered_capture";
+  for (const auto& path : {procedural, dir, capture}) std::filesystem::remove_all(path);
+
+  const Result p = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+                       "--out '" + procedural.string() + "' --json",
+                       false);
+  ASSERT_EQ(p.exit_code, 0) << p.out;
+  EXPECT_EQ(nlohmann::json::parse(p.out)["snow"], "clustered");
+  const dataset::SnowStatistics s = output_statistics(procedural, 2);
+  EXPECT_GT(s.snow_share(), 0.01);
+  EXPECT_GT(s.snow_within_0_5m, 0.95);
+  EXPECT_NEAR(s.snow_within_0_2m, 0.843, 0.08);
+  EXPECT_NEAR(s.range_m[2], 6.6, 1.5);
+  EXPECT_GE(s.range_m[0], 3.0);
+
+  // The procedural scans as a dataset: their snow is removed and new clouds are added.
+  const Result d = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+                       "--input '" + procedural.string() + "' --out '" + dir.string() + "' --json",
+                       false);
+  ASSERT_EQ(d.exit_code, 0) << d.out;
+  const auto dir_report = nlohmann::json::parse(d.out);
+  EXPECT_EQ(dir_report["snow"], "clustered");
+  EXPECT_GT(dir_report["input_snow_removed"].get<std::size_t>(), 0u);
+  const dataset::SnowStatistics ds = output_statistics(dir, 2);
+  EXPECT_GT(ds.snow_share(), 0.01);
+  EXPECT_GT(ds.snow_within_0_5m, 0.95);
+  EXPECT_GE(ds.range_m[0], 3.0);
+
+  // The same scans with KITTI-style reflectance (0..1 in steps of 0.01): cloud snow comes in
+  // the dataset's steps too, mostly exactly 0, not "tiny but not 0".
+  const auto kitti_style = tmp / "ldn_simulate_clustered_kitti_style";
+  const auto kitti_out = tmp / "ldn_simulate_clustered_kitti_style_out";
+  std::filesystem::remove_all(kitti_style);
+  std::filesystem::remove_all(kitti_out);
+  for (std::uint32_t f = 0; f < 2; ++f) {
+    OutputFrame frame = read_output_frame(procedural, f);
+    for (auto& p : frame.points) p.intensity = std::round(p.intensity / 2.55f) / 100.0f;
+    dataset::write_scan(kitti_style / "sequences" / "00", dataset::Layout::kSemanticKitti, f,
+                        frame.points, frame.labels);
+  }
+  const Result k = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+                       "--input '" + kitti_style.string() + "' --out '" + kitti_out.string() + "'",
+                       false);
+  ASSERT_EQ(k.exit_code, 0) << k.out;
+  const dataset::SnowStatistics ks = output_statistics(kitti_out, 2);
+  EXPECT_GT(ks.snow_points, 1000u);
+  EXPECT_GT(ks.intensity_zero, 0.95);
+  std::filesystem::remove_all(kitti_style);
+  std::filesystem::remove_all(kitti_out);
+
+  // A capture decoded by the drivers.
+  const Result c = run("simulate --scene capture --snow clustered --frames 2 --input '" +
+                           capture_path(kVlp32c).string() + "' --out '" + capture.string() +
+                           "' --json",
+                       false);
+  ASSERT_EQ(c.exit_code, 0) << c.out;
+  const dataset::SnowStatistics cs = output_statistics(capture, 2);
+  EXPECT_GT(cs.snow_points, 500u);
+  EXPECT_GE(cs.range_m[0], 3.0);
+  for (const auto& path : {procedural, dir, capture}) std::filesystem::remove_all(path);
+}
+
+TEST(SimulateSnowModels, BothAddsCloudsToTheFlakesAndPhysicsStaysTheDefault) {
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto physics = tmp / "ldn_simulate_snow_physics";
+  const auto fallback = tmp / "ldn_simulate_snow_default";
+  const auto both = tmp / "ldn_simulate_snow_both";
+  const std::string common = "simulate --sensor HDL-64E --frames 1 --seed 4 --speed 12 --json";
+  const Result a = run(common + " --snow physics --out '" + physics.string() + "'", false);
+  const Result b = run(common + " --out '" + fallback.string() + "'", false);
+  const Result c = run(common + " --snow both --out '" + both.string() + "'", false);
+  ASSERT_EQ(a.exit_code, 0) << a.out;
+  ASSERT_EQ(b.exit_code, 0) << b.out;
+  ASSERT_EQ(c.exit_code, 0) << c.out;
+  EXPECT_EQ(output_file(physics, "velodyne", 0, ".bin"),
+            output_file(fallback, "velodyne", 0, ".bin"));
+  EXPECT_EQ(output_file(physics, "labels", 0, ".label"),
+            output_file(fallback, "labels", 0, ".label"));
+  const dataset::SnowStatistics flakes = output_statistics(physics, 1);
+  const dataset::SnowStatistics mixed = output_statistics(both, 1);
+  EXPECT_GT(mixed.snow_points, flakes.snow_points);
+  // The flakes still crowd the first metres; the clouds add the snow 4-11 m away.
+  EXPECT_LT(mixed.range_m[0], 3.0);
+  EXPECT_GT(mixed.range_m[2], flakes.range_m[2]);
+  for (const auto& path : {physics, fallback, both}) std::filesystem::remove_all(path);
+
+  const Result bad = run("simulate --snow flurries --out /tmp/ldn_simulate_snow_bad", true);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.out.find("--snow 'flurries' is not supported"), std::string::npos) << bad.out;
+}
+
+TEST(SimulateSnowModels, ClusteredSnowOnADualReturnCaptureWritesBothLayers) {
+  const auto capture = ldn::test::shared_data("velodyne/nebula/vlp16/1673400471837873222.pcap");
+  LDN_REQUIRE_SHARED_DATA(capture);
+  const auto tmp = std::filesystem::temp_directory_path();
+  const auto physics = tmp / "ldn_simulate_dual_physics";
+  const auto clustered = tmp / "ldn_simulate_dual_clustered";
+  const std::string common =
+      "simulate --scene capture --frames 1 --input '" + capture.string() + "' --json";
+  ASSERT_EQ(run(common + " --out '" + physics.string() + "'", false).exit_code, 0);
+  ASSERT_EQ(run(common + " --snow clustered --out '" + clustered.string() + "'", false).exit_code,
+            0);
+  // Physics snow writes the first layer, as before; clustered snow both layers, where the
+  // surfaces behind snow go too: the decoded second returns are in its dataset only.
+  const std::vector<ldn::core::RangeImage> decoded = decode_first_sensor(capture);
+  ASSERT_FALSE(decoded.empty());
+  const ldn::core::RangeImage& image = decoded.front();
+  ASSERT_EQ(image.layers(), 2u);
+  const auto found_in = [](const OutputFrame& frame, const ldn::core::RangeImage& image,
+                           std::size_t p) {
+    for (const auto& q : frame.points) {
+      if (q.x == image.x_m[p] && q.y == image.y_m[p] && q.z == image.z_m[p]) return true;
+    }
+    return false;
+  };
+  const OutputFrame first = read_output_frame(physics, 0);
+  const OutputFrame all = read_output_frame(clustered, 0);
+  std::size_t second = 0, in_first = 0, in_all = 0;
+  for (std::size_t p = image.geometry().pixels_per_layer(); p < image.geometry().pixels(); ++p) {
+    if (!image.valid(p)) continue;
+    ++second;
+    in_first += found_in(first, image, p);
+    in_all += found_in(all, image, p);
+  }
+  ASSERT_GT(second, 50u);
+  EXPECT_LT(in_first, second / 10);
+  EXPECT_GT(in_all, second * 9 / 10);
+  EXPECT_GT(count_label(all, 110), 20u);
+  std::filesystem::remove_all(physics);
+  std::filesystem::remove_all(clustered);
+}
+
+TEST(SnowStatsCommand, ReportsTheStatisticsOfASimulatedDataset) {
+  const auto out = std::filesystem::temp_directory_path() / "ldn_snow_stats_input";
+  std::filesystem::remove_all(out);
+  const Result s = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+                       "--out '" + out.string() + "' --json",
+                       false);
+  ASSERT_EQ(s.exit_code, 0) << s.out;
+  const auto simulated = nlohmann::json::parse(s.out);
+  const Result r = run("snow-stats --dataset '" + out.string() + "' --json", false);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["scans"], 2);
+  EXPECT_EQ(report["snow_label"], 110);
+  EXPECT_EQ(report["points"], simulated["points"]);
+  EXPECT_EQ(report["snow_points"], simulated["snow_points"]);
+  // The same figures as the library's on the same scans.
+  const dataset::SnowStatistics expected = output_statistics(out, 2);
+  EXPECT_DOUBLE_EQ(report["snow_within_0_2m"].get<double>(), expected.snow_within_0_2m);
+  EXPECT_DOUBLE_EQ(report["isolated_0_5m"].get<double>(), expected.isolated_0_5m);
+  EXPECT_DOUBLE_EQ(report["range_m"]["p50"].get<double>(), expected.range_m[2]);
+  EXPECT_DOUBLE_EQ(report["height_m"]["p95"].get<double>(), expected.height_m[2]);
+  ASSERT_EQ(report["elevation_bands"].size(), 4u);
+  EXPECT_TRUE(report["elevation_bands"][0]["low_deg"].is_null());
+  EXPECT_EQ(report["elevation_bands"][1]["low_deg"], -6.0);
+  EXPECT_TRUE(report["elevation_bands"][3]["high_deg"].is_null());
+  // One frame, and the text form.
+  const Result one = run("snow-stats --dataset '" + out.string() + "' --frames 1", false);
+  ASSERT_EQ(one.exit_code, 0) << one.out;
+  EXPECT_NE(one.out.find("1 scans"), std::string::npos) << one.out;
+  EXPECT_NE(one.out.find("within 0.2 m"), std::string::npos) << one.out;
+
+  const Result none = run("snow-stats --dataset '" + out.string() + "' --frames 5-9", true);
+  EXPECT_NE(none.exit_code, 0);
+  EXPECT_NE(none.out.find("has no frame in --frames 5-9"), std::string::npos) << none.out;
+  std::filesystem::remove(out / "sequences" / "00" / "labels" / "000000.label");
+  const Result unlabelled = run("snow-stats --dataset '" + out.string() + "'", true);
+  EXPECT_NE(unlabelled.exit_code, 0);
+  EXPECT_NE(unlabelled.out.find("has no labels"), std::string::npos) << unlabelled.out;
+  std::filesystem::remove_all(out);
 }

@@ -30,5 +30,9 @@ import json, sys
 r = json.loads(sys.argv[1])
 assert r["isa"] in ("portable", "avx2"), f"kernels of an ISA the CPU lacks were chosen: {r['isa']}"
 PY
-# The small-grid golden parity (the 64 x 256 grid takes minutes under emulation).
-"${emulate[@]}" "$test_nn" --gtest_filter='*NnParity.*/golden_16x64*' --gtest_brief=1
+# One small-grid golden parity case, the native backend (the 64 x 256 grid and the other
+# backends take minutes under emulation; the native one is what the CPU check protects).
+parity=$("${emulate[@]}" "$test_nn" --gtest_filter='*NnParity.*/golden_16x64_native_t1' 2>/dev/null)
+echo "$parity" | tail -3
+# A filter that matched nothing would pass silently: the one case must have run and passed.
+grep -q '^\[  PASSED  \] 1 test' <<< "$parity"
