@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
@@ -9,9 +10,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "apps/cli_runner.hpp"
 #include "common/test_data.hpp"
+#include "ldn/core/dataset/kitti.hpp"
 
 namespace {
 
@@ -144,6 +147,26 @@ TEST(CliDecode, WritesKittiFramesAndSummary) {
   EXPECT_TRUE(std::filesystem::exists(out / "sensor0" / "000000.pcd"));
   EXPECT_TRUE(std::filesystem::exists(out / "summary.json"));
   std::filesystem::remove_all(out);
+}
+
+// A field of view the projection cannot draw used to reach a float-to-integer cast of NaN;
+// it is now one clear line and a non-zero exit.
+TEST(CliEval, UnusableFieldOfViewIsOneClearErrorAndNonZeroExit) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_cli_eval_fov";
+  std::filesystem::remove_all(dir);
+  const std::vector<ldn::core::dataset::Point> points = {{10, 0, 0, 1}, {0, 10, 1, 1}};
+  ldn::core::dataset::write_scan(dir, ldn::core::dataset::Layout::kSemanticKitti, 0, points,
+                                 std::vector<std::uint32_t>{40, 110});
+  const std::string eval = "eval --dataset " + quoted(dir) + " --filter dror";
+  ASSERT_EQ(run_cli(eval).exit_code, 0);
+  for (const char* fov : {"--fov-up 1e308 --fov-down -1e308", "--fov-up nan",
+                          "--fov-up -30 --fov-down -25", "--fov-up 95"}) {
+    const Result r = run_cli(eval + " " + fov);
+    EXPECT_NE(r.exit_code, 0) << fov << ": " << r.out;
+    EXPECT_NE(r.out.find("fov_up_deg (--fov-up)"), std::string::npos) << fov << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << fov << ": " << r.out;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 // The int8 path as a user walks it: simulate scans, calibrate the shipped float model on them,

@@ -237,8 +237,11 @@ std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   const Dataset ds = Dataset::open(options.dataset, options.layout);
   const nn::ProjectionConfig& pc = options.projection;
-  if (pc.rows == 0 || pc.cols == 0)
-    throw std::invalid_argument("eval: --height and --width must be positive");
+  try {
+    nn::validate_projection(pc);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("eval: ") + e.what());
+  }
   if (!(options.jitter_m >= 0.0f) || !std::isfinite(options.jitter_m))
     throw std::invalid_argument("eval: --jitter must be a finite, non-negative number of metres");
   if (options.range_bin_edges.size() > 64)

@@ -2,19 +2,56 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <stdexcept>
+#include <string>
+#include <utility>
 
 namespace ldn::core::nn {
 
+namespace {
+
+std::string degrees(float v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", static_cast<double>(v));
+  return buf;
+}
+
+}  // namespace
+
+void validate_projection(const ProjectionConfig& config) {
+  // Checked here, not at the cast: a NaN or infinite row is undefined behaviour in the
+  // float-to-integer conversion of project().
+  for (const auto& [name, value] :
+       {std::pair{"fov_up_deg (--fov-up)", config.fov_up_deg},
+        std::pair{"fov_down_deg (--fov-down)", config.fov_down_deg}})
+    if (!std::isfinite(value) || std::fabs(value) > 90.0f)
+      throw std::invalid_argument(std::string("projection: ") + name + " = " + degrees(value) +
+                                  ": expected a finite elevation within [-90, 90] degrees");
+  if (!(config.fov_up_deg > config.fov_down_deg))
+    throw std::invalid_argument("projection: fov_up_deg (--fov-up) = " +
+                                degrees(config.fov_up_deg) +
+                                " must be above fov_down_deg (--fov-down) = " +
+                                degrees(config.fov_down_deg));
+  if (config.rows == 0 || config.rows > kMaxProjectionRows)
+    throw std::invalid_argument("projection: rows (--height) = " + std::to_string(config.rows) +
+                                ": expected 1.." + std::to_string(kMaxProjectionRows));
+  if (config.cols == 0 || config.cols > kMaxProjectionCols)
+    throw std::invalid_argument("projection: cols (--width) = " + std::to_string(config.cols) +
+                                ": expected 1.." + std::to_string(kMaxProjectionCols));
+  if (static_cast<std::size_t>(config.rows) * config.cols > kMaxProjectionPixels)
+    throw std::invalid_argument("projection: " + std::to_string(config.rows) + " x " +
+                                std::to_string(config.cols) + " pixels is more than " +
+                                std::to_string(kMaxProjectionPixels));
+}
+
 SphericalProjector::SphericalProjector(const ProjectionConfig& config, std::size_t max_points)
     : config_(config) {
-  if (config.rows == 0 || config.cols == 0)
-    throw std::invalid_argument("projection: rows and cols must be positive");
+  validate_projection(config);
   fov_up_ = config.fov_up_deg / 180.0f * std::numbers::pi_v<float>;
   fov_down_ = config.fov_down_deg / 180.0f * std::numbers::pi_v<float>;
-  fov_ = std::fabs(fov_down_) + std::fabs(fov_up_);
-  if (!(fov_ > 0.0f)) throw std::invalid_argument("projection: field of view must be positive");
+  fov_ = fov_up_ - fov_down_;
   order_.reserve(max_points);
   depth_.resize(max_points);
 }
@@ -55,7 +92,7 @@ bool SphericalProjector::project(std::span<const Point> points, RangeImage& out,
     const float yaw = -std::atan2(p.y, p.x);
     const float pitch = std::asin(std::clamp(p.z / d, -1.0f, 1.0f));
     const float px = 0.5f * (yaw / std::numbers::pi_v<float> + 1.0f) * w;
-    const float py = (1.0f - (pitch + std::fabs(fov_down_)) / fov_) * h;
+    const float py = (1.0f - (pitch - fov_down_) / fov_) * h;
     const auto col = static_cast<std::uint32_t>(std::clamp(std::floor(px), 0.0f, w - 1.0f));
     const auto row = static_cast<std::uint32_t>(std::clamp(std::floor(py), 0.0f, h - 1.0f));
     const std::size_t pixel = out.index(0, row, col);

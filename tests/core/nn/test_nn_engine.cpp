@@ -5,6 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
 
 #include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/projection.hpp"
@@ -144,6 +148,51 @@ TEST(NnEngine, OnednnUsesJitConvolutions) {
     std::printf("%s\n", impl.c_str());
     EXPECT_EQ(impl.find("ref"), std::string::npos) << impl;
   }
+}
+
+TEST(NnProjection, RejectsFieldsOfViewThatAreNotFiniteInvertedOrBeyondTheVertical) {
+  const auto rejected = [](float up, float down, std::uint32_t rows, std::uint32_t cols) {
+    nn::ProjectionConfig pc;
+    pc.fov_up_deg = up;
+    pc.fov_down_deg = down;
+    pc.rows = rows;
+    pc.cols = cols;
+    try {
+      nn::SphericalProjector proj(pc, 4);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const float inf = std::numeric_limits<float>::infinity();
+  EXPECT_NE(rejected(inf, -inf, 64, 2048).find("fov_up_deg"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, NAN, 64, 2048).find("fov_down_deg"), std::string::npos);
+  EXPECT_NE(rejected(91.0f, -25.0f, 64, 2048).find("[-90, 90]"), std::string::npos);
+  EXPECT_NE(rejected(-25.0f, 3.0f, 64, 2048).find("must be above"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, 3.0f, 64, 2048).find("must be above"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 0, 2048).find("rows"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 64, 70000).find("cols"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 4096, 65536).find("pixels"), std::string::npos);
+  EXPECT_EQ(rejected(3.0f, -25.0f, 64, 2048), "");
+  EXPECT_EQ(rejected(90.0f, -90.0f, 1, 1), "");
+}
+
+TEST(NnProjection, FieldOfViewEntirelyBelowTheHorizonMapsItsEdgesToTheFirstAndLastRow) {
+  nn::ProjectionConfig pc;
+  pc.fov_up_deg = -2.0f;
+  pc.fov_down_deg = -10.0f;
+  pc.rows = 8;
+  pc.cols = 360;
+  nn::SphericalProjector proj(pc, 4);
+  RangeImage img({8, 360, 1});
+  const auto at_elevation = [](float deg) {
+    const float e = deg * std::numbers::pi_v<float> / 180.0f;
+    return nn::Point{10.0f * std::cos(e), 0.0f, 10.0f * std::sin(e), 1.0f};
+  };
+  const nn::Point pts[] = {at_elevation(-2.5f), at_elevation(-9.5f)};
+  ASSERT_TRUE(proj.project(pts, img));
+  EXPECT_GT(img.range_m[img.index(0, 0, 180)], 0.0f);
+  EXPECT_GT(img.range_m[img.index(0, 7, 180)], 0.0f);
 }
 
 TEST(NnProjection, NearestPointWinsAndAnglesMapToPixels) {

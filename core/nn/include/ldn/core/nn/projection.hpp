@@ -3,7 +3,8 @@
 /// @brief The paper's spherical projection of an unordered point list into a range image.
 ///
 /// As the reference loader (RangeNet++ LaserScan): yaw = -atan2(y, x), pitch = asin(z / r),
-/// column = floor(0.5 * (yaw / pi + 1) * W), row = floor((1 - (pitch + |fov_down|) / fov) * H),
+/// column = floor(0.5 * (yaw / pi + 1) * W), row = floor((1 - (pitch - fov_down) / fov) * H)
+/// with fov = fov_up - fov_down,
 /// both clamped to the image; points are drawn farthest first so the nearest one wins a pixel.
 /// Buffers are sized at construction; project() allocates nothing. Not thread-safe.
 
@@ -27,9 +28,19 @@ struct ProjectionConfig {
   std::uint32_t cols = 2048;
 };
 
+/// Largest image a projection may ask for (rows, columns, and pixels per layer).
+inline constexpr std::uint32_t kMaxProjectionRows = 4096;
+inline constexpr std::uint32_t kMaxProjectionCols = 65536;
+inline constexpr std::size_t kMaxProjectionPixels = std::size_t{1} << 24;
+
+/// Checks `config`: fov_up_deg and fov_down_deg finite, within [-90, 90] degrees, up above
+/// down; 1..kMaxProjectionRows rows, 1..kMaxProjectionCols columns, at most
+/// kMaxProjectionPixels pixels. Throws std::invalid_argument naming the value otherwise.
+void validate_projection(const ProjectionConfig& config);
+
 class SphericalProjector {
  public:
-  /// Throws std::invalid_argument for an empty image or a non-positive field of view.
+  /// Throws std::invalid_argument for a configuration validate_projection() rejects.
   SphericalProjector(const ProjectionConfig& config, std::size_t max_points);
 
   /// Clears `out` and draws `points` into layer 0. `out` must already have geometry
