@@ -2,6 +2,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -9,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "ldn/core/dataset/evaluation.hpp"
@@ -49,6 +51,7 @@ struct EvalArgs {
   std::string collision_rule = "nearest";
   std::string precision = "fp32";
   int snow_label = -1;
+  bool per_class = false, no_per_class = false;
   bool json = false;
 };
 
@@ -60,6 +63,37 @@ std::string fixed(const std::optional<double>& v, int digits = 3) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.*f", digits, *v);
   return buf;
+}
+
+// printf-style formatting onto std::cout (where the eval tests capture the output).
+template <typename... Args>
+void print(const char* format, Args... args) {
+  char line[256];
+  std::snprintf(line, sizeof line, format, args...);
+  std::cout << line;
+}
+
+// Both views of the per-class removal, the classes that lose the most points first.
+void print_classes(const ds::EvalResult& r) {
+  std::vector<ds::ClassRemoval> all = r.classes_all.classes();
+  std::stable_sort(all.begin(), all.end(), [](const ds::ClassRemoval& a, const ds::ClassRemoval& b) {
+    return a.removed > b.removed;
+  });
+  std::cout << "  per class (all points, collision rule | only points that won their pixel):\n";
+  print("    %-22s %5s %9s %8s %7s | %9s %8s %7s\n", "class", "label", "points", "removed", "%",
+        "decided", "removed", "%");
+  for (const ds::ClassRemoval& c : all) {
+    const char* name = ds::semantic_class_name(c.label, r.layout);
+    const ds::ClassRemoval none{c.label, 0, 0};
+    const ds::ClassRemoval* decided = r.classes_decided.find(c.label);
+    if (decided == nullptr) decided = &none;
+    print("    %-22s %5u %9llu %8llu %7s | %9llu %8llu %7s\n", name != nullptr ? name : "?",
+          static_cast<unsigned>(c.label), static_cast<unsigned long long>(c.points),
+          static_cast<unsigned long long>(c.removed), fixed(c.removed_percent(), 2).c_str(),
+          static_cast<unsigned long long>(decided->points),
+          static_cast<unsigned long long>(decided->removed),
+          fixed(decided->removed_percent(), 2).c_str());
+  }
 }
 
 void print_text(const ds::EvalResult& r) {
@@ -84,6 +118,15 @@ void print_text(const ds::EvalResult& r) {
               << "  non-snow removed " << fixed(b.confusion.nonsnow_removed_percent(), 2)
               << " %\n";
   }
+  const char* const groups[] = {"single", "nearest of a shared pixel", "farther of a shared pixel"};
+  std::cout << "  by return:\n";
+  for (std::size_t g = 0; g < ds::kReturnGroups; ++g) {
+    const ds::Confusion& c = r.per_return[g];
+    print("    %-26s points %8llu  snow %7llu  IoU %s  non-snow removed %s %%\n", groups[g],
+          static_cast<unsigned long long>(c.total()), static_cast<unsigned long long>(c.tp + c.fn),
+          fixed(c.iou()).c_str(), fixed(c.nonsnow_removed_percent(), 2).c_str());
+  }
+  if (r.per_class) print_classes(r);
 }
 
 }  // namespace
@@ -143,11 +186,16 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::Range(1, 65536))
       ->capture_default_str();
   cmd->add_option("--frames", args->frames, "Inclusive frame-number range, e.g. 30-39");
+  auto* per_class = cmd->add_flag(
+      "--per-class", args->per_class,
+      "Report points removed per semantic class (default for the SemanticKITTI layout)");
+  cmd->add_flag("--no-per-class", args->no_per_class, "No per-class report")->excludes(per_class);
   cmd->add_flag("--json", args->json, "Print the result as JSON on stdout");
   cmd->callback([args] {
     ds::EvalOptions options = args->options;
     if (!args->frames.empty()) options.frames = parse_frame_range(args->frames, "eval: --frames");
     options.precision = *core::nn::precision_from_name(args->precision);  // CLI11 checked it
+    if (args->per_class || args->no_per_class) options.per_class = args->per_class;
     if (args->snow_label >= 0) options.snow_label = static_cast<std::uint16_t>(args->snow_label);
     if (args->layout == "semantickitti") options.layout = ds::Layout::kSemanticKitti;
     if (args->layout == "snowykitti") options.layout = ds::Layout::kSnowyKitti;

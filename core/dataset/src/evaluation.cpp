@@ -162,6 +162,39 @@ nlohmann::json confusion_json(const Confusion& c) {
 
 }  // namespace
 
+std::optional<double> ClassRemoval::removed_percent() const noexcept {
+  const auto r = ratio(removed, points);
+  return r ? std::optional<double>(100.0 * *r) : std::nullopt;
+}
+
+ClassRemoval& ClassTally::entry(std::uint16_t label) {
+  auto it = std::lower_bound(classes_.begin(), classes_.end(), label,
+                             [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+  if (it == classes_.end() || it->label != label) it = classes_.insert(it, ClassRemoval{label, 0, 0});
+  return *it;
+}
+
+void ClassTally::add(std::uint32_t label, bool removed) {
+  ClassRemoval& e = entry(semantic_class(label));
+  ++e.points;
+  e.removed += removed ? 1 : 0;
+}
+
+const ClassRemoval* ClassTally::find(std::uint16_t label) const noexcept {
+  const auto it = std::lower_bound(classes_.begin(), classes_.end(), label,
+                                   [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+  return it != classes_.end() && it->label == label ? &*it : nullptr;
+}
+
+const char* to_string(ReturnGroup group) noexcept {
+  switch (group) {
+    case ReturnGroup::kSingle: return "single";
+    case ReturnGroup::kNearest: return "nearest";
+    case ReturnGroup::kFarther: return "farther";
+  }
+  return "?";
+}
+
 std::optional<double> Confusion::iou() const noexcept { return ratio(tp, tp + fp + fn); }
 std::optional<double> Confusion::precision() const noexcept { return ratio(tp, tp + fp); }
 std::optional<double> Confusion::recall() const noexcept { return ratio(tp, tp + fn); }
@@ -232,6 +265,23 @@ std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t
   return best;
 }
 
+/// For every pixel: the point it shows (the one whose coordinates the image holds; of exact
+/// duplicates, the last) or -1, and how many points landed in it.
+void mark_pixel_winners(const RangeImage& image, std::span<const Point> points,
+                        std::span<const std::int32_t> pixel_of_point,
+                        std::span<std::int32_t> winner, std::span<std::uint32_t> count) {
+  std::fill(winner.begin(), winner.end(), -1);
+  std::fill(count.begin(), count.end(), 0u);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (pixel_of_point[i] < 0) continue;
+    const auto px = static_cast<std::size_t>(pixel_of_point[i]);
+    ++count[px];
+    const Point& p = points[i];
+    if (image.x_m[px] == p.x && image.y_m[px] == p.y && image.z_m[px] == p.z)
+      winner[px] = static_cast<std::int32_t>(i);
+  }
+}
+
 }  // namespace
 
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
@@ -283,6 +333,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   result.snow_label = options.snow_label.value_or(default_snow_label(ds.layout()));
   result.jitter_m = options.jitter_m;
   result.collisions = options.collisions;
+  result.per_class = options.per_class.value_or(ds.layout() == Layout::kSemanticKitti);
   float lo = 0.0f;
   for (const float edge : options.range_bin_edges) {
     result.range_bins.push_back({lo, edge, {}});
@@ -296,6 +347,8 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   std::vector<std::uint8_t> pixel_snow(geometry.pixels_per_layer());
   std::vector<std::uint8_t> bin_of_point;
   std::vector<float> ranges;
+  std::vector<std::int32_t> pixel_winner(geometry.pixels_per_layer());
+  std::vector<std::uint32_t> points_in_pixel(geometry.pixels_per_layer());
   const FrameRef* last = nullptr;  // frame whose image `previous` holds
   double total_ms = 0.0;
   double iou_sum = 0.0;
@@ -337,14 +390,29 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     sr.invalid = cur.scan.invalid_points;
     sr.has_previous = has_previous;
     sr.ms = projection_ms + std::chrono::duration<double, std::milli>(t1 - t0).count();
+    mark_pixel_winners(current, cur.scan.points, cur.pixel_of_point, pixel_winner,
+                       points_in_pixel);
     for (std::size_t i = 0; i < cur.scan.points.size(); ++i) {
-      std::int32_t px = cur.pixel_of_point[i];
+      const std::int32_t own = cur.pixel_of_point[i];
+      std::int32_t px = own;
       if (px >= 0 && options.collisions == CollisionRule::kNearest)
         px = nearest_pixel(current, cur.scan.points[i], px);
       const bool predicted = px >= 0 && pixel_snow[static_cast<std::size_t>(px)] != 0;
-      const bool truth = is_snow(cur.scan.labels[i], result.snow_label);
+      const std::uint32_t label = cur.scan.labels[i];
+      const bool truth = is_snow(label, result.snow_label);
       sr.confusion.add(truth, predicted);
       result.range_bins[bin_of_point[i]].confusion.add(truth, predicted);
+      if (result.per_class) result.classes_all.add(label, predicted);
+      if (own < 0) continue;
+      const auto at = static_cast<std::size_t>(own);
+      const bool decided = pixel_winner[at] == static_cast<std::int32_t>(i);
+      const ReturnGroup group = points_in_pixel[at] == 1 ? ReturnGroup::kSingle
+                                : decided                ? ReturnGroup::kNearest
+                                                         : ReturnGroup::kFarther;
+      result.per_return[static_cast<std::size_t>(group)].add(truth, predicted);
+      if (!result.per_class) continue;
+      result.classes_by_return[static_cast<std::size_t>(group)].add(label, predicted);
+      if (decided) result.classes_decided.add(label, predicted);
     }
     result.total += sr.confusion;
     total_ms += sr.ms;
@@ -401,6 +469,30 @@ nlohmann::json to_json(const EvalResult& r) {
     bins.push_back(std::move(e));
   }
   j["range_bins"] = std::move(bins);
+  nlohmann::json per_return;
+  for (std::size_t g = 0; g < kReturnGroups; ++g)
+    per_return[to_string(static_cast<ReturnGroup>(g))] = confusion_json(r.per_return[g]);
+  j["per_return"] = std::move(per_return);
+  if (r.per_class) {
+    const auto classes = [&](const ClassTally& t) {
+      nlohmann::json list = nlohmann::json::array();
+      for (const ClassRemoval& c : t.classes()) {
+        const char* name = semantic_class_name(c.label, r.layout);
+        list.push_back({{"label", c.label},
+                        {"name", name != nullptr ? nlohmann::json(name) : nlohmann::json(nullptr)},
+                        {"points", c.points},
+                        {"removed", c.removed},
+                        {"removed_pct", opt(c.removed_percent())}});
+      }
+      return list;
+    };
+    nlohmann::json by_return;
+    for (std::size_t g = 0; g < kReturnGroups; ++g)
+      by_return[to_string(static_cast<ReturnGroup>(g))] = classes(r.classes_by_return[g]);
+    j["per_class"] = {{"decided", classes(r.classes_decided)},
+                      {"all", classes(r.classes_all)},
+                      {"by_return", std::move(by_return)}};
+  }
   j["per_scan"] = std::move(per_scan);
   return j;
 }

@@ -105,6 +105,32 @@ std::uint16_t default_snow_label(Layout layout) noexcept {
   return layout == Layout::kSnowyKitti ? kSnowyKittiSnow : kSemanticKittiFallingSnow;
 }
 
+const char* semantic_class_name(std::uint16_t label, Layout layout) noexcept {
+  if (layout == Layout::kSnowyKitti) return label == 0 ? "non-snow" : label == 1 ? "snow" : nullptr;
+  // semantic-kitti.yaml (Behley et al. 2019) and the WADS snow classes.
+  struct Named {
+    std::uint16_t label;
+    const char* name;
+  };
+  static constexpr Named kClasses[] = {
+      {0, "unlabeled"},          {1, "outlier"},          {10, "car"},
+      {11, "bicycle"},           {13, "bus"},             {15, "motorcycle"},
+      {16, "on-rails"},          {18, "truck"},           {20, "other-vehicle"},
+      {30, "person"},            {31, "bicyclist"},       {32, "motorcyclist"},
+      {40, "road"},              {44, "parking"},         {48, "sidewalk"},
+      {49, "other-ground"},      {50, "building"},        {51, "fence"},
+      {52, "other-structure"},   {60, "lane-marking"},    {70, "vegetation"},
+      {71, "trunk"},             {72, "terrain"},         {80, "pole"},
+      {81, "traffic-sign"},      {99, "other-object"},    {110, "falling-snow"},
+      {111, "accumulated-snow"}, {252, "moving-car"},     {253, "moving-bicyclist"},
+      {254, "moving-person"},    {255, "moving-motorcyclist"}, {256, "moving-on-rails"},
+      {257, "moving-bus"},       {258, "moving-truck"},   {259, "moving-other-vehicle"},
+  };
+  for (const Named& c : kClasses)
+    if (c.label == label) return c.name;
+  return nullptr;
+}
+
 std::string frame_stem(std::uint32_t frame) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%06u", frame);

@@ -200,6 +200,74 @@ TEST(EvalTinyDataset, ScanWithoutLabelsIsAnError) {
   EXPECT_THROW((void)ds::evaluate(options_for(tmp.path(), "dror")), std::runtime_error);
 }
 
+// A building wall at 10 m, 10 falling-snow flakes and one isolated pole point at 2.5 m that
+// hides the wall point on its ray. DROR removes the flakes and the pole point.
+Labelled street_scan() {
+  Labelled s = wall_scan(0, 10, ds::kSemanticKittiFallingSnow, 50);
+  s.add(pixel_point(small_projection(), 12, 1500, 2.5f), 80);
+  return s;
+}
+
+TEST(EvalPerClass, CountsRemovalsPerClassForDecidedAndAllPoints) {
+  TempDir tmp;
+  const Labelled s = street_scan();
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  o.collisions = ds::CollisionRule::kPixel;  // the hidden wall point takes the pole's decision
+  const ds::EvalResult r = ds::evaluate(o);
+  ASSERT_TRUE(r.per_class) << "on by default for SemanticKITTI labels";
+  const std::uint64_t wall = s.points.size() - 11;
+  const ds::ClassRemoval* building = r.classes_all.find(50);
+  ASSERT_NE(building, nullptr);
+  EXPECT_EQ(building->points, wall);
+  EXPECT_EQ(building->removed, 1u);
+  building = r.classes_decided.find(50);
+  ASSERT_NE(building, nullptr);
+  EXPECT_EQ(building->points, wall - 1) << "the hidden wall point decided nothing";
+  EXPECT_EQ(building->removed, 0u);
+  for (const ds::ClassTally* view : {&r.classes_all, &r.classes_decided}) {
+    const ds::ClassRemoval* pole = view->find(80);
+    const ds::ClassRemoval* snow = view->find(110);
+    ASSERT_NE(pole, nullptr);
+    ASSERT_NE(snow, nullptr);
+    EXPECT_EQ(pole->removed, 1u);
+    EXPECT_DOUBLE_EQ(*pole->removed_percent(), 100.0);
+    EXPECT_EQ(snow->points, 10u);
+    EXPECT_EQ(snow->removed, 10u);
+    EXPECT_EQ(view->classes().size(), 3u);
+  }
+  // The pole point is the nearest of its pixel, the wall point behind it the farther one.
+  const auto group = [&](ds::ReturnGroup g) { return r.per_return[static_cast<std::size_t>(g)]; };
+  EXPECT_EQ(group(ds::ReturnGroup::kNearest).fp, 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kFarther).fp, 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kFarther).total(), 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).total(), s.points.size() - 2);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).tp, 10u);
+  const ds::ClassRemoval* farther_wall =
+      r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)].find(50);
+  ASSERT_NE(farther_wall, nullptr);
+  EXPECT_EQ(farther_wall->removed, 1u);
+}
+
+TEST(EvalPerClass, IsOffByDefaultForSnowyKittiAndNamesItsTwoClassesWhenAsked) {
+  TempDir tmp;
+  const Labelled s = wall_scan(0, 4);
+  ds::write_scan(tmp.path(), ds::Layout::kSnowyKitti, 0, s.points, s.labels);
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  EXPECT_FALSE(ds::evaluate(o).per_class);
+  o.per_class = true;
+  const auto j = ds::to_json(ds::evaluate(o));
+  ASSERT_TRUE(j.contains("per_class"));
+  ASSERT_EQ(j["per_class"]["all"].size(), 2u);
+  EXPECT_EQ(j["per_class"]["all"][0]["name"], "non-snow");
+  EXPECT_EQ(j["per_class"]["all"][1]["name"], "snow");
+  EXPECT_EQ(j["per_class"]["all"][1]["removed"], 4);
+  EXPECT_STREQ(ds::semantic_class_name(81, ds::Layout::kSemanticKitti), "traffic-sign");
+  EXPECT_STREQ(ds::semantic_class_name(254, ds::Layout::kSemanticKitti), "moving-person");
+  EXPECT_STREQ(ds::semantic_class_name(111, ds::Layout::kSemanticKitti), "accumulated-snow");
+  EXPECT_EQ(ds::semantic_class_name(7, ds::Layout::kSemanticKitti), nullptr);
+}
+
 TEST(EvalJitter, ChangesRangeOnlyAlongTheRayWithinTheAmplitude) {
   std::vector<Point> points;
   for (int i = 0; i < 1000; ++i)
@@ -299,6 +367,43 @@ TEST(EvalCli, JsonHasTheDocumentedKeys) {
   EXPECT_EQ(j["layout"], "snowykitti");
   EXPECT_EQ(j["snow_label"], 1);
   EXPECT_EQ(j["per_scan"][0]["frame"], 7);
+}
+
+TEST(EvalCli, PerClassTableInJsonAndTextSortedByRemovedPoints) {
+  TempDir tmp;
+  const Labelled s = street_scan();
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--height", "16",
+                                         "--fov-up", "2", "--fov-down", "-4.4"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = base;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  const auto j = nlohmann::json::parse(run_eval_command(with({"--json"})));
+  ASSERT_TRUE(j.contains("per_class"));
+  for (const char* view : {"decided", "all"}) {
+    const auto& list = j["per_class"][view];
+    ASSERT_EQ(list.size(), 3u) << view;
+    for (const auto& c : list)
+      for (const char* key : {"label", "name", "points", "removed", "removed_pct"})
+        EXPECT_TRUE(c.contains(key)) << view << " " << key;
+    EXPECT_EQ(list[1]["name"], "pole");
+    EXPECT_EQ(list[2]["name"], "falling-snow");
+    EXPECT_DOUBLE_EQ(list[2]["removed_pct"].get<double>(), 100.0);
+  }
+  for (const char* group : {"single", "nearest", "farther"})
+    EXPECT_TRUE(j["per_return"].contains(group)) << group;
+  EXPECT_EQ(j["per_return"]["farther"]["points"], 1);
+  EXPECT_FALSE(nlohmann::json::parse(run_eval_command(with({"--json", "--no-per-class"})))
+                   .contains("per_class"));
+  const std::string text = run_eval_command(base);
+  const auto snow = text.find("falling-snow"), pole = text.find("pole"),
+             building = text.find("building");
+  ASSERT_NE(text.find("per class"), std::string::npos) << text;
+  ASSERT_NE(building, std::string::npos) << text;
+  EXPECT_LT(snow, pole) << text;  // 10 removed before 1 removed before 0 removed
+  EXPECT_LT(pole, building) << text;
 }
 
 TEST(EvalCli, TextOutputAndOptionErrors) {

@@ -18,6 +18,7 @@
 /// Offline tool code: allocates freely and throws std::runtime_error / std::invalid_argument
 /// with a clear message. Not thread-safe.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -56,6 +57,37 @@ struct Confusion {
   [[nodiscard]] std::optional<double> nonsnow_removed_percent() const noexcept;
 };
 
+/// Points of one semantic class and how many of them a filter removed.
+struct ClassRemoval {
+  std::uint16_t label = 0;
+  std::uint64_t points = 0;
+  std::uint64_t removed = 0;
+  /// 100 removed / points; nullopt without points.
+  [[nodiscard]] std::optional<double> removed_percent() const noexcept;
+};
+
+/// Per-class removal counts, summed over scans.
+class ClassTally {
+ public:
+  void add(std::uint32_t label, bool removed);
+  /// One entry per class seen, by ascending label.
+  [[nodiscard]] const std::vector<ClassRemoval>& classes() const noexcept { return classes_; }
+  /// The entry of `label`, or nullptr when no point of that class was seen.
+  [[nodiscard]] const ClassRemoval* find(std::uint16_t label) const noexcept;
+
+ private:
+  ClassRemoval& entry(std::uint16_t label);  ///< inserted, in label order, when new
+  std::vector<ClassRemoval> classes_;
+};
+
+/// Which return of its pixel a point is, once the scan is projected: the only point of its
+/// pixel, the nearest of a pixel that several points share (the one the filter sees), or a
+/// farther one (with dual return, mostly the second return behind a nearer echo).
+enum class ReturnGroup : std::uint8_t { kSingle = 0, kNearest = 1, kFarther = 2 };
+inline constexpr std::size_t kReturnGroups = 3;
+
+[[nodiscard]] const char* to_string(ReturnGroup group) noexcept;
+
 /// Uniform range noise in [-amplitude_m, +amplitude_m] along each point's ray (the direction is
 /// kept exactly; only the range changes), from a deterministic generator seeded by `seed`.
 /// A point whose range would drop to <= 0 keeps a tiny positive range. No allocation.
@@ -88,6 +120,9 @@ struct EvalOptions {
   /// The positive class; default_snow_label(layout) when not set. Only this class is snow: 111
   /// (accumulated snow) stays non-snow when 110 is the snow label.
   std::optional<std::uint16_t> snow_label;
+  /// Per-class removal counts; on by default for the SemanticKITTI layout, whose labels carry
+  /// the SemanticKITTI classes.
+  std::optional<bool> per_class;
   float jitter_m = 0.0f;            ///< 0 = off
   CollisionRule collisions = CollisionRule::kNearest;
   std::uint64_t jitter_seed = 1;
@@ -126,6 +161,16 @@ struct EvalResult {
   Confusion total;
   std::vector<ScanResult> scans;
   std::vector<RangeBin> range_bins;
+  /// Scores of each return group (see ReturnGroup), indexed by it. Together they hold every
+  /// projected point (the projector's dropped points are in none).
+  std::array<Confusion, kReturnGroups> per_return;
+  bool per_class = false;  ///< the per-class tallies below were kept
+  /// Only the points that won their pixel: the filter's own decisions.
+  ClassTally classes_decided;
+  /// Every point, with the collision rule.
+  ClassTally classes_all;
+  /// Every projected point, with the collision rule, by return group.
+  std::array<ClassTally, kReturnGroups> classes_by_return;
   std::optional<double> scan_iou_min, scan_iou_mean;  ///< over scans where IoU is defined
   double ms_per_scan = 0;
 };
@@ -139,8 +184,10 @@ using EvalProgress = std::function<void(std::size_t, std::size_t)>;
 [[nodiscard]] EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress = {});
 
 /// The result as JSON: snow_iou, precision, recall, nonsnow_removed (percent), scans,
-/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], per_scan[] and the
-/// settings; undefined ratios are null.
+/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], per_return{single,
+/// nearest, farther}, per_scan[], the settings and, when kept, per_class {decided[], all[],
+/// by_return{single[], nearest[], farther[]}} with {label, name, points, removed, removed_pct}
+/// per class; undefined ratios are null.
 [[nodiscard]] nlohmann::json to_json(const EvalResult& result);
 
 }  // namespace ldn::core::dataset

@@ -48,9 +48,20 @@ inline constexpr std::uint16_t kSemanticKittiAccumulatedSnow = 111;  ///< not no
 /// The snow class of a layout when the user does not name one (1 or 110).
 [[nodiscard]] std::uint16_t default_snow_label(Layout layout) noexcept;
 
+/// The semantic class of a label word (its lower 16 bits; the upper 16 are the instance).
+[[nodiscard]] constexpr std::uint16_t semantic_class(std::uint32_t label) noexcept {
+  return static_cast<std::uint16_t>(label & 0xFFFFu);
+}
+
+/// Name of a semantic class: the SemanticKITTI names ("car", "pole", "traffic-sign",
+/// "moving-car", ...) plus "falling-snow" (110) and "accumulated-snow" (111) for the
+/// SemanticKITTI layout; "non-snow" (0) and "snow" (1) for SnowyKITTI. nullptr for a class the
+/// layout does not define.
+[[nodiscard]] const char* semantic_class_name(std::uint16_t label, Layout layout) noexcept;
+
 /// The semantic class (lower 16 bits) of a label word is `snow_label`.
 [[nodiscard]] constexpr bool is_snow(std::uint32_t label, std::uint16_t snow_label) noexcept {
-  return (label & 0xFFFFu) == snow_label;
+  return semantic_class(label) == snow_label;
 }
 
 /// One labelled scan as read from disk, awkward points already removed (see the file comment).
