@@ -5,15 +5,23 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <functional>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
 #include "ldn/core/dataset/evaluation.hpp"
+#include "ldn/core/dataset/rings.hpp"
+#include "ldn/drivers/ouster/metadata.hpp"
+#include "ldn/drivers/velodyne/calibration.hpp"
+#include "ldn/drivers/velodyne/model.hpp"
 #include "progress.hpp"
 
 namespace ldn::apps {
@@ -43,6 +51,75 @@ std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& tex
 namespace {
 
 namespace ds = ldn::core::dataset;
+namespace velodyne = ldn::drivers::velodyne;
+
+// A ring table from per-laser elevations in any order; lasers that share an elevation share a
+// row (their firings then differ in azimuth only).
+ds::RingTable ring_table_of(std::vector<double> elevations_deg, double origin_height_m) {
+  std::sort(elevations_deg.begin(), elevations_deg.end(), std::greater<>());
+  ds::RingTable table;
+  for (const double e : elevations_deg)
+    if (table.elevations_deg.empty() || table.elevations_deg.back() - static_cast<float>(e) > 1e-4f)
+      table.elevations_deg.push_back(static_cast<float>(e));
+  table.origin_height_m = static_cast<float>(origin_height_m);
+  return table;
+}
+
+ds::RingTable velodyne_rings(const velodyne::Calibration& calibration) {
+  std::vector<double> elevations;
+  double height = 0.0;
+  for (const velodyne::LaserCorrection& l : calibration.lasers) {
+    elevations.push_back(l.vert_correction_rad * 180.0 / std::numbers::pi);
+    height += l.vert_offset_m;
+  }
+  return ring_table_of(std::move(elevations),
+                       calibration.lasers.empty() ? 0.0 : height / calibration.lasers.size());
+}
+
+}  // namespace
+
+void apply_rings_option(const std::string& value, bool width_given, ds::EvalOptions& options,
+                        const std::string& what) {
+  if (value == "auto") {
+    options.rings_from_data = true;
+    options.columns_from_data = !width_given;
+    return;
+  }
+  std::error_code ec;
+  std::optional<ds::RingTable> table;
+  if (std::filesystem::is_regular_file(value, ec)) {
+    try {
+      if (std::filesystem::path(value).extension() == ".json") {
+        const auto meta = ldn::drivers::ouster::load_metadata(value);
+        // Points are in the sensor frame; the beams meet at the lidar origin above it (mm).
+        table = ring_table_of(meta.beam_altitude_angles, meta.lidar_to_sensor_transform[11] / 1000.0);
+        if (!width_given && meta.columns_per_frame > 0) {
+          options.projection.cols = meta.columns_per_frame;
+          width_given = true;
+        }
+      } else {
+        table = velodyne_rings(velodyne::load_calibration(value));
+      }
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(what + " " + value + ": " + e.what());
+    }
+  } else if (const auto model = velodyne::model_from_name(value)) {
+    if (velodyne::requires_calibration(*model))
+      throw std::invalid_argument(what + " " + value + ": the " + velodyne::model_name(*model) +
+                                  " has a per-unit calibration: pass its calibration file");
+    table = velodyne_rings(velodyne::default_calibration(*model));
+  } else {
+    throw std::invalid_argument(what + " '" + value +
+                                "': expected auto, a calibration file (Velodyne YAML/XML, Ouster "
+                                "metadata JSON) or a Velodyne model (VLP-16, VLP-16-HiRes, "
+                                "VLP-32C, HDL-32E, VLS-128)");
+  }
+  options.projection = ds::with_rings(options.projection, *table);
+  options.rings_from_data = false;
+  options.columns_from_data = !width_given;
+}
+
+namespace {
 
 struct EvalArgs {
   ds::EvalOptions options;
@@ -50,6 +127,7 @@ struct EvalArgs {
   std::string layout = "auto";
   std::string collision_rule = "nearest";
   std::string precision = "fp32";
+  std::string rings = "uniform";
   int snow_label = -1;
   bool per_class = false, no_per_class = false;
   bool json = false;
@@ -100,6 +178,15 @@ void print_text(const ds::EvalResult& r) {
   std::cout << "filter " << r.filter << " on " << r.scans.size() << " scans ("
             << ds::to_string(r.layout) << ", snow label " << r.snow_label << ", jitter "
             << r.jitter_m << " m)\n";
+  const auto& pc = r.projection;
+  std::cout << "  projection " << pc.rows << " x " << pc.cols << ": ";
+  if (pc.ring_elevations_deg.empty())
+    std::cout << "uniform " << pc.fov_up_deg << " to " << pc.fov_down_deg << " deg";
+  else
+    print("%zu rings %s, %.2f to %.2f deg, apex %.2f m", pc.ring_elevations_deg.size(),
+          r.rings_from_data ? "from the scans" : "from the table", pc.ring_elevations_deg.front(),
+          pc.ring_elevations_deg.back(), pc.ring_origin_height_m);
+  std::cout << (r.columns_from_data ? ", columns from the scans\n" : "\n");
   std::cout << "  snow IoU " << fixed(r.total.iou()) << "  precision "
             << fixed(r.total.precision()) << "  recall " << fixed(r.total.recall())
             << "  non-snow removed " << fixed(r.total.nonsnow_removed_percent(), 2) << " %\n";
@@ -182,8 +269,14 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--height", args->options.projection.rows, "Projection: rows")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
-  cmd->add_option("--width", args->options.projection.cols, "Projection: columns")
-      ->check(CLI::Range(1, 65536))
+  auto* width = cmd->add_option("--width", args->options.projection.cols, "Projection: columns")
+                    ->check(CLI::Range(1, 65536))
+                    ->capture_default_str();
+  cmd->add_option("--rings", args->rings,
+                  "Projection rows: uniform (--fov-up/--fov-down/--height), or one row per ring of "
+                  "the sensor's ring table: auto (derived from the scans' elevations), a "
+                  "calibration file (Velodyne YAML/XML, Ouster metadata JSON) or a Velodyne model "
+                  "name; the columns then come from the sensor unless --width is given")
       ->capture_default_str();
   cmd->add_option("--frames", args->frames, "Inclusive frame-number range, e.g. 30-39");
   auto* per_class = cmd->add_flag(
@@ -191,8 +284,10 @@ void add_eval_command(CLI::App& app) {
       "Report points removed per semantic class (default for the SemanticKITTI layout)");
   cmd->add_flag("--no-per-class", args->no_per_class, "No per-class report")->excludes(per_class);
   cmd->add_flag("--json", args->json, "Print the result as JSON on stdout");
-  cmd->callback([args] {
+  cmd->callback([args, width] {
     ds::EvalOptions options = args->options;
+    if (args->rings != "uniform")
+      apply_rings_option(args->rings, width->count() > 0, options, "eval: --rings");
     if (!args->frames.empty()) options.frames = parse_frame_range(args->frames, "eval: --frames");
     options.precision = *core::nn::precision_from_name(args->precision);  // CLI11 checked it
     if (args->per_class || args->no_per_class) options.per_class = args->per_class;

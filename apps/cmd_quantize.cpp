@@ -31,6 +31,8 @@ struct QuantizeArgs {
   int threads = 1;
   std::string method = "mse";
   nn::ProjectionConfig projection;
+  std::string rings = "uniform";
+  bool width_given = false;
   bool json = false;
 };
 
@@ -63,6 +65,8 @@ void run_quantize(const QuantizeArgs& a) {
     options.model = a.model;
     options.threads = a.threads;
     options.projection = a.projection;
+    if (a.rings != "uniform")
+      apply_rings_option(a.rings, a.width_given, options, "quantize: --rings");
     options.activation_observer = [&](std::string_view name, const float* data, int h, int w,
                                       int c, int ld) { calibrator.observe(name, data, h, w, c, ld); };
     std::unique_ptr<ProgressBar> progress;
@@ -137,11 +141,18 @@ void add_quantize_command(CLI::App& app) {
   cmd->add_option("--height", args->projection.rows, "Projection: rows")
       ->check(CLI::Range(2, 4096))
       ->capture_default_str();
-  cmd->add_option("--width", args->projection.cols, "Projection: columns")
-      ->check(CLI::Range(2, 65536))
+  auto* width = cmd->add_option("--width", args->projection.cols, "Projection: columns")
+                    ->check(CLI::Range(2, 65536))
+                    ->capture_default_str();
+  cmd->add_option("--rings", args->rings,
+                  "Projection rows, as for eval: uniform, auto, a calibration file or a Velodyne "
+                  "model name")
       ->capture_default_str();
   cmd->add_flag("--json", args->json, "Print the scales as JSON on stdout");
-  cmd->callback([args] { run_quantize(*args); });
+  cmd->callback([args, width] {
+    args->width_given = width->count() > 0;
+    run_quantize(*args);
+  });
 }
 
 }  // namespace ldn::apps

@@ -6,6 +6,10 @@
 #include <string>
 #include <utility>
 
+namespace ldn::core::dataset {
+struct EvalOptions;
+}
+
 namespace ldn::apps {
 
 void add_info_command(CLI::App& app);
@@ -22,5 +26,14 @@ void add_quantize_command(CLI::App& app);
 /// `what` (e.g. "eval: --frames") for anything else.
 std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& text,
                                                          const std::string& what);
+
+/// Applies `--rings VALUE` to `options`: "auto" derives the ring table from the scans; an
+/// Ouster metadata file (.json) gives its beam altitudes and columns; a Velodyne calibration
+/// file (ros-drivers YAML, db.xml, VeloView XML) or model name (VLP-16, VLP-32C, HDL-32E,
+/// VLS-128, ...) gives the table of its vertical angles, the columns then coming from the
+/// scans' azimuth spacing. `width_given` (--width) keeps options.projection.cols. Throws
+/// std::invalid_argument or std::runtime_error starting with `what` (e.g. "eval: --rings").
+void apply_rings_option(const std::string& value, bool width_given,
+                        core::dataset::EvalOptions& options, const std::string& what);
 
 }  // namespace ldn::apps

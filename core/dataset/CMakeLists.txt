@@ -1,10 +1,11 @@
 # ldn_dataset: SemanticKITTI / SnowyKITTI readers and writers, the label sidecar of simulated
-# captures, and the point-wise evaluation
+# captures, ring tables derived from scans, and the point-wise evaluation
 # behind `lidar-denoise eval` (classical filters and the 4DenoiseNet engine). Offline code.
 add_library(ldn_dataset
   src/kitti.cpp
   src/evaluation.cpp
   src/label_sidecar.cpp
+  src/rings.cpp
 )
 target_include_directories(ldn_dataset PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ldn_dataset

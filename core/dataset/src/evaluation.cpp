@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "ldn/core/dataset/rings.hpp"
 #include "ldn/core/filters/classical.hpp"
 #include "ldn/core/filters/snow_filter.hpp"
 #include "ldn/core/nn/engine.hpp"
@@ -102,8 +103,11 @@ struct Prepared {
 
 class ScanLoader {
  public:
-  ScanLoader(const Dataset& ds, const EvalOptions& o)
-      : ds_(ds), options_(o), projector_(std::make_unique<nn::SphericalProjector>(o.projection, capacity_)) {}
+  ScanLoader(const Dataset& ds, const EvalOptions& o, const nn::ProjectionConfig& projection)
+      : ds_(ds),
+        options_(o),
+        projection_(projection),
+        projector_(std::make_unique<nn::SphericalProjector>(projection_, capacity_)) {}
 
   // Reads `frame` into `out` and projects it into `image`; returns the projection time in ms.
   // `ranges`, when given, receives each point's range as read (before any jitter).
@@ -126,7 +130,7 @@ class ScanLoader {
     if (out.scan.points.size() > capacity_) {
       // Offline tool: growing the projector here is fine (never in the real-time path).
       capacity_ = std::max(out.scan.points.size(), 2 * capacity_);
-      projector_ = std::make_unique<nn::SphericalProjector>(options_.projection, capacity_);
+      projector_ = std::make_unique<nn::SphericalProjector>(projection_, capacity_);
     }
     out.pixel_of_point.assign(out.scan.points.size(), -1);
     const auto t0 = std::chrono::steady_clock::now();
@@ -140,6 +144,7 @@ class ScanLoader {
  private:
   const Dataset& ds_;
   const EvalOptions& options_;
+  nn::ProjectionConfig projection_;
   std::size_t capacity_ = 131072;
   std::unique_ptr<nn::SphericalProjector> projector_;
 };
@@ -282,16 +287,34 @@ void mark_pixel_winners(const RangeImage& image, std::span<const Point> points,
   }
 }
 
+// The scans rings and columns are derived from: up to 4, spread over the selection.
+constexpr std::size_t kRingScans = 4;
+
+/// options.projection, with the rows and columns the options take from the data.
+nn::ProjectionConfig projection_for(const Dataset& ds, std::span<const FrameRef* const> selected,
+                                    const EvalOptions& options) {
+  nn::ProjectionConfig pc = options.projection;
+  if (!options.rings_from_data && !options.columns_from_data) return pc;
+  std::vector<Point> points;
+  const std::size_t n = std::min(kRingScans, selected.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    const FrameRef& f = *selected[n == 1 ? 0 : k * (selected.size() - 1) / (n - 1)];
+    const Scan scan = ds.read(f);
+    points.insert(points.end(), scan.points.begin(), scan.points.end());
+  }
+  try {
+    if (options.rings_from_data) pc = with_rings(pc, derive_ring_table(points));
+    if (options.columns_from_data) pc.cols = derive_columns(points, pc);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error("eval: " + options.dataset.string() + ": " + e.what());
+  }
+  return pc;
+}
+
 }  // namespace
 
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   const Dataset ds = Dataset::open(options.dataset, options.layout);
-  const nn::ProjectionConfig& pc = options.projection;
-  try {
-    nn::validate_projection(pc);
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(std::string("eval: ") + e.what());
-  }
   if (!(options.jitter_m >= 0.0f) || !std::isfinite(options.jitter_m))
     throw std::invalid_argument("eval: --jitter must be a finite, non-negative number of metres");
   if (options.range_bin_edges.size() > 64)
@@ -299,6 +322,19 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   for (std::size_t i = 0; i < options.range_bin_edges.size(); ++i)
     if (!(options.range_bin_edges[i] > (i ? options.range_bin_edges[i - 1] : 0.0f)))
       throw std::invalid_argument("eval: range bin edges must be positive and ascending");
+  std::vector<const FrameRef*> selected;
+  for (const FrameRef& f : ds.frames())
+    if (!options.frames || (f.index >= options.frames->first && f.index <= options.frames->second))
+      selected.push_back(&f);
+  if (selected.empty())
+    throw std::invalid_argument("eval: no frames of " + options.dataset.string() +
+                                " in the selected range");
+  const nn::ProjectionConfig pc = projection_for(ds, selected, options);
+  try {
+    nn::validate_projection(pc);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("eval: ") + e.what());
+  }
 
   const RangeImageGeometry geometry{pc.rows, pc.cols, 1};
   std::unique_ptr<Predictor> predictor;
@@ -318,14 +354,6 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     predictor = std::make_unique<ClassicalPredictor>(std::move(filter), geometry);
   }
 
-  std::vector<const FrameRef*> selected;
-  for (const FrameRef& f : ds.frames())
-    if (!options.frames || (f.index >= options.frames->first && f.index <= options.frames->second))
-      selected.push_back(&f);
-  if (selected.empty())
-    throw std::invalid_argument("eval: no frames of " + options.dataset.string() +
-                                " in the selected range");
-
   EvalResult result;
   result.filter = options.filter;
   result.filter_settings = options.filter_settings;
@@ -334,6 +362,9 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   result.jitter_m = options.jitter_m;
   result.collisions = options.collisions;
   result.per_class = options.per_class.value_or(ds.layout() == Layout::kSemanticKitti);
+  result.projection = pc;
+  result.rings_from_data = options.rings_from_data;
+  result.columns_from_data = options.columns_from_data;
   float lo = 0.0f;
   for (const float edge : options.range_bin_edges) {
     result.range_bins.push_back({lo, edge, {}});
@@ -341,7 +372,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   }
   result.range_bins.push_back({lo, std::numeric_limits<float>::infinity(), {}});
 
-  ScanLoader loader(ds, options);
+  ScanLoader loader(ds, options, pc);
   RangeImage current(geometry), previous(geometry);
   Prepared cur, context;
   std::vector<std::uint8_t> pixel_snow(geometry.pixels_per_layer());
@@ -469,6 +500,20 @@ nlohmann::json to_json(const EvalResult& r) {
     bins.push_back(std::move(e));
   }
   j["range_bins"] = std::move(bins);
+  const nn::ProjectionConfig& pc = r.projection;
+  nlohmann::json projection = {{"rows", pc.rows},
+                               {"cols", pc.cols},
+                               {"columns", r.columns_from_data ? "data" : "given"}};
+  if (pc.ring_elevations_deg.empty()) {
+    projection["rings"] = "uniform";
+    projection["fov_up_deg"] = pc.fov_up_deg;
+    projection["fov_down_deg"] = pc.fov_down_deg;
+  } else {
+    projection["rings"] = r.rings_from_data ? "data" : "table";
+    projection["ring_elevations_deg"] = pc.ring_elevations_deg;
+    projection["ring_origin_height_m"] = pc.ring_origin_height_m;
+  }
+  j["projection"] = std::move(projection);
   nlohmann::json per_return;
   for (std::size_t g = 0; g < kReturnGroups; ++g)
     per_return[to_string(static_cast<ReturnGroup>(g))] = confusion_json(r.per_return[g]);

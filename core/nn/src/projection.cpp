@@ -40,6 +40,28 @@ void validate_projection(const ProjectionConfig& config) {
   if (config.cols == 0 || config.cols > kMaxProjectionCols)
     throw std::invalid_argument("projection: cols (--width) = " + std::to_string(config.cols) +
                                 ": expected 1.." + std::to_string(kMaxProjectionCols));
+  if (!config.ring_elevations_deg.empty()) {
+    const auto& rings = config.ring_elevations_deg;
+    if (rings.size() != config.rows)
+      throw std::invalid_argument("projection: " + std::to_string(rings.size()) +
+                                  " ring elevations for " + std::to_string(config.rows) +
+                                  " rows: expected one per row");
+    for (std::size_t i = 0; i < rings.size(); ++i) {
+      if (!std::isfinite(rings[i]) || std::fabs(rings[i]) > 90.0f)
+        throw std::invalid_argument("projection: ring " + std::to_string(i) + " elevation " +
+                                    degrees(rings[i]) +
+                                    ": expected a finite elevation within [-90, 90] degrees");
+      if (i > 0 && !(rings[i] < rings[i - 1]))
+        throw std::invalid_argument("projection: ring " + std::to_string(i) + " elevation " +
+                                    degrees(rings[i]) + " is not below ring " +
+                                    std::to_string(i - 1) + "'s " + degrees(rings[i - 1]) +
+                                    " (rings are listed top first, each elevation once)");
+    }
+    if (!std::isfinite(config.ring_origin_height_m) || std::fabs(config.ring_origin_height_m) > 10.0f)
+      throw std::invalid_argument("projection: ring origin height " +
+                                  degrees(config.ring_origin_height_m) +
+                                  " m: expected a finite height within 10 m");
+  }
   if (static_cast<std::size_t>(config.rows) * config.cols > kMaxProjectionPixels)
     throw std::invalid_argument("projection: " + std::to_string(config.rows) + " x " +
                                 std::to_string(config.cols) + " pixels is more than " +
@@ -52,8 +74,25 @@ SphericalProjector::SphericalProjector(const ProjectionConfig& config, std::size
   fov_up_ = config.fov_up_deg / 180.0f * std::numbers::pi_v<float>;
   fov_down_ = config.fov_down_deg / 180.0f * std::numbers::pi_v<float>;
   fov_ = fov_up_ - fov_down_;
+  const auto& rings = config.ring_elevations_deg;
+  for (std::size_t i = 1; i < rings.size(); ++i)
+    ring_boundaries_.push_back(0.5f * (rings[i - 1] + rings[i]) / 180.0f * std::numbers::pi_v<float>);
   order_.reserve(max_points);
   depth_.resize(max_points);
+}
+
+std::uint32_t SphericalProjector::row_of(const Point& p, float range) const noexcept {
+  if (!config_.ring_elevations_deg.empty()) {
+    const float elevation = std::atan2(p.z - config_.ring_origin_height_m, std::hypot(p.x, p.y));
+    // Rows above the point's elevation: the boundaries at or above it.
+    const auto above = std::partition_point(ring_boundaries_.begin(), ring_boundaries_.end(),
+                                            [&](float b) { return b >= elevation; });
+    return static_cast<std::uint32_t>(above - ring_boundaries_.begin());
+  }
+  const float h = static_cast<float>(config_.rows);
+  const float pitch = std::asin(std::clamp(p.z / range, -1.0f, 1.0f));
+  const float py = (1.0f - (pitch - fov_down_) / fov_) * h;
+  return static_cast<std::uint32_t>(std::clamp(std::floor(py), 0.0f, h - 1.0f));
 }
 
 bool SphericalProjector::project(std::span<const Point> points, RangeImage& out) noexcept {
@@ -85,17 +124,14 @@ bool SphericalProjector::project(std::span<const Point> points, RangeImage& out,
   std::sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
     return depth_[a] > depth_[b] || (depth_[a] == depth_[b] && a < b);
   });
-  const float w = static_cast<float>(config_.cols), h = static_cast<float>(config_.rows);
+  const float w = static_cast<float>(config_.cols);
   for (const std::uint32_t i : order_) {
     const Point& p = points[i];
     const float d = depth_[i];
     const float yaw = -std::atan2(p.y, p.x);
-    const float pitch = std::asin(std::clamp(p.z / d, -1.0f, 1.0f));
     const float px = 0.5f * (yaw / std::numbers::pi_v<float> + 1.0f) * w;
-    const float py = (1.0f - (pitch - fov_down_) / fov_) * h;
     const auto col = static_cast<std::uint32_t>(std::clamp(std::floor(px), 0.0f, w - 1.0f));
-    const auto row = static_cast<std::uint32_t>(std::clamp(std::floor(py), 0.0f, h - 1.0f));
-    const std::size_t pixel = out.index(0, row, col);
+    const std::size_t pixel = out.index(0, row_of(p, d), col);
     out.set_pixel(pixel, d, p.x, p.y, p.z, p.intensity, ReturnType::kSingle, 0);
     if (report) pixel_of_point[i] = static_cast<std::int32_t>(pixel);
   }

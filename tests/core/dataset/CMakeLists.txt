@@ -6,5 +6,5 @@ ldn_add_gtest(test_dataset
     test_eval.cpp
     test_label_sidecar.cpp
     ${PROJECT_SOURCE_DIR}/apps/cmd_eval.cpp
-  LIBS ldn_dataset ldn_filters CLI11::CLI11 nlohmann_json::nlohmann_json)
+  LIBS ldn_dataset ldn_filters ldn_velodyne ldn_ouster CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_include_directories(test_dataset PRIVATE ${PROJECT_SOURCE_DIR}/apps)

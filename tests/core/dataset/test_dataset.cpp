@@ -1,16 +1,22 @@
-// SemanticKITTI / SnowyKITTI readers and writers, on files made here and on the real dev set.
+// SemanticKITTI / SnowyKITTI readers and writers, and ring tables derived from scans, on files
+// made here and on the real dev sets.
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <numbers>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "common/test_data.hpp"
 #include "dataset_test_util.hpp"
 #include "ldn/core/dataset/kitti.hpp"
+#include "ldn/core/dataset/rings.hpp"
 #include "ldn/core/range_image.hpp"
 
 namespace {
@@ -227,4 +233,115 @@ TEST(DatasetSnowyKittiDev, ReprojectionPutsPointsInDistinctPixelsAndReportsColli
     const float r = std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z);
     EXPECT_LE(image.range_m[static_cast<std::size_t>(pixel[i])], r + 1e-4f);
   }
+}
+
+namespace {
+
+// Each point's row in `projection`.
+std::vector<std::uint32_t> rows_of(const std::vector<Point>& points,
+                                   const ldn::core::nn::ProjectionConfig& projection) {
+  const ldn::core::nn::SphericalProjector projector(projection, 0);
+  std::vector<std::uint32_t> rows;
+  for (const Point& p : points)
+    rows.push_back(projector.row_of(p, std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z)));
+  return rows;
+}
+
+}  // namespace
+
+TEST(DatasetRings, NonUniformRingTableIsRecoveredExactlyFromOneScan) {
+  const std::vector<float> rings = ldn::test::nonuniform_rings();
+  const std::vector<Point> scan = ldn::test::ring_scan(rings, 1800);
+  const ds::RingTable table = ds::derive_ring_table(scan);
+  ASSERT_EQ(table.elevations_deg.size(), rings.size());
+  EXPECT_EQ(table.origin_height_m, 0.0f);
+  for (std::size_t i = 0; i < rings.size(); ++i)
+    EXPECT_NEAR(table.elevations_deg[i], rings[i], 1e-4) << "ring " << i;
+  const auto projection = ds::with_rings({}, table);
+  EXPECT_EQ(projection.rows, rings.size());
+  EXPECT_EQ(ds::derive_columns(scan, projection), 1800u);
+  // One ring, one row.
+  const std::vector<std::uint32_t> rows = rows_of(scan, projection);
+  for (std::size_t i = 0; i < scan.size(); ++i) ASSERT_EQ(rows[i], i / 1800) << "point " << i;
+}
+
+TEST(DatasetRings, RingsMeetingAboveTheOriginAreFoundWithTheirApexHeight) {
+  // The HDL-64E's upper lasers sit about 0.2 m above its origin: seen from the origin, a ring's
+  // elevation then changes with range, by 0.2 m / range.
+  std::vector<float> rings;
+  for (int k = 0; k < 32; ++k) rings.push_back(2.0f - 0.4f * static_cast<float>(k));
+  const std::vector<Point> scan = ldn::test::ring_scan(rings, 2000, 0.2f);
+  const ds::RingTable table = ds::derive_ring_table(scan);
+  EXPECT_NEAR(table.origin_height_m, 0.2f, 0.005f);
+  ASSERT_EQ(table.elevations_deg.size(), rings.size());
+  for (std::size_t i = 0; i < rings.size(); ++i)
+    EXPECT_NEAR(table.elevations_deg[i], rings[i], 0.02) << "ring " << i;
+  const std::vector<std::uint32_t> rows = rows_of(scan, ds::with_rings({}, table));
+  for (std::size_t i = 0; i < scan.size(); ++i) ASSERT_EQ(rows[i], i / 2000) << "point " << i;
+  EXPECT_EQ(ds::derive_columns(scan, ds::with_rings({}, table)), 2000u);
+}
+
+TEST(DatasetRings, StrayReturnsAndDualReturnsNeitherAddRingsNorColumns) {
+  const std::vector<float> rings = {10.0f, 4.0f, 3.5f, 0.0f, -0.3f, -12.0f};
+  std::vector<Point> scan = ldn::test::ring_scan(rings, 900);
+  // A second return behind every tenth firing (same ray, farther), and 20 stray points.
+  for (std::size_t i = 0; i < rings.size() * 900; i += 10) {
+    const Point p = scan[i];
+    scan.push_back({p.x * 1.5f, p.y * 1.5f, p.z * 1.5f, 1.0f});
+  }
+  for (int k = 0; k < 20; ++k) scan.push_back({10.0f, 0.1f * k, 3.0f + 0.05f * k, 1.0f});
+  const ds::RingTable table = ds::derive_ring_table(scan);
+  ASSERT_EQ(table.elevations_deg.size(), rings.size());
+  EXPECT_EQ(ds::derive_columns(scan, ds::with_rings({}, table)), 900u);
+}
+
+TEST(DatasetRings, ScansWithoutRingStructureAreClearErrors) {
+  EXPECT_THROW((void)ds::derive_ring_table(std::vector<Point>(10, Point{1, 2, 3, 0})),
+               std::runtime_error);
+  std::vector<Point> one_ring;
+  for (int i = 0; i < 5000; ++i) one_ring.push_back({10.0f * std::cos(0.001f * i), 10.0f * std::sin(0.001f * i), 0.0f, 0.0f});
+  try {
+    (void)ds::derive_ring_table(one_ring);
+    ADD_FAILURE() << "one ring accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("1 ring"), std::string::npos) << e.what();
+  }
+}
+
+// The real-snow sensor: 64 non-uniform rings, 1800 columns, dual return. Its scans are the
+// team's real-snow development set (training data: fine to measure on).
+TEST(DatasetRingsRealSnow, SixtyFourRingsAndFewCollisionsAcrossRings) {
+  const auto dir = ldn::test::shared_data("real-snow/wads-train/sequences/36");
+  LDN_REQUIRE_SHARED_DATA(dir);
+  const ds::Dataset data = ds::Dataset::open(dir);
+  ASSERT_FALSE(data.frames().empty());
+  const ds::Scan scan = data.read(data.frames().front());
+  const ds::RingTable table = ds::derive_ring_table(scan.points);
+  EXPECT_EQ(table.elevations_deg.size(), 64u);
+  auto projection = ds::with_rings({}, table);
+  projection.cols = ds::derive_columns(scan.points, projection);
+  EXPECT_EQ(projection.cols, 1800u);
+  ldn::core::nn::SphericalProjector projector(projection, scan.points.size());
+  ldn::core::RangeImage image({projection.rows, projection.cols, 1});
+  std::vector<std::int32_t> pixel(scan.points.size());
+  ASSERT_TRUE(projector.project(scan.points, image, pixel));
+  // A point that lost its pixel to one of another ring: elevations further apart than a third
+  // of the closest rings' spacing (0.17 degrees). The second return of a firing shares its ray.
+  const auto elevation = [](float x, float y, float z) {
+    return std::atan2(z, std::hypot(x, y)) * 180.0f / std::numbers::pi_v<float>;
+  };
+  std::size_t across = 0, shared = 0;
+  for (std::size_t i = 0; i < scan.points.size(); ++i) {
+    const Point& p = scan.points[i];
+    const auto px = static_cast<std::size_t>(pixel[i]);
+    if (image.x_m[px] == p.x && image.y_m[px] == p.y && image.z_m[px] == p.z) continue;
+    ++shared;
+    if (std::fabs(elevation(p.x, p.y, p.z) - elevation(image.x_m[px], image.y_m[px], image.z_m[px])) > 0.06f)
+      ++across;
+  }
+  const double share = 100.0 * static_cast<double>(across) / static_cast<double>(scan.points.size());
+  std::printf("%zu points, %zu share a pixel with a nearer one, %zu of another ring (%.3f %%); "
+              "apex %.3f m\n", scan.points.size(), shared, across, share, table.origin_height_m);
+  RecordProperty("cross_ring_collision_percent", std::to_string(share));
+  EXPECT_LE(share, 1.0);
 }

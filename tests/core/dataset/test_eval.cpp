@@ -406,6 +406,50 @@ TEST(EvalCli, PerClassTableInJsonAndTextSortedByRemovedPoints) {
   EXPECT_LT(pole, building) << text;
 }
 
+TEST(EvalCli, RingsAutoProjectsOneRingPerRowWithTheSensorsColumns) {
+  TempDir tmp;
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(ldn::test::nonuniform_rings(), 1800);
+  const std::vector<std::uint32_t> labels(scan.size(), 40);
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, scan, labels);
+  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--json"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = base;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  const auto uniform = nlohmann::json::parse(run_eval_command(base));
+  EXPECT_EQ(uniform["projection"]["rings"], "uniform");
+  EXPECT_GT(uniform["collisions"].get<int>(), 10000) << "64 uniform rows merge the dense rings";
+  const auto j = nlohmann::json::parse(run_eval_command(with({"--rings", "auto"})));
+  EXPECT_EQ(j["projection"]["rings"], "data");
+  EXPECT_EQ(j["projection"]["rows"], 64);
+  EXPECT_EQ(j["projection"]["cols"], 1800);
+  EXPECT_EQ(j["projection"]["columns"], "data");
+  EXPECT_EQ(j["projection"]["ring_elevations_deg"].size(), 64u);
+  EXPECT_EQ(j["collisions"], 0);
+  EXPECT_EQ(j["points"], scan.size());
+  const auto wide = nlohmann::json::parse(run_eval_command(with({"--rings", "auto", "--width", "2048"})));
+  EXPECT_EQ(wide["projection"]["cols"], 2048);
+  EXPECT_EQ(wide["projection"]["columns"], "given");
+  const auto vlp16 = nlohmann::json::parse(run_eval_command(with({"--rings", "VLP-16"})));
+  EXPECT_EQ(vlp16["projection"]["rings"], "table");
+  EXPECT_EQ(vlp16["projection"]["rows"], 16);
+  const auto calibration = ldn::test::shared_data("velodyne/calibration/ros-drivers-velodyne/32db.yaml");
+  if (std::filesystem::exists(calibration)) {
+    const auto hdl32 = nlohmann::json::parse(run_eval_command(with({"--rings", calibration.string()})));
+    EXPECT_EQ(hdl32["projection"]["rows"], 32);
+  }
+  try {
+    (void)run_eval_command(with({"--rings", "HDL-64E-S2"}));
+    ADD_FAILURE() << "a per-unit model has no default table";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("calibration file"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)run_eval_command(with({"--rings", "lidar"})), std::invalid_argument);
+  const std::string text = run_eval_command({"--dataset", tmp.path().string(), "--rings", "auto"});
+  EXPECT_NE(text.find("64 rings from the scans"), std::string::npos) << text;
+}
+
 TEST(EvalCli, TextOutputAndOptionErrors) {
   TempDir tmp;
   const Labelled s = wall_scan(0, 3);

@@ -195,6 +195,45 @@ TEST(NnProjection, FieldOfViewEntirelyBelowTheHorizonMapsItsEdgesToTheFirstAndLa
   EXPECT_GT(img.range_m[img.index(0, 7, 180)], 0.0f);
 }
 
+TEST(NnProjection, RingTablePutsEachPointInTheRowOfItsNearestRing) {
+  nn::ProjectionConfig pc;
+  pc.ring_elevations_deg = {10.0f, 0.0f, -0.2f, -20.0f};
+  pc.ring_origin_height_m = 0.5f;
+  pc.rows = 4;
+  pc.cols = 360;
+  nn::SphericalProjector proj(pc, 8);
+  RangeImage img({4, 360, 1});
+  // Elevations seen from 0.5 m above the origin: 6 (ring 0 is nearest), 0.05, -0.15, -11.
+  const auto seen_from_apex = [](float deg, float horizontal) {
+    return nn::Point{horizontal, 0.0f,
+                     0.5f + horizontal * std::tan(deg * std::numbers::pi_v<float> / 180.0f), 1.0f};
+  };
+  const nn::Point pts[] = {seen_from_apex(6.0f, 20.0f), seen_from_apex(0.05f, 3.0f),
+                           seen_from_apex(-0.15f, 40.0f), seen_from_apex(-11.0f, 2.0f)};
+  std::vector<std::int32_t> pixel(4);
+  ASSERT_TRUE(proj.project(pts, img, pixel));
+  for (std::uint32_t i = 0; i < 4; ++i)
+    EXPECT_EQ(static_cast<std::uint32_t>(pixel[i]) / pc.cols, i) << "point " << i;
+}
+
+TEST(NnProjection, RingTablesOutOfOrderOrNotOnePerRowAreRejected) {
+  nn::ProjectionConfig pc;
+  pc.rows = 3;
+  pc.ring_elevations_deg = {1.0f, 2.0f, -3.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {1.0f, 1.0f, -3.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {2.0f, 1.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {2.0f, 1.0f, NAN};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {2.0f, 1.0f, -3.0f};
+  pc.ring_origin_height_m = INFINITY;
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_origin_height_m = 0.1f;
+  EXPECT_NO_THROW(nn::SphericalProjector(pc, 1));
+}
+
 TEST(NnProjection, NearestPointWinsAndAnglesMapToPixels) {
   nn::ProjectionConfig pc;
   pc.rows = 64;

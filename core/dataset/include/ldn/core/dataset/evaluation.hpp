@@ -4,7 +4,8 @@
 /// labelled dataset: what `lidar-denoise eval` runs.
 ///
 /// Per scan: read (padding and invalid points removed, see kitti.hpp), optionally jitter the
-/// ranges, project with the paper's spherical projection, run the filter on the range image,
+/// ranges, project with the paper's spherical projection (or the sensor's ring table, given or
+/// derived from the scans, see rings.hpp), run the filter on the range image,
 /// and give every input point the prediction of the pixel it landed in. A point that lost its
 /// pixel to a nearer point (a collision) takes, by default, the prediction of the pixel in the
 /// 3 x 3 neighbourhood whose point is nearest to it in space (its own pixel included): a wall
@@ -127,6 +128,11 @@ struct EvalOptions {
   CollisionRule collisions = CollisionRule::kNearest;
   std::uint64_t jitter_seed = 1;
   nn::ProjectionConfig projection;  ///< defaults: HDL-64E / SnowyKITTI, 64 x 2048, +3 / -25 deg
+  /// Rows from the data: the ring table derive_ring_table() finds in up to 4 of the selected
+  /// scans (spread over the selection) replaces projection's rows and ring table.
+  bool rings_from_data = false;
+  /// Columns from the data: derive_columns() on those scans replaces projection.cols.
+  bool columns_from_data = false;
   /// Inclusive frame-number range; every frame when not set.
   std::optional<std::pair<std::uint32_t, std::uint32_t>> frames;
   /// Upper edges of the range bins (metres, ascending); a last bin to infinity is added.
@@ -158,6 +164,8 @@ struct EvalResult {
   std::uint16_t snow_label = 0;
   float jitter_m = 0;
   CollisionRule collisions = CollisionRule::kNearest;
+  nn::ProjectionConfig projection;  ///< the projection used, derived rows and columns included
+  bool rings_from_data = false, columns_from_data = false;
   Confusion total;
   std::vector<ScanResult> scans;
   std::vector<RangeBin> range_bins;
@@ -184,7 +192,9 @@ using EvalProgress = std::function<void(std::size_t, std::size_t)>;
 [[nodiscard]] EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress = {});
 
 /// The result as JSON: snow_iou, precision, recall, nonsnow_removed (percent), scans,
-/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], per_return{single,
+/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], projection{rows, cols,
+/// rings ("uniform", "table" or "data"), fov_up_deg/fov_down_deg or ring_elevations_deg[] and
+/// ring_origin_height_m, columns ("given" or "data")}, per_return{single,
 /// nearest, farther}, per_scan[], the settings and, when kept, per_class {decided[], all[],
 /// by_return{single[], nearest[], farther[]}} with {label, name, points, removed, removed_pct}
 /// per class; undefined ratios are null.

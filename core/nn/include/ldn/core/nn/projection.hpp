@@ -1,6 +1,7 @@
 #pragma once
 /// @file projection.hpp
-/// @brief The paper's spherical projection of an unordered point list into a range image.
+/// @brief The paper's spherical projection of an unordered point list into a range image, or
+/// a projection with the sensor's ring table (one row per ring).
 ///
 /// As the reference loader (RangeNet++ LaserScan): yaw = -atan2(y, x), pitch = asin(z / r),
 /// column = floor(0.5 * (yaw / pi + 1) * W), row = floor((1 - (pitch - fov_down) / fov) * H)
@@ -26,6 +27,12 @@ struct ProjectionConfig {
   float fov_down_deg = -25.0f;
   std::uint32_t rows = 64;
   std::uint32_t cols = 2048;
+  /// The sensor's ring table: when not empty, one row per ring (rows must equal its size,
+  /// fov_up/fov_down are unused) and a point goes to the row of the ring nearest to its
+  /// elevation seen from ring_origin_height_m above the origin, the rings' common apex.
+  /// Descending: row 0 is the top ring.
+  std::vector<float> ring_elevations_deg;
+  float ring_origin_height_m = 0.0f;
 };
 
 /// Largest image a projection may ask for (rows, columns, and pixels per layer).
@@ -35,7 +42,9 @@ inline constexpr std::size_t kMaxProjectionPixels = std::size_t{1} << 24;
 
 /// Checks `config`: fov_up_deg and fov_down_deg finite, within [-90, 90] degrees, up above
 /// down; 1..kMaxProjectionRows rows, 1..kMaxProjectionCols columns, at most
-/// kMaxProjectionPixels pixels. Throws std::invalid_argument naming the value otherwise.
+/// kMaxProjectionPixels pixels; a ring table with one finite elevation within [-90, 90] per
+/// row, strictly descending, and a finite apex height within 10 m. Throws
+/// std::invalid_argument naming the value otherwise.
 void validate_projection(const ProjectionConfig& config);
 
 class SphericalProjector {
@@ -54,10 +63,14 @@ class SphericalProjector {
   [[nodiscard]] bool project(std::span<const Point> points, RangeImage& out,
                              std::span<std::int32_t> pixel_of_point) noexcept;
   [[nodiscard]] std::size_t dropped() const noexcept { return dropped_; }
+  /// The row a point at `range` (> 0) from the origin goes to.
+  [[nodiscard]] std::uint32_t row_of(const Point& p, float range) const noexcept;
 
  private:
   ProjectionConfig config_;
   float fov_up_ = 0, fov_down_ = 0, fov_ = 0;
+  /// Ring table: the elevations (radians) halfway between consecutive rings, descending.
+  std::vector<float> ring_boundaries_;
   std::vector<std::uint32_t> order_;
   std::vector<float> depth_;
   std::size_t dropped_ = 0;
