@@ -249,6 +249,63 @@ TEST(EvalPerClass, CountsRemovalsPerClassForDecidedAndAllPoints) {
   EXPECT_EQ(farther_wall->removed, 1u);
 }
 
+TEST(EvalDualReturn, SecondReturnsAreScoredAsTheFartherReturnOfTheirRingPixel) {
+  // A dual-return sensor: every firing returns from the walls, and 40 of them first from a
+  // flake 2 m out (the flake is the nearest return, the wall behind it the second). 20 more
+  // firings see a second, farther surface through a gap. One ring = one row, so each pixel
+  // holds the returns of one firing.
+  TempDir tmp;
+  const std::vector<float> rings = {10.0f, 4.0f, 3.5f, 0.0f, -0.3f, -12.0f};
+  constexpr std::uint32_t kColumns = 1800;
+  const std::vector<ds::Point> walls = ldn::test::ring_scan(rings, kColumns);
+  Labelled s;
+  for (const ds::Point& p : walls) s.add(p, 50);
+  const auto along = [](const ds::Point& p, float metres) {
+    const float r = std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z);
+    return ds::Point{p.x * metres / r, p.y * metres / r, p.z * metres / r, 0.0f};
+  };
+  for (std::size_t i = 0; i < 40; ++i) s.add(along(walls[kColumns * 3 + 20 * i + 7], 2.0f), 110);
+  for (std::size_t i = 0; i < 20; ++i) {
+    const ds::Point& p = walls[kColumns * 1 + 40 * i + 3];
+    s.add({p.x * 1.5f, p.y * 1.5f, p.z * 1.5f, 0.0f}, 50);
+  }
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  ds::EvalOptions o;
+  o.dataset = tmp.path();
+  o.filter = "dror";
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  o.collisions = ds::CollisionRule::kPixel;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.rows, rings.size());
+  EXPECT_EQ(r.projection.cols, kColumns);
+  EXPECT_EQ(r.total.total(), s.points.size()) << "every input point is scored";
+  const auto group = [&](ds::ReturnGroup g) { return r.per_return[static_cast<std::size_t>(g)]; };
+  const ds::Confusion nearest = group(ds::ReturnGroup::kNearest);
+  const ds::Confusion farther = group(ds::ReturnGroup::kFarther);
+  EXPECT_EQ(nearest.total(), 60u);
+  EXPECT_EQ(farther.total(), 60u);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).total(), s.points.size() - 120);
+  // DROR removes the isolated flakes. With the pixel rule a second return shares the decision
+  // of the nearest return of its pixel: the walls behind the flakes go with them, the second
+  // surfaces go where the ring-1 walls in front of them went.
+  EXPECT_EQ(nearest.tp, 40u);
+  EXPECT_EQ(nearest.fn, 0u);
+  EXPECT_EQ(farther.fp, 40u + nearest.fp);
+  EXPECT_EQ(farther.fp + farther.tn, 60u);
+  const auto& farther_classes = r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)];
+  ASSERT_NE(farther_classes.find(50), nullptr);
+  EXPECT_EQ(farther_classes.find(50)->removed, farther.fp);
+  const ds::Confusion single = group(ds::ReturnGroup::kSingle);
+  EXPECT_EQ(r.classes_decided.find(50)->removed, single.fp + nearest.fp);
+  EXPECT_EQ(r.classes_all.find(50)->removed, single.fp + nearest.fp + farther.fp);
+  const auto j = ds::to_json(r);
+  EXPECT_DOUBLE_EQ(j["per_return"]["farther"]["nonsnow_removed"].get<double>(),
+                   100.0 * static_cast<double>(farther.fp) / 60.0);
+  EXPECT_EQ(j["per_return"]["nearest"]["recall"].get<double>(), 1.0);
+  EXPECT_EQ(j["per_class"]["by_return"]["farther"][0]["removed"], farther.fp);
+}
+
 TEST(EvalPerClass, IsOffByDefaultForSnowyKittiAndNamesItsTwoClassesWhenAsked) {
   TempDir tmp;
   const Labelled s = wall_scan(0, 4);
