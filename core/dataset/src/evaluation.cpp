@@ -295,16 +295,22 @@ nn::ProjectionConfig projection_for(const Dataset& ds, std::span<const FrameRef*
                                     const EvalOptions& options) {
   nn::ProjectionConfig pc = options.projection;
   if (!options.rings_from_data && !options.columns_from_data) return pc;
+  std::vector<Scan> scans;
   std::vector<Point> points;
   const std::size_t n = std::min(kRingScans, selected.size());
   for (std::size_t k = 0; k < n; ++k) {
-    const FrameRef& f = *selected[n == 1 ? 0 : k * (selected.size() - 1) / (n - 1)];
-    const Scan scan = ds.read(f);
-    points.insert(points.end(), scan.points.begin(), scan.points.end());
+    scans.push_back(ds.read(*selected[n == 1 ? 0 : k * (selected.size() - 1) / (n - 1)]));
+    points.insert(points.end(), scans.back().points.begin(), scans.back().points.end());
   }
   try {
     if (options.rings_from_data) pc = with_rings(pc, derive_ring_table(points));
-    if (options.columns_from_data) pc.cols = derive_columns(points, pc);
+    if (options.columns_from_data) {
+      // Scan by scan: the firings of two rotations interleave in azimuth.
+      std::vector<std::uint32_t> columns;
+      for (const Scan& scan : scans) columns.push_back(derive_columns(scan.points, pc));
+      std::sort(columns.begin(), columns.end());
+      pc.cols = columns[columns.size() / 2];
+    }
   } catch (const std::runtime_error& e) {
     throw std::runtime_error("eval: " + options.dataset.string() + ": " + e.what());
   }

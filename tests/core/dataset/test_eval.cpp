@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <numbers>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -304,6 +305,27 @@ TEST(EvalDualReturn, SecondReturnsAreScoredAsTheFartherReturnOfTheirRingPixel) {
                    100.0 * static_cast<double>(farther.fp) / 60.0);
   EXPECT_EQ(j["per_return"]["nearest"]["recall"].get<double>(), 1.0);
   EXPECT_EQ(j["per_class"]["by_return"]["farther"][0]["removed"], farther.fp);
+}
+
+TEST(EvalRings, ColumnsComeFromEachScanNotFromTheFiringsOfSeveralRotationsInterleaved) {
+  TempDir tmp;
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(ldn::test::nonuniform_rings(), 1800);
+  const std::vector<std::uint32_t> labels(scan.size(), 40);
+  for (std::uint32_t f = 0; f < 4; ++f) {
+    // Each rotation starts at another azimuth phase, as a real sensor's do.
+    const float turn = 0.05f * static_cast<float>(f) * std::numbers::pi_v<float> / 180.0f;
+    std::vector<ds::Point> rotated;
+    for (const ds::Point& p : scan)
+      rotated.push_back({p.x * std::cos(turn) - p.y * std::sin(turn),
+                         p.x * std::sin(turn) + p.y * std::cos(turn), p.z, p.intensity});
+    ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, f, rotated, labels);
+  }
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.rows, 64u);
+  EXPECT_EQ(r.projection.cols, 1800u);
 }
 
 TEST(EvalPerClass, IsOffByDefaultForSnowyKittiAndNamesItsTwoClassesWhenAsked) {

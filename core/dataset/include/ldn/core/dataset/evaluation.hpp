@@ -131,7 +131,8 @@ struct EvalOptions {
   /// Rows from the data: the ring table derive_ring_table() finds in up to 4 of the selected
   /// scans (spread over the selection) replaces projection's rows and ring table.
   bool rings_from_data = false;
-  /// Columns from the data: derive_columns() on those scans replaces projection.cols.
+  /// Columns from the data: the median of derive_columns() on each of those scans replaces
+  /// projection.cols.
   bool columns_from_data = false;
   /// Inclusive frame-number range; every frame when not set.
   std::optional<std::pair<std::uint32_t, std::uint32_t>> frames;

@@ -37,8 +37,8 @@ struct RingTable {
 [[nodiscard]] nn::ProjectionConfig with_rings(nn::ProjectionConfig projection,
                                               const RingTable& table);
 
-/// The column count of one rotation: 360 degrees over the median azimuth step between
-/// consecutive points of a row of `projection` (steps under 0.001 degrees, i.e. the second
+/// The column count of one rotation of the scan `points`: 360 degrees over the median azimuth
+/// step between consecutive points of a row of `projection` (steps under 0.001 degrees, i.e. the second
 /// return of a firing, are skipped), rounded to an even number. Throws std::runtime_error
 /// when no row holds two points at different azimuths.
 [[nodiscard]] std::uint32_t derive_columns(std::span<const nn::Point> points,
