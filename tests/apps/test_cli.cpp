@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -167,6 +168,37 @@ TEST(CliEval, UnusableFieldOfViewIsOneClearErrorAndNonZeroExit) {
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << fov << ": " << r.out;
   }
   std::filesystem::remove_all(dir);
+}
+
+// models/real-snow-eval.args holds, on one line, the eval arguments of the real-snow figure
+// (paths relative to the repository root), for scripts and CI to run exactly that.
+TEST(CliEval, RealSnowArgsFileRunsAndScoresEveryPointOfBothReturns) {
+  std::ifstream in(ldn::test::source_file("models/real-snow-eval.args"));
+  ASSERT_TRUE(in) << "models/real-snow-eval.args is missing";
+  std::string line, rest;
+  ASSERT_TRUE(std::getline(in, line));
+  EXPECT_FALSE(std::getline(in, rest) && !rest.empty()) << "one line only";
+  EXPECT_NE(line.find("--dataset ../shared/data/real-snow/wads-sample"), std::string::npos) << line;
+  EXPECT_NE(line.find("--snow-label 110"), std::string::npos) << line;
+  std::istringstream words(line);
+  std::string word, arguments;
+  const std::string shared_prefix = "../shared/data/";
+  while (words >> word) {
+    if (word.rfind(shared_prefix, 0) == 0)
+      word = quoted(ldn::test::shared_data(word.substr(shared_prefix.size())));
+    else if (word.rfind("models/", 0) == 0)
+      word = quoted(ldn::test::source_file(word));
+    arguments += " " + word;
+  }
+  const auto scan = ldn::test::shared_data("real-snow/wads-sample/sequences/00/velodyne/000000.bin");
+  LDN_REQUIRE_SHARED_DATA(scan);
+  const Result r = run_cli_stdout("eval" + arguments + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["points"], 115881) << "every point of both returns is scored";
+  EXPECT_EQ(j["snow_label"], 110);
+  EXPECT_GT(j["per_return"]["farther"]["points"].get<int>(), 10000);
+  EXPECT_TRUE(j.contains("per_class"));
 }
 
 // The int8 path as a user walks it: simulate scans, calibrate the shipped float model on them,

@@ -317,6 +317,13 @@ nn::ProjectionConfig projection_for(const Dataset& ds, std::span<const FrameRef*
   return pc;
 }
 
+/// The network needs an even number of rows: an odd ring count gets an empty row below the
+/// last ring.
+nn::ProjectionConfig network_rows(nn::ProjectionConfig pc, const EvalOptions& options) {
+  if (options.filter == "4dn" && !pc.ring_elevations_deg.empty() && pc.rows % 2 != 0) ++pc.rows;
+  return pc;
+}
+
 }  // namespace
 
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
@@ -335,7 +342,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   if (selected.empty())
     throw std::invalid_argument("eval: no frames of " + options.dataset.string() +
                                 " in the selected range");
-  const nn::ProjectionConfig pc = projection_for(ds, selected, options);
+  const nn::ProjectionConfig pc = network_rows(projection_for(ds, selected, options), options);
   try {
     nn::validate_projection(pc);
   } catch (const std::invalid_argument& e) {

@@ -42,10 +42,10 @@ void validate_projection(const ProjectionConfig& config) {
                                 ": expected 1.." + std::to_string(kMaxProjectionCols));
   if (!config.ring_elevations_deg.empty()) {
     const auto& rings = config.ring_elevations_deg;
-    if (rings.size() != config.rows)
+    if (rings.size() > config.rows)
       throw std::invalid_argument("projection: " + std::to_string(rings.size()) +
                                   " ring elevations for " + std::to_string(config.rows) +
-                                  " rows: expected one per row");
+                                  " rows: expected at most one per row");
     for (std::size_t i = 0; i < rings.size(); ++i) {
       if (!std::isfinite(rings[i]) || std::fabs(rings[i]) > 90.0f)
         throw std::invalid_argument("projection: ring " + std::to_string(i) + " elevation " +

@@ -427,6 +427,28 @@ TEST(EvalNetwork, RandomWeightsRunAndEveryPointGetsAPrediction) {
   EXPECT_THROW((void)ds::evaluate(o), std::invalid_argument);
 }
 
+TEST(EvalNetwork, OddRingCountGetsAnEmptyRowBelowTheLastRing) {
+  const auto weights = ldn::test::source_file("tests/core/nn/golden/random_weights.safetensors");
+  ASSERT_TRUE(std::filesystem::exists(weights)) << weights;
+  TempDir tmp;
+  const std::vector<float> rings = {8.0f, 3.0f, 0.0f, -2.0f, -15.0f};
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(rings, 256);
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, scan,
+                 std::vector<std::uint32_t>(scan.size(), 40));
+  ds::EvalOptions o;
+  o.dataset = tmp.path();
+  o.filter = "4dn";
+  o.model = weights;
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.ring_elevations_deg.size(), 5u);
+  EXPECT_EQ(r.projection.rows, 6u) << "the network needs an even number of rows";
+  EXPECT_EQ(r.projection.cols, 256u);
+  EXPECT_EQ(r.total.total(), scan.size());
+  EXPECT_EQ(r.scans.at(0).collisions, 0u);
+}
+
 TEST(EvalCli, JsonHasTheDocumentedKeys) {
   TempDir tmp;
   const Labelled s = wall_scan(30, 10);

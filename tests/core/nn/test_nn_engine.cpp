@@ -223,8 +223,8 @@ TEST(NnProjection, RingTablesOutOfOrderOrNotOnePerRowAreRejected) {
   EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
   pc.ring_elevations_deg = {1.0f, 1.0f, -3.0f};
   EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
-  pc.ring_elevations_deg = {2.0f, 1.0f};
-  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {3.0f, 2.0f, 1.0f, 0.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument) << "more rings than rows";
   pc.ring_elevations_deg = {2.0f, 1.0f, NAN};
   EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
   pc.ring_elevations_deg = {2.0f, 1.0f, -3.0f};

@@ -129,7 +129,9 @@ struct EvalOptions {
   std::uint64_t jitter_seed = 1;
   nn::ProjectionConfig projection;  ///< defaults: HDL-64E / SnowyKITTI, 64 x 2048, +3 / -25 deg
   /// Rows from the data: the ring table derive_ring_table() finds in up to 4 of the selected
-  /// scans (spread over the selection) replaces projection's rows and ring table.
+  /// scans (spread over the selection) replaces projection's rows and ring table. For 4dn, an
+  /// odd ring count (given or derived) gets one empty row below the last ring: the network
+  /// needs an even number of rows.
   bool rings_from_data = false;
   /// Columns from the data: the median of derive_columns() on each of those scans replaces
   /// projection.cols.

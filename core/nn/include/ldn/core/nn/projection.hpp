@@ -27,10 +27,10 @@ struct ProjectionConfig {
   float fov_down_deg = -25.0f;
   std::uint32_t rows = 64;
   std::uint32_t cols = 2048;
-  /// The sensor's ring table: when not empty, one row per ring (rows must equal its size,
-  /// fov_up/fov_down are unused) and a point goes to the row of the ring nearest to its
-  /// elevation seen from ring_origin_height_m above the origin, the rings' common apex.
-  /// Descending: row 0 is the top ring.
+  /// The sensor's ring table: when not empty, one row per ring (rows below the last ring, if
+  /// any, stay empty; fov_up/fov_down are unused) and a point goes to the row of the ring
+  /// nearest to its elevation seen from ring_origin_height_m above the origin, the rings'
+  /// common apex. Descending: row 0 is the top ring.
   std::vector<float> ring_elevations_deg;
   float ring_origin_height_m = 0.0f;
 };
@@ -42,8 +42,8 @@ inline constexpr std::size_t kMaxProjectionPixels = std::size_t{1} << 24;
 
 /// Checks `config`: fov_up_deg and fov_down_deg finite, within [-90, 90] degrees, up above
 /// down; 1..kMaxProjectionRows rows, 1..kMaxProjectionCols columns, at most
-/// kMaxProjectionPixels pixels; a ring table with one finite elevation within [-90, 90] per
-/// row, strictly descending, and a finite apex height within 10 m. Throws
+/// kMaxProjectionPixels pixels; a ring table with at most one finite elevation within
+/// [-90, 90] per row, strictly descending, and a finite apex height within 10 m. Throws
 /// std::invalid_argument naming the value otherwise.
 void validate_projection(const ProjectionConfig& config);
 
