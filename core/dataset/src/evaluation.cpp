@@ -172,9 +172,19 @@ std::optional<double> ClassRemoval::removed_percent() const noexcept {
   return r ? std::optional<double>(100.0 * *r) : std::nullopt;
 }
 
+namespace {
+
+// Where `label` is, or belongs, in a label-ordered class list.
+template <typename Classes>
+auto class_position(Classes& classes, std::uint16_t label) {
+  return std::lower_bound(classes.begin(), classes.end(), label,
+                          [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+}
+
+}  // namespace
+
 ClassRemoval& ClassTally::entry(std::uint16_t label) {
-  auto it = std::lower_bound(classes_.begin(), classes_.end(), label,
-                             [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+  auto it = class_position(classes_, label);
   if (it == classes_.end() || it->label != label) it = classes_.insert(it, ClassRemoval{label, 0, 0});
   return *it;
 }
@@ -186,8 +196,7 @@ void ClassTally::add(std::uint32_t label, bool removed) {
 }
 
 const ClassRemoval* ClassTally::find(std::uint16_t label) const noexcept {
-  const auto it = std::lower_bound(classes_.begin(), classes_.end(), label,
-                                   [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+  const auto it = class_position(classes_, label);
   return it != classes_.end() && it->label == label ? &*it : nullptr;
 }
 
@@ -242,12 +251,16 @@ const char* to_string(CollisionRule rule) noexcept {
 
 namespace {
 
+/// The image shows `p` in `pixel`: `p` won it (or is an exact duplicate of the point that did).
+bool shows(const RangeImage& image, std::size_t pixel, const Point& p) noexcept {
+  return image.x_m[pixel] == p.x && image.y_m[pixel] == p.y && image.z_m[pixel] == p.z;
+}
+
 /// For a point that lost pixel `px` to a nearer one: the pixel of the 3 x 3 neighbourhood
 /// (columns wrap around the rotation) whose point lies nearest to it. The point that won `px`
 /// (same coordinates) keeps `px`.
 std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t px) {
-  const auto at = static_cast<std::size_t>(px);
-  if (image.x_m[at] == p.x && image.y_m[at] == p.y && image.z_m[at] == p.z) return px;
+  if (shows(image, static_cast<std::size_t>(px), p)) return px;
   const int rows = static_cast<int>(image.rows()), cols = static_cast<int>(image.cols());
   const int r0 = px / cols, c0 = px % cols;
   std::int32_t best = px;
@@ -281,9 +294,7 @@ void mark_pixel_winners(const RangeImage& image, std::span<const Point> points,
     if (pixel_of_point[i] < 0) continue;
     const auto px = static_cast<std::size_t>(pixel_of_point[i]);
     ++count[px];
-    const Point& p = points[i];
-    if (image.x_m[px] == p.x && image.y_m[px] == p.y && image.z_m[px] == p.z)
-      winner[px] = static_cast<std::int32_t>(i);
+    if (shows(image, px, points[i])) winner[px] = static_cast<std::int32_t>(i);
   }
 }
 

@@ -83,7 +83,8 @@ SphericalProjector::SphericalProjector(const ProjectionConfig& config, std::size
 
 std::uint32_t SphericalProjector::row_of(const Point& p, float range) const noexcept {
   if (!config_.ring_elevations_deg.empty()) {
-    const float elevation = std::atan2(p.z - config_.ring_origin_height_m, std::hypot(p.x, p.y));
+    const float elevation =
+        std::atan2(p.z - config_.ring_origin_height_m, std::sqrt(p.x * p.x + p.y * p.y));
     // Rows above the point's elevation: the boundaries at or above it.
     const auto above = std::partition_point(ring_boundaries_.begin(), ring_boundaries_.end(),
                                             [&](float b) { return b >= elevation; });
