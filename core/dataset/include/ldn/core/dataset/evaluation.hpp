@@ -197,7 +197,7 @@ using EvalProgress = std::function<void(std::size_t, std::size_t)>;
 /// The result as JSON: snow_iou, precision, recall, nonsnow_removed (percent), scans,
 /// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], projection{rows, cols,
 /// rings ("uniform", "table" or "data"), fov_up_deg/fov_down_deg or ring_elevations_deg[] and
-/// ring_origin_height_m, columns ("given" or "data")}, per_return{single,
+/// ring_origin_height_m, columns ("given": the option or the sensor's metadata, or "data")}, per_return{single,
 /// nearest, farther}, per_scan[], the settings and, when kept, per_class {decided[], all[],
 /// by_return{single[], nearest[], farther[]}} with {label, name, points, removed, removed_pct}
 /// per class; undefined ratios are null.
