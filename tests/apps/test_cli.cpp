@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
@@ -9,10 +10,13 @@
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "apps/cli_runner.hpp"
 #include "common/test_data.hpp"
+#include "ldn/core/dataset/kitti.hpp"
 
 namespace {
 
@@ -188,6 +192,57 @@ TEST(CliDecode, WritesKittiFramesAndSummary) {
   EXPECT_TRUE(std::filesystem::exists(out / "sensor0" / "000000.pcd"));
   EXPECT_TRUE(std::filesystem::exists(out / "summary.json"));
   std::filesystem::remove_all(out);
+}
+
+// A field of view the projection cannot draw used to reach a float-to-integer cast of NaN;
+// it is now one clear line and a non-zero exit.
+TEST(CliEval, UnusableFieldOfViewIsOneClearErrorAndNonZeroExit) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_cli_eval_fov";
+  std::filesystem::remove_all(dir);
+  const std::vector<ldn::core::dataset::Point> points = {{10, 0, 0, 1}, {0, 10, 1, 1}};
+  ldn::core::dataset::write_scan(dir, ldn::core::dataset::Layout::kSemanticKitti, 0, points,
+                                 std::vector<std::uint32_t>{40, 110});
+  const std::string eval = "eval --dataset " + quoted(dir) + " --filter dror";
+  ASSERT_EQ(run_cli(eval).exit_code, 0);
+  for (const char* fov : {"--fov-up 1e308 --fov-down -1e308", "--fov-up nan",
+                          "--fov-up -30 --fov-down -25", "--fov-up 95"}) {
+    const Result r = run_cli(eval + " " + fov);
+    EXPECT_NE(r.exit_code, 0) << fov << ": " << r.out;
+    EXPECT_NE(r.out.find("fov_up_deg (--fov-up)"), std::string::npos) << fov << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << fov << ": " << r.out;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// models/real-snow-eval.args holds, on one line, the eval arguments of the real-snow figure
+// (paths relative to the repository root), for scripts and CI to run exactly that.
+TEST(CliEval, RealSnowArgsFileRunsAndScoresEveryPointOfBothReturns) {
+  std::ifstream in(ldn::test::source_file("models/real-snow-eval.args"));
+  ASSERT_TRUE(in) << "models/real-snow-eval.args is missing";
+  std::string line, rest;
+  ASSERT_TRUE(std::getline(in, line));
+  EXPECT_FALSE(std::getline(in, rest) && !rest.empty()) << "one line only";
+  EXPECT_NE(line.find("--dataset ../shared/data/real-snow/wads-sample"), std::string::npos) << line;
+  EXPECT_NE(line.find("--snow-label 110"), std::string::npos) << line;
+  std::istringstream words(line);
+  std::string word, arguments;
+  const std::string shared_prefix = "../shared/data/";
+  while (words >> word) {
+    if (word.rfind(shared_prefix, 0) == 0)
+      word = quoted(ldn::test::shared_data(word.substr(shared_prefix.size())));
+    else if (word.rfind("models/", 0) == 0)
+      word = quoted(ldn::test::source_file(word));
+    arguments += " " + word;
+  }
+  const auto scan = ldn::test::shared_data("real-snow/wads-sample/sequences/00/velodyne/000000.bin");
+  LDN_REQUIRE_SHARED_DATA(scan);
+  const Result r = run_cli_stdout("eval" + arguments + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["points"], 115881) << "every point of both returns is scored";
+  EXPECT_EQ(j["snow_label"], 110);
+  EXPECT_GT(j["per_return"]["farther"]["points"].get<int>(), 10000);
+  EXPECT_TRUE(j.contains("per_class"));
 }
 
 // The int8 path as a user walks it: simulate scans, calibrate the shipped float model on them,

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "ldn/core/dataset/rings.hpp"
 #include "ldn/core/filters/classical.hpp"
 #include "ldn/core/filters/snow_filter.hpp"
 #include "ldn/core/nn/engine.hpp"
@@ -102,8 +103,11 @@ struct Prepared {
 
 class ScanLoader {
  public:
-  ScanLoader(const Dataset& ds, const EvalOptions& o)
-      : ds_(ds), options_(o), projector_(std::make_unique<nn::SphericalProjector>(o.projection, capacity_)) {}
+  ScanLoader(const Dataset& ds, const EvalOptions& o, const nn::ProjectionConfig& projection)
+      : ds_(ds),
+        options_(o),
+        projection_(projection),
+        projector_(std::make_unique<nn::SphericalProjector>(projection_, capacity_)) {}
 
   // Reads `frame` into `out` and projects it into `image`; returns the projection time in ms.
   // `ranges`, when given, receives each point's range as read (before any jitter).
@@ -126,7 +130,7 @@ class ScanLoader {
     if (out.scan.points.size() > capacity_) {
       // Offline tool: growing the projector here is fine (never in the real-time path).
       capacity_ = std::max(out.scan.points.size(), 2 * capacity_);
-      projector_ = std::make_unique<nn::SphericalProjector>(options_.projection, capacity_);
+      projector_ = std::make_unique<nn::SphericalProjector>(projection_, capacity_);
     }
     out.pixel_of_point.assign(out.scan.points.size(), -1);
     const auto t0 = std::chrono::steady_clock::now();
@@ -140,6 +144,7 @@ class ScanLoader {
  private:
   const Dataset& ds_;
   const EvalOptions& options_;
+  nn::ProjectionConfig projection_;
   std::size_t capacity_ = 131072;
   std::unique_ptr<nn::SphericalProjector> projector_;
 };
@@ -161,6 +166,48 @@ nlohmann::json confusion_json(const Confusion& c) {
 }
 
 }  // namespace
+
+std::optional<double> ClassRemoval::removed_percent() const noexcept {
+  const auto r = ratio(removed, points);
+  return r ? std::optional<double>(100.0 * *r) : std::nullopt;
+}
+
+namespace {
+
+// Where `label` is, or belongs, in a label-ordered class list.
+template <typename Classes>
+auto class_position(Classes& classes, std::uint16_t label) {
+  return std::lower_bound(classes.begin(), classes.end(), label,
+                          [](const ClassRemoval& e, std::uint16_t l) { return e.label < l; });
+}
+
+}  // namespace
+
+ClassRemoval& ClassTally::entry(std::uint16_t label) {
+  auto it = class_position(classes_, label);
+  if (it == classes_.end() || it->label != label) it = classes_.insert(it, ClassRemoval{label, 0, 0});
+  return *it;
+}
+
+void ClassTally::add(std::uint32_t label, bool removed) {
+  ClassRemoval& e = entry(semantic_class(label));
+  ++e.points;
+  e.removed += removed ? 1 : 0;
+}
+
+const ClassRemoval* ClassTally::find(std::uint16_t label) const noexcept {
+  const auto it = class_position(classes_, label);
+  return it != classes_.end() && it->label == label ? &*it : nullptr;
+}
+
+const char* to_string(ReturnGroup group) noexcept {
+  switch (group) {
+    case ReturnGroup::kSingle: return "single";
+    case ReturnGroup::kNearest: return "nearest";
+    case ReturnGroup::kFarther: return "farther";
+  }
+  return "?";
+}
 
 std::optional<double> Confusion::iou() const noexcept { return ratio(tp, tp + fp + fn); }
 std::optional<double> Confusion::precision() const noexcept { return ratio(tp, tp + fp); }
@@ -204,12 +251,16 @@ const char* to_string(CollisionRule rule) noexcept {
 
 namespace {
 
+/// The image shows `p` in `pixel`: `p` won it (or is an exact duplicate of the point that did).
+bool shows(const RangeImage& image, std::size_t pixel, const Point& p) noexcept {
+  return image.x_m[pixel] == p.x && image.y_m[pixel] == p.y && image.z_m[pixel] == p.z;
+}
+
 /// For a point that lost pixel `px` to a nearer one: the pixel of the 3 x 3 neighbourhood
 /// (columns wrap around the rotation) whose point lies nearest to it. The point that won `px`
 /// (same coordinates) keeps `px`.
 std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t px) {
-  const auto at = static_cast<std::size_t>(px);
-  if (image.x_m[at] == p.x && image.y_m[at] == p.y && image.z_m[at] == p.z) return px;
+  if (shows(image, static_cast<std::size_t>(px), p)) return px;
   const int rows = static_cast<int>(image.rows()), cols = static_cast<int>(image.cols());
   const int r0 = px / cols, c0 = px % cols;
   std::int32_t best = px;
@@ -232,13 +283,62 @@ std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t
   return best;
 }
 
+/// For every pixel: the point it shows (the one whose coordinates the image holds; of exact
+/// duplicates, the last) or -1, and how many points landed in it.
+void mark_pixel_winners(const RangeImage& image, std::span<const Point> points,
+                        std::span<const std::int32_t> pixel_of_point,
+                        std::span<std::int32_t> winner, std::span<std::uint32_t> count) {
+  std::fill(winner.begin(), winner.end(), -1);
+  std::fill(count.begin(), count.end(), 0u);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (pixel_of_point[i] < 0) continue;
+    const auto px = static_cast<std::size_t>(pixel_of_point[i]);
+    ++count[px];
+    if (shows(image, px, points[i])) winner[px] = static_cast<std::int32_t>(i);
+  }
+}
+
+// The scans rings and columns are derived from: up to 4, spread over the selection.
+constexpr std::size_t kRingScans = 4;
+
+/// options.projection, with the rows and columns the options take from the data.
+nn::ProjectionConfig projection_for(const Dataset& ds, std::span<const FrameRef* const> selected,
+                                    const EvalOptions& options) {
+  nn::ProjectionConfig pc = options.projection;
+  if (!options.rings_from_data && !options.columns_from_data) return pc;
+  std::vector<Scan> scans;
+  std::vector<Point> points;
+  const std::size_t n = std::min(kRingScans, selected.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    scans.push_back(ds.read(*selected[n == 1 ? 0 : k * (selected.size() - 1) / (n - 1)]));
+    points.insert(points.end(), scans.back().points.begin(), scans.back().points.end());
+  }
+  try {
+    if (options.rings_from_data) pc = with_rings(pc, derive_ring_table(points));
+    if (options.columns_from_data) {
+      // Scan by scan: the firings of two rotations interleave in azimuth.
+      std::vector<std::uint32_t> columns;
+      for (const Scan& scan : scans) columns.push_back(derive_columns(scan.points, pc));
+      std::sort(columns.begin(), columns.end());
+      pc.cols = columns[columns.size() / 2];
+    }
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error("eval: " + options.dataset.string() + ": " + e.what());
+  }
+  return pc;
+}
+
+/// The network needs an even number of rows: an odd ring count gets an empty row below the
+/// last ring.
+nn::ProjectionConfig network_rows(nn::ProjectionConfig pc, const EvalOptions& options) {
+  if (options.filter == "4dn" && !pc.ring_elevations_deg.empty() && pc.rows % 2 != 0) ++pc.rows;
+  return pc;
+}
+
 }  // namespace
 
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   const Dataset ds = Dataset::open(options.dataset, options.layout);
-  const nn::ProjectionConfig& pc = options.projection;
-  if (pc.rows == 0 || pc.cols == 0)
-    throw std::invalid_argument("eval: --height and --width must be positive");
   if (!(options.jitter_m >= 0.0f) || !std::isfinite(options.jitter_m))
     throw std::invalid_argument("eval: --jitter must be a finite, non-negative number of metres");
   if (options.range_bin_edges.size() > 64)
@@ -246,6 +346,19 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   for (std::size_t i = 0; i < options.range_bin_edges.size(); ++i)
     if (!(options.range_bin_edges[i] > (i ? options.range_bin_edges[i - 1] : 0.0f)))
       throw std::invalid_argument("eval: range bin edges must be positive and ascending");
+  std::vector<const FrameRef*> selected;
+  for (const FrameRef& f : ds.frames())
+    if (!options.frames || (f.index >= options.frames->first && f.index <= options.frames->second))
+      selected.push_back(&f);
+  if (selected.empty())
+    throw std::invalid_argument("eval: no frames of " + options.dataset.string() +
+                                " in the selected range");
+  const nn::ProjectionConfig pc = network_rows(projection_for(ds, selected, options), options);
+  try {
+    nn::validate_projection(pc);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("eval: ") + e.what());
+  }
 
   const RangeImageGeometry geometry{pc.rows, pc.cols, 1};
   std::unique_ptr<Predictor> predictor;
@@ -265,14 +378,6 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     predictor = std::make_unique<ClassicalPredictor>(std::move(filter), geometry);
   }
 
-  std::vector<const FrameRef*> selected;
-  for (const FrameRef& f : ds.frames())
-    if (!options.frames || (f.index >= options.frames->first && f.index <= options.frames->second))
-      selected.push_back(&f);
-  if (selected.empty())
-    throw std::invalid_argument("eval: no frames of " + options.dataset.string() +
-                                " in the selected range");
-
   EvalResult result;
   result.filter = options.filter;
   result.filter_settings = options.filter_settings;
@@ -280,6 +385,10 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   result.snow_label = options.snow_label.value_or(default_snow_label(ds.layout()));
   result.jitter_m = options.jitter_m;
   result.collisions = options.collisions;
+  result.per_class = options.per_class.value_or(ds.layout() == Layout::kSemanticKitti);
+  result.projection = pc;
+  result.rings_from_data = options.rings_from_data;
+  result.columns_from_data = options.columns_from_data;
   float lo = 0.0f;
   for (const float edge : options.range_bin_edges) {
     result.range_bins.push_back({lo, edge, {}});
@@ -287,12 +396,14 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   }
   result.range_bins.push_back({lo, std::numeric_limits<float>::infinity(), {}});
 
-  ScanLoader loader(ds, options);
+  ScanLoader loader(ds, options, pc);
   RangeImage current(geometry), previous(geometry);
   Prepared cur, context;
   std::vector<std::uint8_t> pixel_snow(geometry.pixels_per_layer());
   std::vector<std::uint8_t> bin_of_point;
   std::vector<float> ranges;
+  std::vector<std::int32_t> pixel_winner(geometry.pixels_per_layer());
+  std::vector<std::uint32_t> points_in_pixel(geometry.pixels_per_layer());
   const FrameRef* last = nullptr;  // frame whose image `previous` holds
   double total_ms = 0.0;
   double iou_sum = 0.0;
@@ -334,14 +445,29 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     sr.invalid = cur.scan.invalid_points;
     sr.has_previous = has_previous;
     sr.ms = projection_ms + std::chrono::duration<double, std::milli>(t1 - t0).count();
+    mark_pixel_winners(current, cur.scan.points, cur.pixel_of_point, pixel_winner,
+                       points_in_pixel);
     for (std::size_t i = 0; i < cur.scan.points.size(); ++i) {
-      std::int32_t px = cur.pixel_of_point[i];
+      const std::int32_t own = cur.pixel_of_point[i];
+      std::int32_t px = own;
       if (px >= 0 && options.collisions == CollisionRule::kNearest)
         px = nearest_pixel(current, cur.scan.points[i], px);
       const bool predicted = px >= 0 && pixel_snow[static_cast<std::size_t>(px)] != 0;
-      const bool truth = is_snow(cur.scan.labels[i], result.snow_label);
+      const std::uint32_t label = cur.scan.labels[i];
+      const bool truth = is_snow(label, result.snow_label);
       sr.confusion.add(truth, predicted);
       result.range_bins[bin_of_point[i]].confusion.add(truth, predicted);
+      if (result.per_class) result.classes_all.add(label, predicted);
+      if (own < 0) continue;
+      const auto at = static_cast<std::size_t>(own);
+      const bool decided = pixel_winner[at] == static_cast<std::int32_t>(i);
+      const ReturnGroup group = points_in_pixel[at] == 1 ? ReturnGroup::kSingle
+                                : decided                ? ReturnGroup::kNearest
+                                                         : ReturnGroup::kFarther;
+      result.per_return[static_cast<std::size_t>(group)].add(truth, predicted);
+      if (!result.per_class) continue;
+      result.classes_by_return[static_cast<std::size_t>(group)].add(label, predicted);
+      if (decided) result.classes_decided.add(label, predicted);
     }
     result.total += sr.confusion;
     total_ms += sr.ms;
@@ -398,6 +524,44 @@ nlohmann::json to_json(const EvalResult& r) {
     bins.push_back(std::move(e));
   }
   j["range_bins"] = std::move(bins);
+  const nn::ProjectionConfig& pc = r.projection;
+  nlohmann::json projection = {{"rows", pc.rows},
+                               {"cols", pc.cols},
+                               {"columns", r.columns_from_data ? "data" : "given"}};
+  if (pc.ring_elevations_deg.empty()) {
+    projection["rings"] = "uniform";
+    projection["fov_up_deg"] = pc.fov_up_deg;
+    projection["fov_down_deg"] = pc.fov_down_deg;
+  } else {
+    projection["rings"] = r.rings_from_data ? "data" : "table";
+    projection["ring_elevations_deg"] = pc.ring_elevations_deg;
+    projection["ring_origin_height_m"] = pc.ring_origin_height_m;
+  }
+  j["projection"] = std::move(projection);
+  nlohmann::json per_return;
+  for (std::size_t g = 0; g < kReturnGroups; ++g)
+    per_return[to_string(static_cast<ReturnGroup>(g))] = confusion_json(r.per_return[g]);
+  j["per_return"] = std::move(per_return);
+  if (r.per_class) {
+    const auto classes = [&](const ClassTally& t) {
+      nlohmann::json list = nlohmann::json::array();
+      for (const ClassRemoval& c : t.classes()) {
+        const char* name = semantic_class_name(c.label, r.layout);
+        list.push_back({{"label", c.label},
+                        {"name", name != nullptr ? nlohmann::json(name) : nlohmann::json(nullptr)},
+                        {"points", c.points},
+                        {"removed", c.removed},
+                        {"removed_pct", opt(c.removed_percent())}});
+      }
+      return list;
+    };
+    nlohmann::json by_return;
+    for (std::size_t g = 0; g < kReturnGroups; ++g)
+      by_return[to_string(static_cast<ReturnGroup>(g))] = classes(r.classes_by_return[g]);
+    j["per_class"] = {{"decided", classes(r.classes_decided)},
+                      {"all", classes(r.classes_all)},
+                      {"by_return", std::move(by_return)}};
+  }
   j["per_scan"] = std::move(per_scan);
   return j;
 }

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <numbers>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -200,6 +201,152 @@ TEST(EvalTinyDataset, ScanWithoutLabelsIsAnError) {
   EXPECT_THROW((void)ds::evaluate(options_for(tmp.path(), "dror")), std::runtime_error);
 }
 
+// A building wall at 10 m, 10 falling-snow flakes and one isolated pole point at 2.5 m that
+// hides the wall point on its ray. DROR removes the flakes and the pole point.
+Labelled street_scan() {
+  Labelled s = wall_scan(0, 10, ds::kSemanticKittiFallingSnow, 50);
+  s.add(pixel_point(small_projection(), 12, 1500, 2.5f), 80);
+  return s;
+}
+
+TEST(EvalPerClass, CountsRemovalsPerClassForDecidedAndAllPoints) {
+  TempDir tmp;
+  const Labelled s = street_scan();
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  o.collisions = ds::CollisionRule::kPixel;  // the hidden wall point takes the pole's decision
+  const ds::EvalResult r = ds::evaluate(o);
+  ASSERT_TRUE(r.per_class) << "on by default for SemanticKITTI labels";
+  const std::uint64_t wall = s.points.size() - 11;
+  const ds::ClassRemoval* building = r.classes_all.find(50);
+  ASSERT_NE(building, nullptr);
+  EXPECT_EQ(building->points, wall);
+  EXPECT_EQ(building->removed, 1u);
+  building = r.classes_decided.find(50);
+  ASSERT_NE(building, nullptr);
+  EXPECT_EQ(building->points, wall - 1) << "the hidden wall point decided nothing";
+  EXPECT_EQ(building->removed, 0u);
+  for (const ds::ClassTally* view : {&r.classes_all, &r.classes_decided}) {
+    const ds::ClassRemoval* pole = view->find(80);
+    const ds::ClassRemoval* snow = view->find(110);
+    ASSERT_NE(pole, nullptr);
+    ASSERT_NE(snow, nullptr);
+    EXPECT_EQ(pole->removed, 1u);
+    EXPECT_DOUBLE_EQ(*pole->removed_percent(), 100.0);
+    EXPECT_EQ(snow->points, 10u);
+    EXPECT_EQ(snow->removed, 10u);
+    EXPECT_EQ(view->classes().size(), 3u);
+  }
+  // The pole point is the nearest of its pixel, the wall point behind it the farther one.
+  const auto group = [&](ds::ReturnGroup g) { return r.per_return[static_cast<std::size_t>(g)]; };
+  EXPECT_EQ(group(ds::ReturnGroup::kNearest).fp, 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kFarther).fp, 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kFarther).total(), 1u);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).total(), s.points.size() - 2);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).tp, 10u);
+  const ds::ClassRemoval* farther_wall =
+      r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)].find(50);
+  ASSERT_NE(farther_wall, nullptr);
+  EXPECT_EQ(farther_wall->removed, 1u);
+}
+
+TEST(EvalDualReturn, SecondReturnsAreScoredAsTheFartherReturnOfTheirRingPixel) {
+  // A dual-return sensor: every firing returns from the walls, and 40 of them first from a
+  // flake 2 m out (the flake is the nearest return, the wall behind it the second). 20 more
+  // firings see a second, farther surface through a gap. One ring = one row, so each pixel
+  // holds the returns of one firing.
+  TempDir tmp;
+  const std::vector<float> rings = {10.0f, 4.0f, 3.5f, 0.0f, -0.3f, -12.0f};
+  constexpr std::uint32_t kColumns = 1800;
+  const std::vector<ds::Point> walls = ldn::test::ring_scan(rings, kColumns);
+  Labelled s;
+  for (const ds::Point& p : walls) s.add(p, 50);
+  const auto along = [](const ds::Point& p, float metres) {
+    const float r = std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z);
+    return ds::Point{p.x * metres / r, p.y * metres / r, p.z * metres / r, 0.0f};
+  };
+  for (std::size_t i = 0; i < 40; ++i) s.add(along(walls[kColumns * 3 + 20 * i + 7], 2.0f), 110);
+  for (std::size_t i = 0; i < 20; ++i) {
+    const ds::Point& p = walls[kColumns * 1 + 40 * i + 3];
+    s.add({p.x * 1.5f, p.y * 1.5f, p.z * 1.5f, 0.0f}, 50);
+  }
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  ds::EvalOptions o;
+  o.dataset = tmp.path();
+  o.filter = "dror";
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  o.collisions = ds::CollisionRule::kPixel;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.rows, rings.size());
+  EXPECT_EQ(r.projection.cols, kColumns);
+  EXPECT_EQ(r.total.total(), s.points.size()) << "every input point is scored";
+  const auto group = [&](ds::ReturnGroup g) { return r.per_return[static_cast<std::size_t>(g)]; };
+  const ds::Confusion nearest = group(ds::ReturnGroup::kNearest);
+  const ds::Confusion farther = group(ds::ReturnGroup::kFarther);
+  EXPECT_EQ(nearest.total(), 60u);
+  EXPECT_EQ(farther.total(), 60u);
+  EXPECT_EQ(group(ds::ReturnGroup::kSingle).total(), s.points.size() - 120);
+  // DROR removes the isolated flakes. With the pixel rule a second return shares the decision
+  // of the nearest return of its pixel: the walls behind the flakes go with them, the second
+  // surfaces go where the ring-1 walls in front of them went.
+  EXPECT_EQ(nearest.tp, 40u);
+  EXPECT_EQ(nearest.fn, 0u);
+  EXPECT_EQ(farther.fp, 40u + nearest.fp);
+  EXPECT_EQ(farther.fp + farther.tn, 60u);
+  const auto& farther_classes = r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)];
+  ASSERT_NE(farther_classes.find(50), nullptr);
+  EXPECT_EQ(farther_classes.find(50)->removed, farther.fp);
+  const ds::Confusion single = group(ds::ReturnGroup::kSingle);
+  EXPECT_EQ(r.classes_decided.find(50)->removed, single.fp + nearest.fp);
+  EXPECT_EQ(r.classes_all.find(50)->removed, single.fp + nearest.fp + farther.fp);
+  const auto j = ds::to_json(r);
+  EXPECT_DOUBLE_EQ(j["per_return"]["farther"]["nonsnow_removed"].get<double>(),
+                   100.0 * static_cast<double>(farther.fp) / 60.0);
+  EXPECT_EQ(j["per_return"]["nearest"]["recall"].get<double>(), 1.0);
+  EXPECT_EQ(j["per_class"]["by_return"]["farther"][0]["removed"], farther.fp);
+}
+
+TEST(EvalRings, ColumnsComeFromEachScanNotFromTheFiringsOfSeveralRotationsInterleaved) {
+  TempDir tmp;
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(ldn::test::nonuniform_rings(), 1800);
+  const std::vector<std::uint32_t> labels(scan.size(), 40);
+  for (std::uint32_t f = 0; f < 4; ++f) {
+    // Each rotation starts at another azimuth phase, as a real sensor's do.
+    const float turn = 0.05f * static_cast<float>(f) * std::numbers::pi_v<float> / 180.0f;
+    std::vector<ds::Point> rotated;
+    for (const ds::Point& p : scan)
+      rotated.push_back({p.x * std::cos(turn) - p.y * std::sin(turn),
+                         p.x * std::sin(turn) + p.y * std::cos(turn), p.z, p.intensity});
+    ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, f, rotated, labels);
+  }
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.rows, 64u);
+  EXPECT_EQ(r.projection.cols, 1800u);
+}
+
+TEST(EvalPerClass, IsOffByDefaultForSnowyKittiAndNamesItsTwoClassesWhenAsked) {
+  TempDir tmp;
+  const Labelled s = wall_scan(0, 4);
+  ds::write_scan(tmp.path(), ds::Layout::kSnowyKitti, 0, s.points, s.labels);
+  ds::EvalOptions o = options_for(tmp.path(), "dror");
+  EXPECT_FALSE(ds::evaluate(o).per_class);
+  o.per_class = true;
+  const auto j = ds::to_json(ds::evaluate(o));
+  ASSERT_TRUE(j.contains("per_class"));
+  ASSERT_EQ(j["per_class"]["all"].size(), 2u);
+  EXPECT_EQ(j["per_class"]["all"][0]["name"], "non-snow");
+  EXPECT_EQ(j["per_class"]["all"][1]["name"], "snow");
+  EXPECT_EQ(j["per_class"]["all"][1]["removed"], 4);
+  EXPECT_STREQ(ds::semantic_class_name(81, ds::Layout::kSemanticKitti), "traffic-sign");
+  EXPECT_STREQ(ds::semantic_class_name(254, ds::Layout::kSemanticKitti), "moving-person");
+  EXPECT_STREQ(ds::semantic_class_name(111, ds::Layout::kSemanticKitti), "accumulated-snow");
+  EXPECT_EQ(ds::semantic_class_name(7, ds::Layout::kSemanticKitti), nullptr);
+}
+
 TEST(EvalJitter, ChangesRangeOnlyAlongTheRayWithinTheAmplitude) {
   std::vector<Point> points;
   for (int i = 0; i < 1000; ++i)
@@ -280,6 +427,28 @@ TEST(EvalNetwork, RandomWeightsRunAndEveryPointGetsAPrediction) {
   EXPECT_THROW((void)ds::evaluate(o), std::invalid_argument);
 }
 
+TEST(EvalNetwork, OddRingCountGetsAnEmptyRowBelowTheLastRing) {
+  const auto weights = ldn::test::source_file("tests/core/nn/golden/random_weights.safetensors");
+  ASSERT_TRUE(std::filesystem::exists(weights)) << weights;
+  TempDir tmp;
+  const std::vector<float> rings = {8.0f, 3.0f, 0.0f, -2.0f, -15.0f};
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(rings, 256);
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, scan,
+                 std::vector<std::uint32_t>(scan.size(), 40));
+  ds::EvalOptions o;
+  o.dataset = tmp.path();
+  o.filter = "4dn";
+  o.model = weights;
+  o.rings_from_data = true;
+  o.columns_from_data = true;
+  const ds::EvalResult r = ds::evaluate(o);
+  EXPECT_EQ(r.projection.ring_elevations_deg.size(), 5u);
+  EXPECT_EQ(r.projection.rows, 6u) << "the network needs an even number of rows";
+  EXPECT_EQ(r.projection.cols, 256u);
+  EXPECT_EQ(r.total.total(), scan.size());
+  EXPECT_EQ(r.scans.at(0).collisions, 0u);
+}
+
 TEST(EvalCli, JsonHasTheDocumentedKeys) {
   TempDir tmp;
   const Labelled s = wall_scan(30, 10);
@@ -299,6 +468,87 @@ TEST(EvalCli, JsonHasTheDocumentedKeys) {
   EXPECT_EQ(j["layout"], "snowykitti");
   EXPECT_EQ(j["snow_label"], 1);
   EXPECT_EQ(j["per_scan"][0]["frame"], 7);
+}
+
+TEST(EvalCli, PerClassTableInJsonAndTextSortedByRemovedPoints) {
+  TempDir tmp;
+  const Labelled s = street_scan();
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
+  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--height", "16",
+                                         "--fov-up", "2", "--fov-down", "-4.4"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = base;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  const auto j = nlohmann::json::parse(run_eval_command(with({"--json"})));
+  ASSERT_TRUE(j.contains("per_class"));
+  for (const char* view : {"decided", "all"}) {
+    const auto& list = j["per_class"][view];
+    ASSERT_EQ(list.size(), 3u) << view;
+    for (const auto& c : list)
+      for (const char* key : {"label", "name", "points", "removed", "removed_pct"})
+        EXPECT_TRUE(c.contains(key)) << view << " " << key;
+    EXPECT_EQ(list[1]["name"], "pole");
+    EXPECT_EQ(list[2]["name"], "falling-snow");
+    EXPECT_DOUBLE_EQ(list[2]["removed_pct"].get<double>(), 100.0);
+  }
+  for (const char* group : {"single", "nearest", "farther"})
+    EXPECT_TRUE(j["per_return"].contains(group)) << group;
+  EXPECT_EQ(j["per_return"]["farther"]["points"], 1);
+  EXPECT_FALSE(nlohmann::json::parse(run_eval_command(with({"--json", "--no-per-class"})))
+                   .contains("per_class"));
+  const std::string text = run_eval_command(base);
+  const auto snow = text.find("falling-snow"), pole = text.find("pole"),
+             building = text.find("building");
+  ASSERT_NE(text.find("per class"), std::string::npos) << text;
+  ASSERT_NE(building, std::string::npos) << text;
+  EXPECT_LT(snow, pole) << text;  // 10 removed before 1 removed before 0 removed
+  EXPECT_LT(pole, building) << text;
+}
+
+TEST(EvalCli, RingsAutoProjectsOneRingPerRowWithTheSensorsColumns) {
+  TempDir tmp;
+  const std::vector<ds::Point> scan = ldn::test::ring_scan(ldn::test::nonuniform_rings(), 1800);
+  const std::vector<std::uint32_t> labels(scan.size(), 40);
+  ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, scan, labels);
+  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--json"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = base;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  const auto uniform = nlohmann::json::parse(run_eval_command(base));
+  EXPECT_EQ(uniform["projection"]["rings"], "uniform");
+  EXPECT_GT(uniform["collisions"].get<int>(), 10000) << "64 uniform rows merge the dense rings";
+  const auto j = nlohmann::json::parse(run_eval_command(with({"--rings", "auto"})));
+  EXPECT_EQ(j["projection"]["rings"], "data");
+  EXPECT_EQ(j["projection"]["rows"], 64);
+  EXPECT_EQ(j["projection"]["cols"], 1800);
+  EXPECT_EQ(j["projection"]["columns"], "data");
+  EXPECT_EQ(j["projection"]["ring_elevations_deg"].size(), 64u);
+  EXPECT_EQ(j["collisions"], 0);
+  EXPECT_EQ(j["points"], scan.size());
+  const auto wide = nlohmann::json::parse(run_eval_command(with({"--rings", "auto", "--width", "2048"})));
+  EXPECT_EQ(wide["projection"]["cols"], 2048);
+  EXPECT_EQ(wide["projection"]["columns"], "given");
+  const auto vlp16 = nlohmann::json::parse(run_eval_command(with({"--rings", "VLP-16"})));
+  EXPECT_EQ(vlp16["projection"]["rings"], "table");
+  EXPECT_EQ(vlp16["projection"]["rows"], 16);
+  const auto calibration = ldn::test::shared_data("velodyne/calibration/ros-drivers-velodyne/32db.yaml");
+  if (std::filesystem::exists(calibration)) {
+    const auto hdl32 = nlohmann::json::parse(run_eval_command(with({"--rings", calibration.string()})));
+    EXPECT_EQ(hdl32["projection"]["rows"], 32);
+  }
+  try {
+    (void)run_eval_command(with({"--rings", "HDL-64E-S2"}));
+    ADD_FAILURE() << "a per-unit model has no default table";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("calibration file"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)run_eval_command(with({"--rings", "lidar"})), std::invalid_argument);
+  const std::string text = run_eval_command({"--dataset", tmp.path().string(), "--rings", "auto"});
+  EXPECT_NE(text.find("64 rings from the scans"), std::string::npos) << text;
 }
 
 TEST(EvalCli, TextOutputAndOptionErrors) {

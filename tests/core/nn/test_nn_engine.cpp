@@ -5,6 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
 
 #include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/isa.hpp"
@@ -174,6 +178,90 @@ TEST(NnEngine, OnednnUsesJitConvolutions) {
     if (!avx512 && residual_sum_layer) continue;
     EXPECT_EQ(impl.find("ref"), std::string::npos) << impl;
   }
+}
+
+TEST(NnProjection, RejectsFieldsOfViewThatAreNotFiniteInvertedOrBeyondTheVertical) {
+  const auto rejected = [](float up, float down, std::uint32_t rows, std::uint32_t cols) {
+    nn::ProjectionConfig pc;
+    pc.fov_up_deg = up;
+    pc.fov_down_deg = down;
+    pc.rows = rows;
+    pc.cols = cols;
+    try {
+      nn::SphericalProjector proj(pc, 4);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const float inf = std::numeric_limits<float>::infinity();
+  EXPECT_NE(rejected(inf, -inf, 64, 2048).find("fov_up_deg"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, NAN, 64, 2048).find("fov_down_deg"), std::string::npos);
+  EXPECT_NE(rejected(91.0f, -25.0f, 64, 2048).find("[-90, 90]"), std::string::npos);
+  EXPECT_NE(rejected(-25.0f, 3.0f, 64, 2048).find("must be above"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, 3.0f, 64, 2048).find("must be above"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 0, 2048).find("rows"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 64, 70000).find("cols"), std::string::npos);
+  EXPECT_NE(rejected(3.0f, -25.0f, 4096, 65536).find("pixels"), std::string::npos);
+  EXPECT_EQ(rejected(3.0f, -25.0f, 64, 2048), "");
+  EXPECT_EQ(rejected(90.0f, -90.0f, 1, 1), "");
+}
+
+TEST(NnProjection, FieldOfViewEntirelyBelowTheHorizonMapsItsEdgesToTheFirstAndLastRow) {
+  nn::ProjectionConfig pc;
+  pc.fov_up_deg = -2.0f;
+  pc.fov_down_deg = -10.0f;
+  pc.rows = 8;
+  pc.cols = 360;
+  nn::SphericalProjector proj(pc, 4);
+  RangeImage img({8, 360, 1});
+  const auto at_elevation = [](float deg) {
+    const float e = deg * std::numbers::pi_v<float> / 180.0f;
+    return nn::Point{10.0f * std::cos(e), 0.0f, 10.0f * std::sin(e), 1.0f};
+  };
+  const nn::Point pts[] = {at_elevation(-2.5f), at_elevation(-9.5f)};
+  ASSERT_TRUE(proj.project(pts, img));
+  EXPECT_GT(img.range_m[img.index(0, 0, 180)], 0.0f);
+  EXPECT_GT(img.range_m[img.index(0, 7, 180)], 0.0f);
+}
+
+TEST(NnProjection, RingTablePutsEachPointInTheRowOfItsNearestRing) {
+  nn::ProjectionConfig pc;
+  pc.ring_elevations_deg = {10.0f, 0.0f, -0.2f, -20.0f};
+  pc.ring_origin_height_m = 0.5f;
+  pc.rows = 4;
+  pc.cols = 360;
+  nn::SphericalProjector proj(pc, 8);
+  RangeImage img({4, 360, 1});
+  // Elevations seen from 0.5 m above the origin: 6 (ring 0 is nearest), 0.05, -0.15, -11.
+  const auto seen_from_apex = [](float deg, float horizontal) {
+    return nn::Point{horizontal, 0.0f,
+                     0.5f + horizontal * std::tan(deg * std::numbers::pi_v<float> / 180.0f), 1.0f};
+  };
+  const nn::Point pts[] = {seen_from_apex(6.0f, 20.0f), seen_from_apex(0.05f, 3.0f),
+                           seen_from_apex(-0.15f, 40.0f), seen_from_apex(-11.0f, 2.0f)};
+  std::vector<std::int32_t> pixel(4);
+  ASSERT_TRUE(proj.project(pts, img, pixel));
+  for (std::uint32_t i = 0; i < 4; ++i)
+    EXPECT_EQ(static_cast<std::uint32_t>(pixel[i]) / pc.cols, i) << "point " << i;
+}
+
+TEST(NnProjection, RingTablesOutOfOrderOrNotOnePerRowAreRejected) {
+  nn::ProjectionConfig pc;
+  pc.rows = 3;
+  pc.ring_elevations_deg = {1.0f, 2.0f, -3.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {1.0f, 1.0f, -3.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {3.0f, 2.0f, 1.0f, 0.0f};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument) << "more rings than rows";
+  pc.ring_elevations_deg = {2.0f, 1.0f, NAN};
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_elevations_deg = {2.0f, 1.0f, -3.0f};
+  pc.ring_origin_height_m = INFINITY;
+  EXPECT_THROW(nn::SphericalProjector(pc, 1), std::invalid_argument);
+  pc.ring_origin_height_m = 0.1f;
+  EXPECT_NO_THROW(nn::SphericalProjector(pc, 1));
 }
 
 TEST(NnProjection, NearestPointWinsAndAnglesMapToPixels) {

@@ -4,7 +4,8 @@
 /// labelled dataset: what `lidar-denoise eval` runs.
 ///
 /// Per scan: read (padding and invalid points removed, see kitti.hpp), optionally jitter the
-/// ranges, project with the paper's spherical projection, run the filter on the range image,
+/// ranges, project with the paper's spherical projection (or the sensor's ring table, given or
+/// derived from the scans, see rings.hpp), run the filter on the range image,
 /// and give every input point the prediction of the pixel it landed in. A point that lost its
 /// pixel to a nearer point (a collision) takes, by default, the prediction of the pixel in the
 /// 3 x 3 neighbourhood whose point is nearest to it in space (its own pixel included): a wall
@@ -18,6 +19,7 @@
 /// Offline tool code: allocates freely and throws std::runtime_error / std::invalid_argument
 /// with a clear message. Not thread-safe.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -56,6 +58,37 @@ struct Confusion {
   [[nodiscard]] std::optional<double> nonsnow_removed_percent() const noexcept;
 };
 
+/// Points of one semantic class and how many of them a filter removed.
+struct ClassRemoval {
+  std::uint16_t label = 0;
+  std::uint64_t points = 0;
+  std::uint64_t removed = 0;
+  /// 100 removed / points; nullopt without points.
+  [[nodiscard]] std::optional<double> removed_percent() const noexcept;
+};
+
+/// Per-class removal counts, summed over scans.
+class ClassTally {
+ public:
+  void add(std::uint32_t label, bool removed);
+  /// One entry per class seen, by ascending label.
+  [[nodiscard]] const std::vector<ClassRemoval>& classes() const noexcept { return classes_; }
+  /// The entry of `label`, or nullptr when no point of that class was seen.
+  [[nodiscard]] const ClassRemoval* find(std::uint16_t label) const noexcept;
+
+ private:
+  ClassRemoval& entry(std::uint16_t label);  ///< inserted, in label order, when new
+  std::vector<ClassRemoval> classes_;
+};
+
+/// Which return of its pixel a point is, once the scan is projected: the only point of its
+/// pixel, the nearest of a pixel that several points share (the one the filter sees), or a
+/// farther one (with dual return, mostly the second return behind a nearer echo).
+enum class ReturnGroup : std::uint8_t { kSingle = 0, kNearest = 1, kFarther = 2 };
+inline constexpr std::size_t kReturnGroups = 3;
+
+[[nodiscard]] const char* to_string(ReturnGroup group) noexcept;
+
 /// Uniform range noise in [-amplitude_m, +amplitude_m] along each point's ray (the direction is
 /// kept exactly; only the range changes), from a deterministic generator seeded by `seed`.
 /// A point whose range would drop to <= 0 keeps a tiny positive range. No allocation.
@@ -88,10 +121,21 @@ struct EvalOptions {
   /// The positive class; default_snow_label(layout) when not set. Only this class is snow: 111
   /// (accumulated snow) stays non-snow when 110 is the snow label.
   std::optional<std::uint16_t> snow_label;
+  /// Per-class removal counts; on by default for the SemanticKITTI layout, whose labels carry
+  /// the SemanticKITTI classes.
+  std::optional<bool> per_class;
   float jitter_m = 0.0f;            ///< 0 = off
   CollisionRule collisions = CollisionRule::kNearest;
   std::uint64_t jitter_seed = 1;
   nn::ProjectionConfig projection;  ///< defaults: HDL-64E / SnowyKITTI, 64 x 2048, +3 / -25 deg
+  /// Rows from the data: the ring table derive_ring_table() finds in up to 4 of the selected
+  /// scans (spread over the selection) replaces projection's rows and ring table. For 4dn, an
+  /// odd ring count (given or derived) gets one empty row below the last ring: the network
+  /// needs an even number of rows.
+  bool rings_from_data = false;
+  /// Columns from the data: the median of derive_columns() on each of those scans replaces
+  /// projection.cols.
+  bool columns_from_data = false;
   /// Inclusive frame-number range; every frame when not set.
   std::optional<std::pair<std::uint32_t, std::uint32_t>> frames;
   /// Upper edges of the range bins (metres, ascending); a last bin to infinity is added.
@@ -123,9 +167,21 @@ struct EvalResult {
   std::uint16_t snow_label = 0;
   float jitter_m = 0;
   CollisionRule collisions = CollisionRule::kNearest;
+  nn::ProjectionConfig projection;  ///< the projection used, derived rows and columns included
+  bool rings_from_data = false, columns_from_data = false;
   Confusion total;
   std::vector<ScanResult> scans;
   std::vector<RangeBin> range_bins;
+  /// Scores of each return group (see ReturnGroup), indexed by it. Together they hold every
+  /// projected point (the projector's dropped points are in none).
+  std::array<Confusion, kReturnGroups> per_return;
+  bool per_class = false;  ///< the per-class tallies below were kept
+  /// Only the points that won their pixel: the filter's own decisions.
+  ClassTally classes_decided;
+  /// Every point, with the collision rule.
+  ClassTally classes_all;
+  /// Every projected point, with the collision rule, by return group.
+  std::array<ClassTally, kReturnGroups> classes_by_return;
   std::optional<double> scan_iou_min, scan_iou_mean;  ///< over scans where IoU is defined
   double ms_per_scan = 0;
 };
@@ -139,8 +195,12 @@ using EvalProgress = std::function<void(std::size_t, std::size_t)>;
 [[nodiscard]] EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress = {});
 
 /// The result as JSON: snow_iou, precision, recall, nonsnow_removed (percent), scans,
-/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], per_scan[] and the
-/// settings; undefined ratios are null.
+/// ms_per_scan, points, tp/fp/fn/tn, scan_iou_min/mean, range_bins[], projection{rows, cols,
+/// rings ("uniform", "table" or "data"), fov_up_deg/fov_down_deg or ring_elevations_deg[] and
+/// ring_origin_height_m, columns ("given": the option or the sensor's metadata, or "data")}, per_return{single,
+/// nearest, farther}, per_scan[], the settings and, when kept, per_class {decided[], all[],
+/// by_return{single[], nearest[], farther[]}} with {label, name, points, removed, removed_pct}
+/// per class; undefined ratios are null.
 [[nodiscard]] nlohmann::json to_json(const EvalResult& result);
 
 }  // namespace ldn::core::dataset
