@@ -12,6 +12,7 @@
 #include "ldn/core/filters/classical.hpp"
 #include "ldn/core/filters/snow_filter.hpp"
 #include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/returns.hpp"
 #include "ldn/core/nn/weights.hpp"
 
 namespace ldn::core::dataset {
@@ -261,26 +262,8 @@ bool shows(const RangeImage& image, std::size_t pixel, const Point& p) noexcept 
 /// (same coordinates) keeps `px`.
 std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t px) {
   if (shows(image, static_cast<std::size_t>(px), p)) return px;
-  const int rows = static_cast<int>(image.rows()), cols = static_cast<int>(image.cols());
-  const int r0 = px / cols, c0 = px % cols;
-  std::int32_t best = px;
-  float best_d2 = std::numeric_limits<float>::infinity();
-  for (int dr = -1; dr <= 1; ++dr) {
-    const int r = r0 + dr;
-    if (r < 0 || r >= rows) continue;
-    for (int dc = -1; dc <= 1; ++dc) {
-      const int c = (c0 + dc + cols) % cols;
-      const std::size_t q = image.index(0, static_cast<std::uint32_t>(r), static_cast<std::uint32_t>(c));
-      if (!image.valid(q)) continue;
-      const float dx = image.x_m[q] - p.x, dy = image.y_m[q] - p.y, dz = image.z_m[q] - p.z;
-      const float d2 = dx * dx + dy * dy + dz * dz;
-      if (d2 < best_d2) {
-        best_d2 = d2;
-        best = static_cast<std::int32_t>(q);
-      }
-    }
-  }
-  return best;
+  // The product decides a pixel's other returns with the same rule (returns.hpp).
+  return static_cast<std::int32_t>(nn::nearest_neighbour_pixel(image, static_cast<std::size_t>(px), p.x, p.y, p.z));
 }
 
 /// For every pixel: the point it shows (the one whose coordinates the image holds; of exact
