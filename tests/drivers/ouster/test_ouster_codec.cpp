@@ -441,7 +441,7 @@ TEST_F(OusterFrames, BadPacketsAreRejectedAndCounted) {
 
 TEST_F(OusterFrames, ColumnTimestampsNoClockCanGiveRejectThePacket) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   const os::PacketFormat& f = enc_.format();
   // Beyond the signed 64-bit nanoseconds: differences to the other columns would overflow.
   auto beyond = a_[1];
@@ -468,7 +468,7 @@ TEST_F(OusterFrames, ColumnTimestampsNoClockCanGiveRejectThePacket) {
 
 TEST_F(OusterFrames, TruncatedPacketIsCountedRejectedNotAlsoLost) {
   auto dec = os::make_decoder(meta_);
-  CollectSink sink;
+  FrameCollector sink;
   for (std::size_t i = 0; i < a_.size(); ++i) {
     if (i == 5) continue;  // lost on the way
     const std::span<const std::uint8_t> bytes(a_[i]);

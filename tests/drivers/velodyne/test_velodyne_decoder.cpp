@@ -130,7 +130,7 @@ TEST(VelodyneDecoderInput, BadPacketsAreRejectedAndCounted) {
 TEST(VelodyneDecoderInput, TruncatedPacketIsCountedRejectedNotAlsoLost) {
   const auto packets = vlp16_stream();
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   for (std::size_t i = 0; i < 40; ++i) {
     if (i == 20) continue;  // lost on the way
     const std::span<const std::uint8_t> bytes(packets[i].bytes);
@@ -143,7 +143,7 @@ TEST(VelodyneDecoderInput, TruncatedPacketIsCountedRejectedNotAlsoLost) {
 TEST(VelodyneDecoderInput, CorruptedTimestampCostsAtMostOneRotationOfLoss) {
   auto packets = vlp16_stream();
   vd::VelodyneDecoder d(grid_config(), Model::kVlp16, ReturnMode::kStrongest, 600.0);
-  CollectingSink sink;
+  drivers::FrameCollector sink;
   // 20 minutes ahead: 900,000 packet intervals, though one packet came.
   std::uint8_t* stamp_bytes = packets[30].bytes.data() + vd::kTimestampOffset;
   const std::uint32_t stamp = vd::detail::load_u32(stamp_bytes) + 1'200'000'000u;
