@@ -108,8 +108,10 @@ TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
                                   " --calibration " + quoted(scans) + "@0-1 --out " + quoted(out) +
                                   " --width 65536 --height 4096");
   EXPECT_NE(quantize.exit_code, 0) << quantize.out;
-  EXPECT_NE(quantize.out.find("inference arena for this input size needs"), std::string::npos)
-      << quantize.out;
+  // The projection refuses the image size before any arena is planned; either way the
+  // message names the size, never an allocator failure.
+  EXPECT_NE(quantize.out.find("4096 x 65536 pixels is more than"), std::string::npos) << quantize.out;
+  EXPECT_EQ(quantize.out.find("bad_alloc"), std::string::npos) << quantize.out;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 

@@ -109,6 +109,10 @@ void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
   EXPECT_GT(snow, 1000u);  // 2 mm/h: a few percent of the points are snow
 }
 
+// Byte for byte: the default build compiles for the baseline ISA on every x86-64 CPU (no FMA
+// contraction, no per-machine vector code outside the network's kernels), so the simulation's
+// floating point is the same wherever the test runs. The bundled captures were written by such
+// a build; a -march=native build may round a few coordinates differently.
 void expect_capture_reproducible(const BundledCapture& capture) {
   const auto dir = std::filesystem::temp_directory_path() / ("ldn_simulate_repro_" + capture.file);
   std::filesystem::remove_all(dir);

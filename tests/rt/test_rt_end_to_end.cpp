@@ -220,7 +220,7 @@ TEST(RtEndToEnd, EngineFilterReplayOverDdsArrivesIntact) {
     EndToEndResult result;
     replay_and_check("sensor: {model: VLP-32C, port: 2368}\n", pcap,
                      "{type: 4dn, model: " + weights.string() + ", backend: " + backend +
-                         ", threads: 1, threshold: 0.5}",
+                         ", threads: 2, threshold: 0.5}",
                      CloudLayout::kDense, 6, &result);
     EXPECT_EQ(result.snapshot.frames_filtered, result.snapshot.frames_published);
   }
