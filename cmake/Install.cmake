@@ -81,7 +81,10 @@ set(CPACK_PACKAGE_CONTACT "lidar-denoise maintainers <maintainers@lidar-denoise.
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "Real-time LiDAR snow filter (4DenoiseNet) publishing ROS 2 PointCloud2 over Cyclone DDS")
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
 set(CPACK_GENERATOR DEB)
-set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+# The package installs where the build was configured to (configure with
+# -DCMAKE_INSTALL_PREFIX=/usr for a distribution package: configurations then go to /etc), so
+# the paths compiled into the service unit and the configurations hold in the package too.
+set(CPACK_PACKAGING_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
@@ -90,7 +93,7 @@ set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_CURRENT_BINARY_DIR}/conffiles)
 set(LDN_CONFFILES "")
 foreach(cfg IN LISTS LDN_SHIPPED_CONFIGS)
   get_filename_component(name ${cfg} NAME)
-  string(APPEND LDN_CONFFILES "/etc/lidar-denoise/${name}\n")
+  string(APPEND LDN_CONFFILES "${CMAKE_INSTALL_FULL_SYSCONFDIR}/lidar-denoise/${name}\n")
 endforeach()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/conffiles "${LDN_CONFFILES}")
 include(CPack)
