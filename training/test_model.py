@@ -391,5 +391,59 @@ class GoldenFilesAreCurrent(unittest.TestCase):
             self.assertEqual(int(meta["height"]), t["probabilities"].shape[1])
 
 
+class TrainerSources(unittest.TestCase):
+    """train.py: per-source projections and the thin-structure loss weight."""
+
+    def _write_sequence(self, root, frames=2):
+        seq = os.path.join(root, "sequences", "00")
+        os.makedirs(os.path.join(seq, "velodyne"))
+        os.makedirs(os.path.join(seq, "labels"))
+        rng = np.random.default_rng(0)
+        for f in range(frames):
+            pts = rng.uniform(-20, 20, size=(500, 4)).astype("<f4")
+            pts[:, 2] = rng.uniform(-2, 1, size=500)
+            labels = np.full(500, 40, dtype="<u4")      # road
+            labels[:50] = 110                           # falling snow
+            labels[50:80] = 80                          # pole
+            pts.tofile(os.path.join(seq, "velodyne", f"{f:06d}.bin"))
+            labels.tofile(os.path.join(seq, "labels", f"{f:06d}.label"))
+        return seq
+
+    def test_source_spec_sets_projection_share_and_thin_points(self):
+        import train
+        with tempfile.TemporaryDirectory() as d:
+            self._write_sequence(d)
+            src = train.parse_source(f"path={d},share=0.4,height=128,fov_up=15.5,fov_down=-25.5,name=real")
+            self.assertEqual(src.name, "real")
+            self.assertAlmostEqual(src.share, 0.4)
+            seq = src.sequences[0]
+            self.assertEqual((seq.projection.height, seq.projection.fov_up_deg), (128, 15.5))
+            self.assertEqual(int(seq.scans[0].snow.sum()), 50)
+            self.assertEqual(int(seq.scans[0].thin.sum()), 30)
+            x, y, thin = train.to_image(seq.scans[0].points, seq.scans[0].snow, seq.projection, seq.scans[0].thin)
+            self.assertEqual(tuple(x.shape), (4, 128, 2048))
+            self.assertTrue(bool(thin.any()))
+            self.assertFalse(bool((thin & (y == train.SNOW)).any()))  # a thin pixel is never snow
+            for bad in (f"path={d},height=127", f"path={d},fov_up=-30", f"path={d},colour=red", "share=1"):
+                with self.assertRaises(SystemExit, msg=bad):
+                    train.parse_source(bad)
+
+    def test_thin_weight_raises_the_loss_of_misclassified_thin_pixels(self):
+        import train
+        logits = torch.zeros(1, 3, 2, 2)
+        logits[0, train.SNOW] = 3.0  # everything called snow
+        target = torch.full((1, 2, 2), train.NON_SNOW, dtype=torch.long)
+        thin = torch.tensor([[[True, False], [False, False]]])
+        w = torch.ones(3)
+        plain = float(train.loss_fn(logits, target, w, thin, 1.0))
+        weighted = float(train.loss_fn(logits, target, w, thin, 4.0))
+        self.assertAlmostEqual(plain, float(train.loss_fn(logits, target, w)), places=6)
+        # All pixels are equally wrong: the weighted mean is unchanged, so make one pixel right.
+        logits[0, train.NON_SNOW, 1, 1] = 6.0
+        plain = float(train.loss_fn(logits, target, w, thin, 1.0))
+        weighted = float(train.loss_fn(logits, target, w, thin, 4.0))
+        self.assertGreater(weighted, plain)
+
+
 if __name__ == "__main__":
     unittest.main()
