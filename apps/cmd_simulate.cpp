@@ -1084,8 +1084,8 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--snow", args->snow,
                   "Snow model: physics (isolated flakes, SnowyKITTI-like; --snowfall-rate and "
                   "--terminal-velocity), clustered (the snow clouds a moving car sees: its own "
-                  "wake, wheel spray, passing vehicles, gusts; tuned to real snow, "
-                  "docs/snowfall-simulation.md section 6; capture scenes then write both layers "
+                  "wake, wheel spray, passing vehicles, gusts; tuned to the statistics of real "
+                  "labelled snow, see snow-stats; capture scenes then write both layers "
                   "of dual-return captures) or both (flakes, then clouds)")
       ->default_val("physics");
   cmd->add_option("--snowfall-rate", args->snowfall_rate, "Snowfall rate, mm/h (0.5 to 3.0)")

@@ -1,6 +1,6 @@
 // lidar-denoise snow-stats: what the snow of a labelled dataset looks like (how clustered, how
 // far, how high, in which elevation band, how bright), the same way for real and simulated
-// scans: the yardstick of docs/snowfall-simulation.md section 6.
+// scans: the yardstick a simulation is held to against real labelled snow (WADS).
 
 #include <cmath>
 #include <cstdio>
@@ -121,7 +121,7 @@ void add_snow_stats_command(CLI::App& app) {
       "Statistics of the snow of a labelled dataset (SemanticKITTI / SnowyKITTI layout): snow "
       "with another snow point within 0.5 / 0.2 m, 5 nearest mostly snow, isolated, range and "
       "height percentiles, snow share per elevation band, intensity; compare a simulation with "
-      "real snow (docs/snowfall-simulation.md section 6)");
+      "real labelled snow");
   auto args = std::make_shared<SnowStatsArgs>();
   cmd->add_option("--dataset", args->dataset, "Dataset directory (a sequence or a root)")
       ->required();

@@ -1,6 +1,5 @@
 // Clustered snow (wake, spray, passing vehicles, gusts): the beam model, the scans, and the
-// statistics of the simulated snow against the measured real ones of
-// docs/snowfall-simulation.md section 6.
+// statistics of the simulated snow against those measured on real labelled snow (WADS).
 
 #include <gtest/gtest.h>
 
@@ -460,7 +459,7 @@ TEST(SnowStatisticsOnRealSnow, WadsTrainMatchesTheMeasuredTable) {
     statistics.add_scan(scan.points, scan.labels, core::dataset::kSemanticKittiFallingSnow);
   }
   const SnowStatistics s = statistics.result();
-  // The table of docs/snowfall-simulation.md section 6, "real, 20 scans", to its precision.
+  // The measured real-snow table (WADS wads-train, 20 scans), to its precision.
   EXPECT_EQ(s.scans, 20u);
   EXPECT_NEAR(s.snow_share(), 0.053, 0.0005);
   EXPECT_NEAR(s.snow_within_0_5m, 0.977, 0.0005);
