@@ -32,6 +32,8 @@ add_library(ldn_nn
   src/kernels/cpu_features.cpp
   src/kernels/ref/qconv_ref.cpp
   src/kernels/avx512/qconv_vnni.cpp
+  src/kernels/avx2/conv_avx2.cpp
+  src/kernels/avx2/qconv_avx2.cpp
   src/quantization.cpp
   src/returns.cpp
 )
@@ -51,3 +53,7 @@ set_source_files_properties(src/kernels/ref/conv_ref.cpp PROPERTIES COMPILE_OPTI
 # conversion and broadcast intrinsics of the convolution kernels.
 set_source_files_properties(src/kernels/avx512/knn_avx512.cpp src/kernels/avx512/qconv_vnni.cpp
   src/kernels/avx512/conv_avx512.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+# The int8 kernels must round exactly as the reference does: no multiply-add fused that the
+# reference computes apart (the target regions enable FMA).
+set_source_files_properties(src/kernels/ref/qconv_ref.cpp src/kernels/avx512/qconv_vnni.cpp src/kernels/avx2/qconv_avx2.cpp
+  PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-maybe-uninitialized")

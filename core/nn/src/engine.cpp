@@ -200,6 +200,8 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
     return detail::make_onednn_conv(spec, h, w, src.ld, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::avx512_available())
     return detail::make_avx512_conv(spec, h, w, *e.pool);
+  if (e.config.backend == Backend::kNative && detail::avx2_available())
+    return detail::make_avx2_conv(spec, h, w, *e.pool);
   return detail::make_ref_conv(spec, h, w, *e.pool);
 }
 
@@ -209,6 +211,8 @@ std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& 
     return detail::make_onednn_qconv(spec, h, w, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
     return detail::make_vnni_qconv(spec, h, w, *e.pool);
+  if (e.config.backend == Backend::kNative && detail::avx2_available() && spec.in_c % 4 == 0)
+    return detail::make_avx2_qconv(spec, h, w, *e.pool);
   return detail::make_ref_qconv(spec, h, w, *e.pool);
 }
 

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "int8_reference.hpp"
@@ -43,6 +45,15 @@ const QShape kQShapes[] = {
     {8, 25, 32, 32, 3, 2, 2, true, false, true, 64, 64, 128},
     {8, 25, 32, 32, 2, 2, 1, true, false, false, 64, 64, 128},
     {1, 3, 96, 32, 1, 1, 0, false, false, true, 0, 0, 128},
+};
+
+// Shapes the network does not have: output channels that fill no vector, widths that fill no
+// tile, input channels of one or three groups of four.
+const QShape kOddQShapes[] = {
+    {5, 7, 4, 3, 3, 1, 1, true, false, true, 0, 0, 0},
+    {3, 9, 12, 20, 3, 2, 2, false, true, true, 4, 1, 128},
+    {2, 5, 8, 40, 2, 2, 1, true, false, false, 0, 3, 128},
+    {4, 31, 36, 72, 1, 1, 0, true, true, true, 8, 8, 0},
 };
 
 struct QCase {
@@ -90,7 +101,8 @@ QCase make_case(const QShape& s) {
   return c;
 }
 
-void check_qconv(const QShape& s, nn::Backend backend, int threads) {
+// `native` picks which of the project's own kernels the native backend means.
+void check_qconv(const QShape& s, nn::Backend backend, int threads, nn::Isa native = nn::Isa::kAvx512Vnni) {
   QCase c = make_case(s);
   auto want = c.dst, got = c.dst;
   const int doff = s.dst_extra > 0 ? 1 : 0;
@@ -99,7 +111,8 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads) {
   const d::QTensorView got_v{got.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
   nn::ThreadPool pool(threads);
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_qconv(c.spec, s.h, s.w, pool)
-                                                  : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
+                 : native == nn::Isa::kAvx2        ? d::make_avx2_qconv(c.spec, s.h, s.w, pool)
+                                                   : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got_v, scratch.data());
   kernel->run();
@@ -113,14 +126,48 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads) {
 }  // namespace
 
 TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) {
-  for (const auto& s : kQShapes)
-    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
+  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+    for (const auto& s : shapes)
+      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
 }
 
 TEST(NnInt8Kernels, VnniMatchesNaiveBitForBit) {
   if (!d::vnni_available()) GTEST_SKIP() << "this CPU has no AVX-512 VNNI";
-  for (const auto& s : kQShapes)
-    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+    for (const auto& s : shapes)
+      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnInt8Kernels, Avx2MatchesNaiveBitForBit) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+    for (const auto& s : shapes)
+      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
+}
+
+TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {
+  // Every input byte 255 and every weight +127: each pair sum (64 770) overflows the int16 of
+  // AVX2's own byte dot product (vpmaddubsw saturates at 32 767, about half). The output scale
+  // keeps the exact result inside 0..255, so a saturating kernel would land far below it.
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  const QShape s{3, 11, 64, 24, 3, 1, 1, false, false, false, 0, 0, 0};
+  QCase c = make_case(s);
+  std::fill(c.spec.weight.begin(), c.spec.weight.end(), std::int8_t{127});
+  std::fill(c.src.begin(), c.src.end(), std::uint8_t{255});
+  const float most_products = 64.0f * 9 * 255 * 127;
+  float largest = 0;
+  for (int o = 0; o < s.out_c; ++o)
+    largest = std::max(largest, most_products * c.spec.weight_scale[o] + std::fabs(c.spec.bias[o]));
+  c.spec.output = {largest / 250.0f, 0};
+  auto want = c.dst, got = c.dst;
+  const d::QTensorView src{c.src.data(), s.h, s.w, s.in_c, c.src_ld};
+  nn::ThreadPool pool(1);
+  auto kernel = d::make_avx2_qconv(c.spec, s.h, s.w, pool);
+  kernel->bind(src, {got.data(), s.h, s.w, s.out_c, c.dst_ld}, nullptr);
+  kernel->run();
+  ldn::test::naive_qconv(c.spec, src, {want.data(), s.h, s.w, s.out_c, c.dst_ld});
+  EXPECT_EQ(got, want);
+  EXPECT_GT(*std::max_element(want.begin(), want.begin() + s.h * s.w * c.dst_ld), 200);  // all 9 taps
 }
 
 TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
@@ -311,6 +358,7 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   std::vector<std::unique_ptr<d::QConvKernel>> kernels;
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
   if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
+  if (d::avx2_available()) kernels.push_back(d::make_avx2_qconv(c.spec, s.h, s.w, pool));
   // oneDNN without VNNI saturates its AVX2 pair sums (see test_nn_int8_onednn.cpp).
   if (nn::cpu_isa() == nn::Isa::kAvx512Vnni) kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
   for (auto& kernel : kernels) {
@@ -322,7 +370,8 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
     for (std::size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::abs(got[i] - want[i]));
     // oneDNN rounds its epilogue differently: within one step; ours are bit-exact.
     EXPECT_LE(worst, std::string(kernel->implementation()).rfind("ref", 0) == 0 ||
-                             std::string(kernel->implementation()).rfind("avx512", 0) == 0
+                             std::string(kernel->implementation()).rfind("avx512", 0) == 0 ||
+                             std::string(kernel->implementation()).rfind("avx2", 0) == 0
                          ? 0
                          : 1)
         << kernel->implementation();

@@ -90,11 +90,23 @@ TEST_F(NnIsa, EngineReportsTheKernelsTheCpuAndLimitAllow) {
   auto engine = nn::Engine::create(nn::Weights::random(2), c);
   // fp32 has no VNNI kernel: the highest it can run is AVX-512.
   const nn::Isa expected = nn::cpu_isa() == nn::Isa::kAvx512Vnni ? nn::Isa::kAvx512 : nn::cpu_isa();
-  if (expected == nn::Isa::kAvx2) {
-    // No AVX2 kernels yet: an AVX2 CPU runs the portable ones.
-    EXPECT_EQ(engine->kernel_isa(), nn::Isa::kPortable);
-  } else {
-    EXPECT_EQ(engine->kernel_isa(), expected);
+  EXPECT_EQ(engine->kernel_isa(), expected);
+}
+
+TEST_F(NnIsa, AnAvx2LimitRunsTheAvx2KernelsInBothPrecisions) {
+  if (!below_or_equal(nn::Isa::kAvx2, nn::cpu_isa())) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  nn::set_isa_limit(nn::Isa::kAvx2);
+  nn::EngineConfig c;
+  c.geometry = {16, 64, 1};
+  for (const nn::Precision precision : {nn::Precision::kFp32, nn::Precision::kInt8}) {
+    c.precision = precision;
+    const auto weights = precision == nn::Precision::kInt8
+                             ? nn::calibrate_on_synthetic_scans(nn::Weights::random(2), c.geometry)
+                             : nn::Weights::random(2);
+    auto engine = nn::Engine::create(weights, c);
+    EXPECT_EQ(engine->kernel_isa(), nn::Isa::kAvx2) << nn::to_string(precision);
+    for (const auto& impl : engine->conv_implementations())
+      EXPECT_NE(impl.find("avx2:"), std::string::npos) << impl;
   }
 }
 

@@ -56,7 +56,8 @@ void naive_conv(const Shape& s, const std::vector<float>& w, const std::vector<f
       }
 }
 
-void check_conv(const Shape& s, nn::Backend backend, int threads) {
+// `native` picks which of the project's own kernels the native backend means.
+void check_conv(const Shape& s, nn::Backend backend, int threads, nn::Isa native = nn::Isa::kAvx512) {
   std::mt19937 rng(static_cast<unsigned>(s.h * 131 + s.w * 7 + s.k));
   const auto weight = random_vec(static_cast<std::size_t>(s.out_c) * s.in_c * s.k * s.k, rng);
   const auto bias = random_vec(s.out_c, rng);
@@ -87,7 +88,9 @@ void check_conv(const Shape& s, nn::Backend backend, int threads) {
   spec.accumulate = s.accumulate;
   nn::ThreadPool pool(threads);
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_conv(spec, s.h, s.w, pool)
-                 : backend == nn::Backend::kNative ? d::make_avx512_conv(spec, s.h, s.w, pool)
+                 : backend == nn::Backend::kNative
+                     ? (native == nn::Isa::kAvx2 ? d::make_avx2_conv(spec, s.h, s.w, pool)
+                                                 : d::make_avx512_conv(spec, s.h, s.w, pool))
                                                    : d::make_onednn_conv(spec, s.h, s.w, src_ld, dst_ld, threads);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got, scratch.data());
@@ -107,6 +110,19 @@ const Shape kShapes[] = {
     {7, 5, 9, 3, 1, 1, 0, true, true, true, 3, 1},
     {2, 260, 16, 32, 3, 1, 1, true, false, true, 0, 64},
     {1, 3, 2, 3, 3, 2, 2, false, false, false, 0, 0},
+};
+
+// Every layer shape of the network (out_c 3, 32, 64, 128; in_c up to 384; the 2x2 dilated
+// convolution with padding 1), one tile short of a multiple of every tile width.
+const Shape kNetworkLayers[] = {
+    {3, 83, 32, 64, 3, 1, 1, true, true, false, 0, 0},
+    {3, 83, 64, 64, 3, 2, 2, true, true, false, 0, 0},
+    {3, 83, 64, 64, 2, 2, 1, true, true, false, 0, 0},
+    {2, 83, 192, 64, 1, 1, 0, true, true, true, 0, 0},
+    {2, 41, 384, 128, 1, 1, 0, true, true, false, 0, 0},
+    {3, 41, 64, 128, 3, 1, 1, true, true, false, 0, 0},
+    {3, 83, 96, 32, 3, 1, 1, true, true, false, 0, 0},
+    {2, 83, 32, 3, 1, 1, 0, false, false, false, 0, 0},
 };
 
 }  // namespace
@@ -131,18 +147,20 @@ TEST(NnKernels, Avx512ConvMatchesNaiveOnOddShapes) {
 // convolution with padding 1), one tile short of a multiple of every tile width.
 TEST(NnKernels, Avx512ConvMatchesNaiveOnTheNetworksLayers) {
   if (!d::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
-  const Shape layers[] = {
-      {3, 83, 32, 64, 3, 1, 1, true, true, false, 0, 0},
-      {3, 83, 64, 64, 3, 2, 2, true, true, false, 0, 0},
-      {3, 83, 64, 64, 2, 2, 1, true, true, false, 0, 0},
-      {2, 83, 192, 64, 1, 1, 0, true, true, true, 0, 0},
-      {2, 41, 384, 128, 1, 1, 0, true, true, false, 0, 0},
-      {3, 41, 64, 128, 3, 1, 1, true, true, false, 0, 0},
-      {3, 83, 96, 32, 3, 1, 1, true, true, false, 0, 0},
-      {2, 83, 32, 3, 1, 1, 0, false, false, false, 0, 0},
-  };
-  for (const auto& s : layers)
+  for (const auto& s : kNetworkLayers)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnKernels, Avx2ConvMatchesNaiveOnOddShapes) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  for (const auto& s : kShapes)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
+}
+
+TEST(NnKernels, Avx2ConvMatchesNaiveOnTheNetworksLayers) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  for (const auto& s : kNetworkLayers)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
 }
 
 TEST(NnKernels, AvgPoolDividesByNineWithZeroPadding) {

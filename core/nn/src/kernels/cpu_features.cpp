@@ -95,6 +95,10 @@ std::optional<std::string> isa_environment_error() {
 
 namespace detail {
 
+bool avx2_available() noexcept {
+  return static_cast<std::uint8_t>(selected_isa()) >= static_cast<std::uint8_t>(Isa::kAvx2);
+}
+
 bool avx512_available() noexcept {
   return static_cast<std::uint8_t>(selected_isa()) >= static_cast<std::uint8_t>(Isa::kAvx512);
 }

@@ -70,9 +70,14 @@ std::unique_ptr<ConvKernel> make_ref_conv(const ConvSpec& spec, int h, int w, Th
 /// `pool`; call only when avx512_available(). No scratch, no allocation in run().
 std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 
+/// AVX2 + FMA direct convolution, the same kernel on 8-lane vectors; call only when
+/// avx2_available().
+std::unique_ptr<ConvKernel> make_avx2_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
+
 /// Whether the per-ISA kernels may run: the CPU has their instructions (checked once) and the
 /// ISA limit (isa.hpp) allows them; cpu_features.cpp, thread-safe. In a build without a
 /// kernel its make_* function returns the portable one instead.
+[[nodiscard]] bool avx2_available() noexcept;    ///< AVX2 + FMA (float and int8 kernels)
 [[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
 [[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
 /// oneDNN implementation: primitive created here, user-managed scratchpad, fused post-ops.
@@ -149,6 +154,9 @@ std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w,
 /// AVX-512 VNNI direct convolution; call only when vnni_available(). Same integers as the
 /// reference, same float epilogue: bit-exact.
 std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// AVX2 int8 direct convolution (exact int16 pair products, not the saturating vpmaddubsw);
+/// call only when avx2_available(). Bit-exact with the reference, like the VNNI kernel.
+std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
 /// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
 void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN

@@ -1,0 +1,64 @@
+#pragma once
+// AVX2 + FMA vectors for the generic kernels (direct_conv.hpp, direct_qconv.hpp): 8 float or
+// int32 lanes. Include it inside an AVX2 target region, after <immintrin.h>.
+
+#include "ldn/core/nn/isa.hpp"
+
+namespace ldn::core::nn::detail {
+namespace {
+
+struct Avx2Vectors {
+  static constexpr int kLanes = 8;
+  static constexpr Isa kIsa = Isa::kAvx2;
+  static constexpr const char* kConvName = "avx2:direct";
+  using F = __m256;
+  using I = __m256i;
+
+  static F zero() noexcept { return _mm256_setzero_ps(); }
+  static F load(const float* p) noexcept { return _mm256_loadu_ps(p); }
+  static F broadcast(float v) noexcept { return _mm256_set1_ps(v); }
+  static F fmadd(F a, F b, F c) noexcept { return _mm256_fmadd_ps(a, b, c); }
+  static F add(F a, F b) noexcept { return _mm256_add_ps(a, b); }
+  static F sub(F a, F b) noexcept { return _mm256_sub_ps(a, b); }
+  static F mul(F a, F b) noexcept { return _mm256_mul_ps(a, b); }
+  static F max(F a, F b) noexcept { return _mm256_max_ps(a, b); }
+  static F min(F a, F b) noexcept { return _mm256_min_ps(a, b); }
+  /// Lanes below `live` all ones: the mask of vmaskmov, which leaves the others' memory alone.
+  static I first_lanes(int live) noexcept {
+    return _mm256_cmpgt_epi32(_mm256_set1_epi32(live), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+  }
+  static F load_first(const float* p, int live) noexcept {
+    return live == kLanes ? _mm256_loadu_ps(p) : _mm256_maskload_ps(p, first_lanes(live));
+  }
+  static void store_first(float* p, F v, int live) noexcept {
+    if (live == kLanes) _mm256_storeu_ps(p, v);
+    else _mm256_maskstore_ps(p, first_lanes(live), v);
+  }
+
+  static I zero_i() noexcept { return _mm256_setzero_si256(); }
+  static I load_i(const std::int32_t* p) noexcept {
+    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+  }
+  static I broadcast_i(std::int32_t v) noexcept { return _mm256_set1_epi32(v); }
+  static I sub_i(I a, I b) noexcept { return _mm256_sub_epi32(a, b); }
+  static F to_float(I v) noexcept { return _mm256_cvtepi32_ps(v); }
+  /// Exact for the integral floats of 0..255 it is given.
+  static I to_int(F v) noexcept { return _mm256_cvtps_epi32(v); }
+  /// `live` bytes at p, zero-extended to int32 lanes.
+  static I load_first_u8(const std::uint8_t* p, int live) noexcept {
+    std::uint64_t bytes = 0;
+    if (live == kLanes) std::memcpy(&bytes, p, sizeof bytes);
+    else std::memcpy(&bytes, p, static_cast<std::size_t>(live));
+    return _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(static_cast<long long>(bytes)));
+  }
+  /// The low byte of lanes < live, each lane in 0..255.
+  static void store_first_u8(std::uint8_t* p, I v, int live) noexcept {
+    const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+    const std::uint64_t bytes = static_cast<std::uint64_t>(_mm_cvtsi128_si64(_mm_packus_epi16(words, words)));
+    if (live == kLanes) std::memcpy(p, &bytes, sizeof bytes);
+    else std::memcpy(p, &bytes, static_cast<std::size_t>(live));
+  }
+};
+
+}  // namespace
+}  // namespace ldn::core::nn::detail
