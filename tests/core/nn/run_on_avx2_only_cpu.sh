@@ -20,19 +20,20 @@ python3 - "$report" <<'PY'
 import json, sys
 r = json.loads(sys.argv[1])
 assert r["cpu_isa"] == "avx2", f"the emulated Haswell should be detected as avx2, got {r['cpu_isa']}"
-assert r["isa"] in ("portable", "avx2"), f"kernels of an ISA the CPU lacks were chosen: {r['isa']}"
+assert r["isa"] == "avx2", f"the AVX2 kernels should run on an AVX2 CPU, got {r['isa']}"
 PY
-# int8 too: the VNNI kernel must not be chosen.
+# int8 too: the AVX2 kernel, not the VNNI one.
 report=$("${emulate[@]}" "$cli" bench --random-weights --precision int8 --size 16x64 --runs 1 --warmup 0 --json)
 echo "int8 bench under qemu -cpu Haswell: $report"
 python3 - "$report" <<'PY'
 import json, sys
 r = json.loads(sys.argv[1])
-assert r["isa"] in ("portable", "avx2"), f"kernels of an ISA the CPU lacks were chosen: {r['isa']}"
+assert r["isa"] == "avx2", f"the AVX2 int8 kernel should run on an AVX2 CPU, got {r['isa']}"
 PY
 # One small-grid golden parity case, the native backend (the 64 x 256 grid and the other
-# backends take minutes under emulation; the native one is what the CPU check protects).
-parity=$("${emulate[@]}" "$test_nn" --gtest_filter='*NnParity.*/golden_16x64_native_t1' 2>/dev/null)
+# backends take minutes under emulation; the native one is what the CPU check protects), and
+# the AVX2 int8 kernel's bit-exactness, with the dispatch the emulated CPU gives.
+parity=$("${emulate[@]}" "$test_nn" --gtest_filter='*NnParity.*/golden_16x64_native_t1:NnInt8Kernels.Avx2*' 2>/dev/null)
 echo "$parity" | tail -3
-# A filter that matched nothing would pass silently: the one case must have run and passed.
-grep -q '^\[  PASSED  \] 1 test' <<< "$parity"
+# A filter that matched nothing would pass silently: the three cases must have run and passed.
+grep -q '^\[  PASSED  \] 3 tests' <<< "$parity"
