@@ -34,6 +34,7 @@ add_library(ldn_nn
   src/kernels/avx512/qconv_vnni.cpp
   src/kernels/avx2/conv_avx2.cpp
   src/kernels/avx2/qconv_avx2.cpp
+  src/kernels/avx2/knn_avx2.cpp
   src/quantization.cpp
   src/returns.cpp
 )

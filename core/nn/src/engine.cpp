@@ -1033,8 +1033,10 @@ std::vector<std::string> Engine::conv_implementations() const {
 }
 
 Isa Engine::kernel_isa() const noexcept {
-  // The kNN block runs the AVX-512 kernel whenever the selected ISA allows it.
-  Isa best = detail::avx512_available() ? Isa::kAvx512 : Isa::kPortable;
+  // The kNN block runs the highest of its kernels the selected ISA allows.
+  Isa best = detail::avx512_available() ? Isa::kAvx512
+             : detail::avx2_available() ? Isa::kAvx2
+                                        : Isa::kPortable;
   auto raise = [&best](Isa isa) {
     if (static_cast<std::uint8_t>(isa) > static_cast<std::uint8_t>(best)) best = isa;
   };

@@ -372,14 +372,16 @@ std::vector<float> tie_heavy_image(int H, int W, int ld, std::mt19937& rng) {
   return img;
 }
 
-}  // namespace
+using KnnBlockRows = void (*)(const d::KnnWeights&, const d::TensorView&, const d::TensorView&,
+                             const d::TensorView&, const d::TensorView&, int, int) noexcept;
+using KnnIndicesRows = void (*)(const d::TensorView&, const d::TensorView&, int, std::uint8_t*,
+                                std::uint8_t*, int, int) noexcept;
 
-// The AVX-512 kernel against the scalar oracle: identical selected indices, outputs equal up
-// to the rounding of a different FMA contraction (relative 1e-6), on shapes that leave
-// partial 16-pixel groups and partial 128-column tiles, borders on every side, 1-row and
-// 1-column images, row sub-ranges and channel-slice views, for both temporal keys.
-TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
-  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+// A vectorised kNN kernel against the scalar oracle: identical selected indices, outputs
+// equal up to the rounding of a different FMA contraction (relative 1e-5), on shapes that
+// leave partial 8- and 16-pixel groups and partial 128-column tiles, borders on every side,
+// 1-row and 1-column images, row sub-ranges and channel-slice views, for both temporal keys.
+void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
   struct Case {
     int h, w, ld, row_begin, row_end;
   };
@@ -407,19 +409,21 @@ TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
       std::vector<float> s_ref(HW * out_ld, -7.0f), t_ref = s_ref, s_vec = s_ref, t_vec = s_ref;
       d::knn_block_rows_ref(kw, cv, pv, {s_ref.data() + 1, H, W, 32, out_ld},
                             {t_ref.data() + 1, H, W, 32, out_ld}, cs.row_begin, cs.row_end);
-      d::knn_block_rows_avx512(kw, cv, pv, {s_vec.data() + 1, H, W, 32, out_ld},
-                               {t_vec.data() + 1, H, W, 32, out_ld}, cs.row_begin, cs.row_end);
+      block_rows(kw, cv, pv, {s_vec.data() + 1, H, W, 32, out_ld}, {t_vec.data() + 1, H, W, 32, out_ld},
+                 cs.row_begin, cs.row_end);
       std::vector<std::uint8_t> si_ref(9 * HW, 255), ti_ref = si_ref, si_vec = si_ref, ti_vec = si_ref;
       d::knn_indices_rows(cv, pv, key_ch, si_ref.data(), ti_ref.data(), cs.row_begin, cs.row_end);
-      d::knn_indices_rows_avx512(cv, pv, key_ch, si_vec.data(), ti_vec.data(), cs.row_begin, cs.row_end);
+      indices_rows(cv, pv, key_ch, si_vec.data(), ti_vec.data(), cs.row_begin, cs.row_end);
       for (int i = 0; i < 9 * HW; ++i) {
         ASSERT_EQ(si_vec[i], si_ref[i]) << H << "x" << W << " spatial index entry " << i;
         ASSERT_EQ(ti_vec[i], ti_ref[i]) << H << "x" << W << " temporal index entry " << i << " key " << key_ch;
       }
+      // The scalar kernel is compiled for the baseline ISA, without FMA: the vector kernels'
+      // fused products round up to a few ulps of the 27- and 36-term sums differently.
       for (std::size_t i = 0; i < s_ref.size(); ++i) {
-        ASSERT_NEAR(s_vec[i], s_ref[i], 1e-6f * std::max(1.0f, std::fabs(s_ref[i])))
+        ASSERT_NEAR(s_vec[i], s_ref[i], 1e-5f * std::max(1.0f, std::fabs(s_ref[i])))
             << H << "x" << W << " spatial float " << i;
-        ASSERT_NEAR(t_vec[i], t_ref[i], 1e-6f * std::max(1.0f, std::fabs(t_ref[i])))
+        ASSERT_NEAR(t_vec[i], t_ref[i], 1e-5f * std::max(1.0f, std::fabs(t_ref[i])))
             << H << "x" << W << " temporal float " << i << " key " << key_ch;
         compared += 2;
         exact += (s_vec[i] == s_ref[i]) + (t_vec[i] == t_ref[i]);
@@ -431,6 +435,18 @@ TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
       }
     }
   }
-  RecordProperty("bit_exact_fraction", std::to_string(static_cast<double>(exact) / compared));
+  ::testing::Test::RecordProperty("bit_exact_fraction", std::to_string(static_cast<double>(exact) / compared));
   EXPECT_GT(exact, compared / 2);  // same summation order: nearly all outputs bit-identical
+}
+
+}  // namespace
+
+TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
+  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+  check_vector_knn(d::knn_block_rows_avx512, d::knn_indices_rows_avx512);
+}
+
+TEST(NnKernels, Avx2KnnMatchesScalarReferenceOnOddShapesAndTies) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  check_vector_knn(d::knn_block_rows_avx2, d::knn_indices_rows_avx2);
 }

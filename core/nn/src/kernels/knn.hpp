@@ -104,7 +104,7 @@ void knn_indices_rows(const TensorView& cur, const TensorView& prev, int tempora
                       std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                       int row_end) noexcept;
 
-// knn_block_rows() (kernels.hpp) dispatches at run time to one of these two. Both take the
+// knn_block_rows() (kernels.hpp) dispatches at run time to one of these. Both take the
 // same arguments and may run concurrently on disjoint row ranges (they only read `cur`,
 // `prev` and the weights, and write the rows they are given); neither allocates.
 
@@ -119,6 +119,15 @@ void knn_block_rows_ref(const KnnWeights& w, const TensorView& cur, const Tensor
 /// AVX-512 support it forwards to the reference.
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
+                           int row_end) noexcept;
+
+/// AVX2 + FMA kernel, 8 pixels per register (avx2/knn_avx2.cpp), the AVX-512 kernel's
+/// algorithm; the same guarantees. Call only when avx2_available().
+void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
+                         const TensorView& spatial, const TensorView& temporal, int row_begin,
+                         int row_end) noexcept;
+void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
+                           std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept;
 
 /// Indices selected by the AVX-512 kernel, same layout as knn_indices_rows(); for tests.

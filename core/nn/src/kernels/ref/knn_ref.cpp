@@ -78,6 +78,8 @@ void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView
                     int row_end) noexcept {
   if (avx512_available())
     knn_block_rows_avx512(w, cur, prev, spatial, temporal, row_begin, row_end);
+  else if (avx2_available())
+    knn_block_rows_avx2(w, cur, prev, spatial, temporal, row_begin, row_end);
   else
     knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
