@@ -14,10 +14,15 @@ packages=(
   libssl-dev  # MD5 for the Ouster digest tests (ouster-sdk hashes decoded fields)
   python3 python3-numpy
   qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test)
+  clang-format  # scripts/check-format.sh (.clang-format)
 )
 # Training and golden-tensor regeneration only: LIDAR_DENOISE_WITH_TORCH=1 adds torch.
 if [[ "${LIDAR_DENOISE_WITH_TORCH:-0}" == "1" ]]; then
   packages+=(python3-torch)
+fi
+# scripts/lint.sh only: LIDAR_DENOISE_WITH_LINT=1 adds clang-tidy (and the clang tools it needs).
+if [[ "${LIDAR_DENOISE_WITH_LINT:-0}" == "1" ]]; then
+  packages+=(clang-tidy)
 fi
 
 missing=()
