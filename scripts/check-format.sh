@@ -56,4 +56,4 @@ if [[ ${#bad[@]} -gt 0 ]]; then
   echo "check-format: run scripts/check-format.sh --fix (or clang-format -i FILE) to format them" >&2
   exit 1
 fi
-echo "check-format: ${#files[@]} file(s) formatted"
+echo "check-format: all ${#files[@]} file(s) are formatted"
