@@ -6,9 +6,10 @@
 A function's length is counted as clang-tidy's readability-function-size counts it: the line
 of its closing brace minus the line of its opening brace. Functions are found by a brace scan
 over the source with comments, string literals and preprocessor lines blanked out: free and
-member functions, constructors, operators, lambdas (named after the function around them) and
-gtest TEST / TEST_F / TEST_P bodies. It is a quick survey for the whole tree; scripts/lint.sh
-(clang-tidy) is the reference.
+member functions, constructors, operators and lambdas (named after the function around them;
+listed with --lambdas). gtest TEST / TEST_F / TEST_P bodies are listed with --tests only:
+clang-tidy does not report them (their function is declared inside gtest's macro). It is a
+quick survey for the whole tree; scripts/lint.sh (clang-tidy) is the reference.
 """
 import argparse
 import os
@@ -208,7 +209,7 @@ def function_name(prefix):
         if last in TEST_MACROS:
             close = body.find(")", k)
             args = [a.strip() for a in body[k + 1:close].split(",")]
-            return ".".join(args), im.start()
+            return "TEST " + ".".join(args), im.start()
         return name, im.start()
     return None
 
@@ -310,6 +311,7 @@ def main():
     ap.add_argument("-n", type=int, default=10, help="how many to list (default 10)")
     ap.add_argument("--over", type=int, default=None, help="list every function longer than this instead")
     ap.add_argument("--lambdas", action="store_true", help="list lambdas too (counted in their function anyway)")
+    ap.add_argument("--tests", action="store_true", help="list gtest TEST bodies too")
     args = ap.parse_args()
     root = subprocess.run(["git", "rev-parse", "--show-toplevel"], check=True, capture_output=True,
                           text=True).stdout.strip()
@@ -321,6 +323,8 @@ def main():
             results += scan(f, fh.read())
     if not args.lambdas:
         results = [r for r in results if not r[3].startswith("lambda")]
+    if not args.tests:
+        results = [r for r in results if not r[3].startswith("TEST ")]
     results.sort(key=lambda r: (-r[0], r[1], r[2]))
     chosen = [r for r in results if r[0] > args.over] if args.over is not None else results[: args.n]
     print(f"{'lines':>5}  location  function")
