@@ -11,6 +11,8 @@
 #
 # clang-tidy parses each file fully (Eigen-heavy ones take a while): give it the cores you can
 # spare with -j (default: all of them), e.g. `nice -n 10 scripts/lint.sh -j 2`.
+# The AVX-512 kernels (core/nn/src/kernels/avx512/) are compiled by GCC only (`!__clang__`),
+# so clang-tidy sees little of them; scripts/function-lengths.py measures their functions too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -21,7 +23,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     -j) [[ $# -ge 2 ]] || { echo "lint: -j needs a number" >&2; exit 2; }; jobs=$2; shift 2 ;;
     -j*) jobs=${1#-j}; shift ;;
-    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --) shift; files+=("$@"); break ;;
     -*) echo "lint: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) files+=("$1"); shift ;;
