@@ -45,6 +45,10 @@ def main(argv=None) -> int:
                         "test sequences of 6 frames with seeds no other split uses, in OUT/test/LEVEL/NN")
     p.add_argument("--snowykitti", default=None, help="SnowyKITTI sequence dir: frames 0-29 used as clean geometry")
     p.add_argument("--snowykitti-variants", type=int, default=4, help="snowfall draws over frames 0-29")
+    p.add_argument("--snow", choices=("physics", "clustered", "both", "mixed"), default="physics",
+                   help="snow model of every sequence (simulate --snow), or mixed: the training "
+                        "sequences alternate physics, clustered and both, validation and test "
+                        "sequences use both")
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
 
@@ -78,6 +82,10 @@ def main(argv=None) -> int:
     manifest = []
     for n, (split, k, extra) in enumerate(jobs):
         out = os.path.join(args.out, split, f"{k:02d}")
+        snow = args.snow
+        if snow == "mixed":
+            snow = ("physics", "clustered", "both")[k % 3] if split == "train" else "both"
+        extra = [*extra, "--snow", snow]
         report = run(args.cli, ["--sensor", args.sensor, *extra, "--out", out])
         manifest.append({"split": split, "dir": out, "args": extra, "points": report["points"],
                          "snow_points": report["snow_points"]})
