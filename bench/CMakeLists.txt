@@ -1,7 +1,8 @@
 # Benchmarks: separate programs, never timed assertions in tests.
 add_executable(bench_decode bench_decode.cpp)
 target_link_libraries(bench_decode PRIVATE ldn_drivers benchmark::benchmark)
-target_compile_definitions(bench_decode PRIVATE LDN_SHARED_DATA_DIR="${LDN_SHARED_DATA_DIR}")
+target_compile_definitions(bench_decode PRIVATE LDN_SHARED_DATA_DIR="${LDN_SHARED_DATA_DIR}"
+  LDN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The oneDNN int8 convolution floor of the network (every convolution, nothing else).
 add_executable(bench_int8_conv_floor bench_int8_conv_floor.cpp)

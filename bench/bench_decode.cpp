@@ -1,8 +1,10 @@
-// Decode throughput: packets -> complete range images, per sensor model, on real captures.
+// Decode throughput: the bytes of real captures -> complete range images, for every Velodyne
+// model and every shared Ouster profile (legacy, RNG19, low bandwidth, dual).
 //
-// Reported per benchmark: time per rotation (the benchmark's own time unit is per rotation,
-// see "us_per_rotation") and decoded points per second. Captures come from ../shared/data;
-// a benchmark whose capture is absent is skipped with a message.
+// Reported per benchmark: microseconds per rotation ("us_per_rotation": the time of one pass
+// over the capture's packets divided by the rotations released) and decoded points per
+// second. Captures come from ../shared/data; a benchmark whose capture is absent is skipped
+// with a message.
 //
 //   build/bench/bench_decode --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
@@ -10,12 +12,12 @@
 
 #include <filesystem>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
-#include "ldn/drivers/ouster/encoder.hpp"
 #include "ldn/drivers/ouster/metadata.hpp"
 #include "ldn/drivers/velodyne/decoder.hpp"
 
@@ -77,6 +79,15 @@ void run_decode(benchmark::State& state, const std::vector<StoredPacket>& packet
       static_cast<double>(rotations) / static_cast<double>(state.iterations());
 }
 
+/// As the product's factory builds it: from the stream's first packets (rpm and, for VLS-128,
+/// the firing cycle measured over them).
+std::unique_ptr<velodyne::VelodyneDecoder> make_velodyne_decoder(const velodyne::DecoderConfig& config,
+                                                                 const std::vector<StoredPacket>& packets) {
+  std::vector<std::span<const std::uint8_t>> first;
+  for (std::size_t i = 0; i < packets.size() && i < 64; ++i) first.emplace_back(packets[i].bytes);
+  return velodyne::make_decoder(config, first);
+}
+
 void velodyne_capture(benchmark::State& state, const std::string& relative) {
   const auto path = kData / relative;
   if (!std::filesystem::exists(path)) {
@@ -84,12 +95,11 @@ void velodyne_capture(benchmark::State& state, const std::string& relative) {
     return;
   }
   const auto packets = load_packets(path, velodyne::kDataPacketSize);
-  run_decode(state, packets, [&] {
-    return velodyne::make_decoder(velodyne::DecoderConfig{}, packets.front().bytes);
-  });
+  run_decode(state, packets, [&] { return make_velodyne_decoder(velodyne::DecoderConfig{}, packets); });
 }
 
-/// Ouster captures hold one frame: decode it, then re-encode it as `frames` consecutive frames.
+/// Ouster: the capture's own packets, as recorded (most shared captures hold one frame, the
+/// low-bandwidth OS-1-128 three); each iteration decodes them all into a fresh decoder.
 void ouster_capture(benchmark::State& state, const std::string& pcap, const std::string& json) {
   const auto path = kData / pcap;
   const auto meta_path = kData / json;
@@ -98,41 +108,25 @@ void ouster_capture(benchmark::State& state, const std::string& pcap, const std:
     return;
   }
   const auto metadata = ouster::load_metadata(meta_path);
-  const auto real = load_packets(path, ouster::lidar_packet_size(metadata));
-  struct KeepFirst : ldn::drivers::FrameSink {
-    ldn::core::RangeImage frame;
-    bool have = false;
-    void on_frame(ldn::core::RangeImage& f) noexcept override {
-      if (!have) frame.swap(f);
-      have = true;
-    }
-  } first;
-  auto decoder = ouster::make_decoder(metadata, ouster::DecoderConfig{});
-  for (const auto& p : real) decoder->feed(p.bytes, p.time_ns, first);
-  decoder->flush(first);
-  if (!first.have) {
-    state.SkipWithError("no frame decoded");
-    return;
-  }
-  const ouster::Encoder encoder(metadata);
-  std::vector<StoredPacket> packets;
-  constexpr int kFrames = 10;
-  for (int f = 0; f < kFrames; ++f) {
-    auto header = encoder.default_header();
-    header.frame_id = static_cast<std::uint32_t>(f + 1);
-    std::vector<std::uint8_t> bytes;
-    encoder.encode(first.frame, header, bytes);
-    for (std::size_t off = 0; off < bytes.size(); off += encoder.packet_size()) {
-      packets.push_back({{bytes.begin() + static_cast<std::ptrdiff_t>(off),
-                          bytes.begin() + static_cast<std::ptrdiff_t>(off + encoder.packet_size())},
-                         static_cast<std::int64_t>(packets.size()) * 1000});
-    }
-  }
+  const auto packets = load_packets(path, ouster::lidar_packet_size(metadata));
   run_decode(state, packets,
              [&] { return ouster::make_decoder(metadata, ouster::DecoderConfig{}); });
 }
 
+/// The bundled HDL-64E capture (simulated packets: no real HDL-64E capture is shared) with the
+/// ideal calibration its simulation used.
+void hdl64e_capture(benchmark::State& state) {
+  const std::filesystem::path root = LDN_SOURCE_DIR;
+  const auto packets = load_packets(root / "pcaps/snowy_hdl64e.pcap", velodyne::kDataPacketSize);
+  velodyne::DecoderConfig config;
+  config.calibration = root / "config/calibration/hdl64e-ideal.yaml";
+  config.model = velodyne::Model::kHdl64eS3;
+  run_decode(state, packets, [&] { return make_velodyne_decoder(config, packets); });
+}
+
 BENCHMARK_CAPTURE(velodyne_capture, VLP16, "velodyne/veloview/vlp-16-test-90deg-1-50-frames.pcap")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(velodyne_capture, VLP16_dual, "velodyne/nebula/vlp16/1673400471837873222.pcap")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(velodyne_capture, HDL32E, "velodyne/veloview/monterey-first-100-packets.pcap")
     ->Unit(benchmark::kMillisecond);
@@ -140,11 +134,24 @@ BENCHMARK_CAPTURE(velodyne_capture, VLP32C, "velodyne/nebula/vlp32/1713492677464
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(velodyne_capture, VLS128, "velodyne/nebula/vls128/1614315746471294674.pcap")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(hdl64e_capture)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(ouster_capture, OS1_64_legacy, "ouster/pcaps/OS-1-64_1024x10_fw20.pcap",
                   "ouster/pcaps/OS-1-64_sensor_config_reduced.json")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(ouster_capture, OS1_32_legacy, "ouster/pcaps/OS-1-32-G_v2.1.1_1024x10.pcap",
+                  "ouster/pcaps/OS-1-32-G_v2.1.1_1024x10.json")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(ouster_capture, OS2_128_rng19, "ouster/pcaps/OS-2-128-U1_v2.3.0_1024x10.pcap",
                   "ouster/pcaps/OS-2-128-U1_v2.3.0_1024x10.json")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(ouster_capture, OS1_128_low_bandwidth, "ouster/pcaps/OS-1-128_v2.3.0_1024x10_lb_n3.pcap",
+                  "ouster/pcaps/OS-1-128_v2.3.0_1024x10.json")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(ouster_capture, OS0_128_low_bandwidth, "ouster/pcaps/OS-0-128-U1_v2.3.0_1024x10.pcap",
+                  "ouster/pcaps/OS-0-128-U1_v2.3.0_1024x10.json")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(ouster_capture, OS0_32_dual, "ouster/pcaps/OS-0-32-U1_v2.2.0_1024x10.pcap",
+                  "ouster/pcaps/OS-0-32-U1_v2.2.0_1024x10.json")
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace
