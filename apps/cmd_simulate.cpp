@@ -39,10 +39,12 @@
 #include "ldn/drivers/ouster/metadata.hpp"
 #include "ldn/drivers/velodyne/decoder.hpp"
 #include "ldn/drivers/velodyne/encoder.hpp"
+#include "ldn/sim/decoded_sensor.hpp"
 #include "ldn/sim/raycast.hpp"
 #include "ldn/sim/scene.hpp"
 #include "ldn/sim/sensor_model.hpp"
 #include "ldn/sim/snow_clouds.hpp"
+#include "ldn/sim/simulated_metadata.hpp"
 #include "ldn/sim/snowfall.hpp"
 #include "progress.hpp"
 
@@ -439,46 +441,11 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
   return report;
 }
 
-/// Metadata of a simulated Ouster unit: the sensor model's beams, lidar mode 1024x10, LEGACY
-/// packets. The beams are staggered like a gen-2 OS-1 (pixel shifts 12, 4, -4, -12 at 1024
-/// columns) with beam azimuths that match the shifts exactly, so every destaggered column has
-/// one azimuth for all rows, as the simulated grid has. No beam origin offset and no
-/// lidar-to-sensor translation: the simulated rays start at the sensor origin.
-ouster::SensorMetadata simulated_ouster_metadata(const sim::SensorModel& sensor,
-                                                 const std::string& prod_line) {
-  ouster::SensorMetadata m;
-  m.prod_line = prod_line;
-  m.firmware = "ldn-simulate";
-  m.lidar_mode = std::to_string(sensor.cols) + "x" + std::to_string(std::lround(sensor.rate_hz));
-  m.udp_port_lidar = 7502;
-  m.udp_port_imu = 7503;
-  m.fps = sensor.rate_hz;
-  m.columns_per_frame = sensor.cols;
-  m.pixels_per_column = sensor.rows();
-  m.columns_per_packet = 16;
-  m.column_window = {0, sensor.cols - 1};
-  m.udp_profile_lidar = ouster::Profile::kLegacy;
-  m.udp_profile_lidar_name = std::string(ouster::profile_name(m.udp_profile_lidar));
-  constexpr int kShiftAt1024[4] = {12, 4, -4, -12};
-  for (std::uint32_t b = 0; b < sensor.rows(); ++b) {
-    const int shift = kShiftAt1024[b % 4] * static_cast<int>(sensor.cols) / 1024;
-    m.pixel_shift_by_row.push_back(shift);
-    m.beam_altitude_angles.push_back(sensor.elevation_rad[b] * 180.0 / M_PI);
-    m.beam_azimuth_angles.push_back(360.0 * shift / sensor.cols);
-  }
-  m.lidar_origin_to_beam_origin_mm = 0.0;
-  m.beam_to_lidar_transform = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  m.lidar_to_sensor_transform = {-1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  m.imu_to_sensor_transform = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  m.extrinsic = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  return m;
-}
-
 /// A procedural street through an Ouster model's packets and the product's own decoder.
 nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind kind) {
   sim::SensorModel sensor = sim::make_sensor_model(kind);
   const std::string prod_line = kind == sim::SensorKind::kOs1_128 ? "OS-1-128" : "OS-1-64";
-  const ouster::SensorMetadata metadata = simulated_ouster_metadata(sensor, prod_line);
+  const ouster::SensorMetadata metadata = sim::simulated_ouster_metadata(sensor, prod_line);
   const ouster::Encoder encoder(metadata);
   auto decoder = ouster::make_decoder(metadata);
   const core::RangeImageGeometry geometry{metadata.pixels_per_column, metadata.columns_per_frame,
@@ -796,136 +763,6 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
           {"dataset", sequence.string()}};
 }
 
-/// Middle value of `values` (reordered); `values` must not be empty.
-float median(std::vector<float>& values) {
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
-}
-
-/// Angle wrapped into (-pi, pi].
-double wrapped_angle(double angle) {
-  angle = std::remainder(angle, 2.0 * M_PI);
-  return angle <= -M_PI ? angle + 2.0 * M_PI : angle;
-}
-
-/// Elevation of each row of a decoded frame: the median over the row's returns, so that the
-/// model has the unit's real beams whatever the drivers decode. A row without returns takes the
-/// decoder's table, and so does the whole frame when the measured rows are not strictly
-/// descending (the model's rows must stay the decoder's rows).
-std::vector<float> decoded_row_elevations_rad(const core::RangeImage& frame,
-                                              const std::vector<float>& decoder_table) {
-  std::vector<float> elevations(frame.rows());
-  std::vector<float> row_values;
-  for (std::uint32_t r = 0; r < frame.rows(); ++r) {
-    row_values.clear();
-    for (std::uint32_t c = 0; c < frame.cols(); ++c) {
-      const std::size_t p = frame.index(0, r, c);
-      if (!frame.valid(p)) continue;
-      row_values.push_back(std::atan2(frame.z_m[p], std::hypot(frame.x_m[p], frame.y_m[p])));
-    }
-    if (row_values.empty()) {
-      if (r >= decoder_table.size()) {
-        throw std::runtime_error("simulate: the decoder has no elevation for row " +
-                                 std::to_string(r) + ", which has no returns either");
-      }
-      elevations[r] = decoder_table[r];
-    } else {
-      elevations[r] = median(row_values);
-    }
-  }
-  const bool descending =
-      std::adjacent_find(elevations.begin(), elevations.end(), std::less_equal<>()) ==
-      elevations.end();
-  if (!descending && decoder_table.size() == elevations.size()) return decoder_table;
-  return elevations;
-}
-
-/// Azimuth where column 0 of a decoded frame starts, from the median azimuth of the first
-/// column with returns (relative to one of them, so that columns behind the sensor, where
-/// azimuths wrap at +-pi, give the right median): Snowfall's beams then point at the pixels.
-double decoded_first_column_azimuth_rad(const core::RangeImage& frame) {
-  std::vector<float> offsets;
-  for (std::uint32_t c = 0; c < frame.cols(); ++c) {
-    double reference = 0.0;
-    offsets.clear();
-    for (std::uint32_t r = 0; r < frame.rows(); ++r) {
-      const std::size_t p = frame.index(0, r, c);
-      if (!frame.valid(p)) continue;
-      const double azimuth = std::atan2(frame.y_m[p], frame.x_m[p]);
-      if (offsets.empty()) reference = azimuth;
-      offsets.push_back(static_cast<float>(wrapped_angle(azimuth - reference)));
-    }
-    if (offsets.empty()) continue;
-    // Column c is centred 2 pi (c + 1/2) / cols after the start of column 0.
-    return wrapped_angle(reference + median(offsets) + 2.0 * M_PI * (c + 0.5) / frame.cols());
-  }
-  throw std::runtime_error("simulate: the first frame of the capture has no returns");
-}
-
-/// The sim model whose range, intensity and beam characteristics stand for a decoded Velodyne
-/// unit. HDL-32E has no model of its own; the VLP-16's (2 mm range unit, 100 m) matches it.
-sim::SensorKind velodyne_characteristics(velodyne::Model model) {
-  switch (model) {
-    case velodyne::Model::kVlp16:
-    case velodyne::Model::kVlp16HiRes:
-    case velodyne::Model::kHdl32e: return sim::SensorKind::kVlp16;
-    case velodyne::Model::kVlp32c: return sim::SensorKind::kVlp32c;
-    case velodyne::Model::kHdl64eS2:
-    case velodyne::Model::kHdl64eS3: return sim::SensorKind::kHdl64e;
-    case velodyne::Model::kVls128: return sim::SensorKind::kVls128;
-  }
-  throw std::runtime_error("simulate: unknown Velodyne model");
-}
-
-/// Ouster optical family from the product line ("OS-1-128", "OS0-32", "OS-2-128-U1").
-sim::OusterFamily ouster_family(const std::string& prod_line) {
-  std::string_view rest(prod_line);
-  if (rest.starts_with("OS-")) {
-    rest.remove_prefix(3);
-  } else if (rest.starts_with("OS")) {
-    rest.remove_prefix(2);
-  }
-  if (!rest.empty() && rest.size() < prod_line.size()) {
-    if (rest[0] == '0') return sim::OusterFamily::kOs0;
-    if (rest[0] == '1') return sim::OusterFamily::kOs1;
-    if (rest[0] == '2') return sim::OusterFamily::kOs2;
-  }
-  throw std::runtime_error("simulate: Ouster product line '" + prod_line +
-                           "' is not an OS-0, OS-1 or OS-2");
-}
-
-/// The sensor model of a decoded sensor, on the decoder's grid: its kind's characteristics,
-/// the beams, first column and rate measured from the decoded frame and the decoder.
-sim::SensorModel decoded_sensor_model(const drivers::SensorInfo& info,
-                                      const core::RangeImage& first_frame) {
-  const std::vector<float> elevations =
-      decoded_row_elevations_rad(first_frame, info.row_elevation_rad);
-  sim::SensorModel sensor;
-  if (info.vendor == "velodyne") {
-    const auto model = velodyne::model_from_name(info.model);
-    if (!model) throw std::runtime_error("simulate: unknown Velodyne model '" + info.model + "'");
-    std::vector<double> elevations_deg;
-    for (const float e : elevations) elevations_deg.push_back(e * 180.0 / M_PI);
-    sensor = sim::make_velodyne_model(velodyne_characteristics(*model), elevations_deg);
-  } else if (info.vendor == "ouster") {
-    // The RNG15 profiles carry range in 8 mm units.
-    const bool low_bandwidth = info.profile.starts_with("RNG15");
-    sensor = sim::make_ouster_model(ouster_family(info.model), first_frame.rows(),
-                                    first_frame.cols(), static_cast<float>(info.frame_rate_hz),
-                                    low_bandwidth);
-    sensor.elevation_rad = elevations;  // the unit's own beams, not the family's uniform table
-  } else {
-    throw std::runtime_error("simulate: sensor vendor '" + info.vendor + "' is not supported");
-  }
-  sensor.name = info.model;
-  sensor.cols = first_frame.cols();
-  sensor.rate_hz = static_cast<float>(info.frame_rate_hz);
-  sensor.first_column_azimuth_rad = decoded_first_column_azimuth_rad(first_frame);
-  sensor.validate();
-  return sensor;
-}
-
 /// Clean geometry from a real capture, decoded by the product's drivers: the first sensor's
 /// complete frames, snowed on the decoded range image. The capture is assumed snow-free: its
 /// returns are labelled 0 (it has no semantic labels), the added snow 110. Output frames keep
@@ -962,7 +799,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
         std::to_string(std::uint64_t{args.start} + args.frames));
   }
 
-  const sim::SensorModel sensor = decoded_sensor_model(info, decoded.frames.front());
+  const sim::SensorModel sensor = sim::decoded_sensor_model(info, decoded.frames.front());
   // The capture's ego speed is not known: the clouds' default speed stands for it.
   sim::SnowCloudConfig cloud_config;
   if (info.vendor == "ouster") cloud_config.dual_naming = sim::DualReturnNaming::kFirstSecond;

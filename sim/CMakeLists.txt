@@ -1,13 +1,16 @@
-# sim: physics-based snowfall and procedural clean scenes (training data, CLI). Depends on core.
+# sim: physics-based snowfall and procedural clean scenes (training data, CLI), and the models
+# of real sensors measured from what the drivers decode. Depends on core and drivers.
 add_library(ldn_sim
   src/sensor_model.cpp
   src/snowfall.cpp
   src/scene.cpp
   src/raycast.cpp
   src/snow_clouds.cpp
+  src/decoded_sensor.cpp
+  src/simulated_metadata.cpp
 )
 target_include_directories(ldn_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ldn_sim PUBLIC ldn_core PRIVATE ldn_velodyne)
+target_link_libraries(ldn_sim PUBLIC ldn_core ldn_drivers_common ldn_velodyne ldn_ouster)
 
 if(LDN_BUILD_BENCH)
   # The top level looks for Google Benchmark only after the modules are added.
