@@ -102,11 +102,7 @@ OusterDecoder::OusterDecoder(const SensorMetadata& metadata, const DecoderConfig
   stagger_ts_.assign(width_, 0);
   packet_seen_.assign(packet_slots_, 0);
 
-  cache_bytes_.assign(static_cast<std::size_t>(config_.cache_size) * format_.packet_size, 0);
-  cache_frame_id_.assign(config_.cache_size, 0);
-  cache_order_.assign(config_.cache_size, 0);
-  cache_time_.assign(config_.cache_size, 0);
-  cache_full_.assign(config_.cache_size, 0);
+  cache_.configure(config_.cache_size, format_.packet_size);
 
   info_.vendor = "ouster";
   info_.model = metadata_.prod_line;
@@ -166,11 +162,7 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
   if (have_init_id_ && init != init_id_) {
     // Sensor reconfigured or restarted: its frame ids start over, so nothing queued still applies.
     release(sink);
-    for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-      if (cache_full_[s] != 0) ++stats_.packets_stale;
-      cache_full_[s] = 0;
-    }
-    cache_used_ = 0;
+    stats_.packets_stale += cache_.clear();
     have_last_released_ = false;
   }
   init_id_ = init;
@@ -181,8 +173,8 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     if (config_.cache_size == 0) {
       release(sink);
     } else {
-      cache_packet(packet, fid, t);
-      if (cache_used_ >= config_.cache_size) {
+      cache_.push(packet, fid, t);
+      if (cache_.full()) {
         // The vendor gives up on the current frame once the queue is full.
         release(sink);
         drain_cache(sink);
@@ -382,46 +374,24 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
   frame_packets_ = 0;
 }
 
-bool OusterDecoder::cache_packet(const std::uint8_t* packet, std::uint32_t fid,
-                                 std::int64_t t) noexcept {
-  for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-    if (cache_full_[s] != 0) continue;
-    std::memcpy(cache_bytes_.data() + static_cast<std::size_t>(s) * format_.packet_size, packet,
-                format_.packet_size);
-    cache_frame_id_[s] = fid;
-    cache_order_[s] = cache_seq_++;
-    cache_time_[s] = t;
-    cache_full_[s] = 1;
-    ++cache_used_;
-    return true;
-  }
-  return false;
-}
-
 void OusterDecoder::drain_cache(FrameSink& sink) noexcept {
-  while (cache_used_ > 0) {
+  const auto difference = [this](std::int64_t a, std::int64_t b) {
+    return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+  };
+  while (!cache_.empty()) {
     // Oldest frame first; within a frame, arrival order.
-    std::uint32_t best = config_.cache_size;
-    for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-      if (cache_full_[s] == 0) continue;
-      if (best == config_.cache_size) {
-        best = s;
-        continue;
-      }
-      const std::int64_t d = frame_id_difference(cache_frame_id_[s], cache_frame_id_[best]);
-      if (d < 0 || (d == 0 && cache_order_[s] < cache_order_[best])) best = s;
-    }
-    const std::uint32_t fid = cache_frame_id_[best];
+    const std::uint32_t best = cache_.oldest(difference);
+    const auto fid = static_cast<std::uint32_t>(cache_.key(best));
     if (open_ && fid != frame_id_) break;
-    cache_full_[best] = 0;
-    --cache_used_;
-    const std::uint8_t* packet = cache_bytes_.data() + static_cast<std::size_t>(best) * format_.packet_size;
+    const std::int64_t t = cache_.receive_ns(best);
+    const std::uint8_t* packet = cache_.bytes(best);
+    cache_.erase(best);  // the bytes stay valid until the next push, which decoding never does
     if (!open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0) {
       ++stats_.packets_stale;
       continue;
     }
     if (!open_) start_frame(fid, init_id_);
-    last_receive_ns_ = std::max(last_receive_ns_, cache_time_[best]);
+    last_receive_ns_ = std::max(last_receive_ns_, t);
     if (decode_into_frame(packet) == PacketStatus::kDuplicate) {
       ++stats_.packets_stale;
       continue;
@@ -443,7 +413,7 @@ void OusterDecoder::flush(FrameSink& sink) noexcept {
   // Bounded: every pass empties at least one cache slot.
   for (std::uint32_t pass = 0; pass <= config_.cache_size + 1; ++pass) {
     release(sink);
-    if (cache_used_ == 0) break;
+    if (cache_.empty()) break;
     drain_cache(sink);
   }
 }

@@ -12,6 +12,7 @@
 #include <tuple>
 #include <vector>
 
+#include "common/frame_compare.hpp"
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
@@ -79,19 +80,7 @@ std::vector<PacketStatus> feed_all(os::OusterDecoder& dec, const Packets& packet
   return st;
 }
 
-void expect_same_image(const RangeImage& a, const RangeImage& b) {
-  ASSERT_EQ(a.geometry(), b.geometry());
-  EXPECT_EQ(a.range_m, b.range_m);
-  EXPECT_EQ(a.x_m, b.x_m);
-  EXPECT_EQ(a.y_m, b.y_m);
-  EXPECT_EQ(a.z_m, b.z_m);
-  EXPECT_EQ(a.intensity, b.intensity);
-  EXPECT_EQ(a.return_type, b.return_type);
-  EXPECT_EQ(a.time_offset_ns, b.time_offset_ns);
-  EXPECT_EQ(a.column_time_ns, b.column_time_ns);
-  EXPECT_EQ(a.column_valid, b.column_valid);
-  EXPECT_EQ(a.info.start_time_ns, b.info.start_time_ns);
-}
+using ldn::test::expect_same_image;
 
 struct Case {
   os::Profile profile;

@@ -34,6 +34,7 @@
 #include "ldn/core/range_image.hpp"
 #include "ldn/drivers/decoder.hpp"
 #include "ldn/drivers/ouster/metadata.hpp"
+#include "ldn/drivers/packet_order.hpp"
 #include "ldn/drivers/ouster/packet_format.hpp"
 
 namespace ldn::drivers::ouster {
@@ -91,7 +92,7 @@ class OusterDecoder final : public Decoder {
   /// Range-image row of each beam (packet order).
   [[nodiscard]] const std::vector<std::uint32_t>& rows() const noexcept { return row_of_beam_; }
   /// Packets currently waiting in the future-frame cache.
-  [[nodiscard]] std::uint32_t cached_packets() const noexcept { return cache_used_; }
+  [[nodiscard]] std::uint32_t cached_packets() const noexcept { return cache_.size(); }
   /// Packets rejected because a column's measurement_id was >= columns_per_frame.
   [[nodiscard]] std::uint64_t bad_columns() const noexcept { return bad_columns_; }
 
@@ -106,7 +107,6 @@ class OusterDecoder final : public Decoder {
   void start_frame(std::uint32_t frame_id, std::uint32_t init_id) noexcept;
   void release(FrameSink& sink) noexcept;
   void drain_cache(FrameSink& sink) noexcept;
-  bool cache_packet(const std::uint8_t* packet, std::uint32_t frame_id, std::int64_t t) noexcept;
   [[nodiscard]] std::int64_t frame_id_difference(std::uint32_t a, std::uint32_t b) const noexcept;
 
   SensorMetadata metadata_;
@@ -142,14 +142,8 @@ class OusterDecoder final : public Decoder {
   std::uint32_t rejected_in_frame_ = 0;
   std::int64_t last_receive_ns_ = 0;
 
-  // Future-frame cache: fixed slots, each one packet.
-  std::vector<std::uint8_t> cache_bytes_;
-  std::vector<std::uint32_t> cache_frame_id_;
-  std::vector<std::uint64_t> cache_order_;
-  std::vector<std::int64_t> cache_time_;
-  std::vector<std::uint8_t> cache_full_;
-  std::uint32_t cache_used_ = 0;
-  std::uint64_t cache_seq_ = 0;
+  // Future-frame cache: packets of later frames, keyed by frame id.
+  HeldPackets cache_;
 
   DecoderStats stats_;
   std::uint64_t bad_columns_ = 0;
