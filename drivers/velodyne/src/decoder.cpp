@@ -11,6 +11,7 @@
 
 #include "laser_geometry.hpp"
 #include "layout.hpp"
+#include "ldn/drivers/packet_order.hpp"
 
 namespace ldn::drivers::velodyne {
 namespace {
@@ -85,8 +86,8 @@ struct VelodyneDecoder::Impl {
   std::int64_t prev_u0 = 0;
   std::int64_t hour_base_ns = 0;
   std::uint32_t last_ts_us = 0;
-  std::int64_t last_packet_ns = 0;
-  std::int64_t last_receive_ns = 0;
+  std::int64_t last_packet_ns = 0;   ///< sensor time of the last packet decoded
+  std::int64_t last_arrival_ns = 0;  ///< receive time of the last packet decoded or held
   std::uint64_t packet_seq = 0;
   double first_v_hi = 0.0;  ///< highest firing azimuth of the stream's first packet start
   std::int64_t rotation = 0;  ///< rotation index of frames[cur]
@@ -97,6 +98,26 @@ struct VelodyneDecoder::Impl {
   /// Data packets that arrived but were rejected (truncated, malformed) since the last one
   /// decoded: they fill part of the next time gap, and are counted rejected, not also lost.
   std::uint64_t rejected_since_decoded = 0;
+
+  // Reordering. Packets are decoded in sensor-time order: one that arrives with a gap in front
+  // of it waits in `early` (the reorder window) until the gap is filled by the packets it
+  // overtook, or until the window is full, when the gap is loss. Block azimuths advance with the
+  // time within a rotation, so this is also their order.
+  HeldPackets early;
+  std::int64_t successor_ns = 0;   ///< at most this after the last packet: no packet between
+  std::int64_t window_span_ns = 0;  ///< how far apart reordering within the window puts packets
+  /// Packets far behind the stream, held until kRestartPackets of them say it started over.
+  HeldPackets restart_candidates;
+  RestartDetector restart;
+  bool replaying_restart = false;
+  /// The latest gaps counted as loss: a packet of one that comes after all is late, not lost.
+  struct LossGap {
+    std::int64_t after_ns = 0;   ///< sensor time of the packet before the gap
+    std::int64_t before_ns = 0;  ///< sensor time of the packet after it
+    std::uint64_t counted = 0;   ///< packets of the gap still counted lost
+  };
+  std::array<LossGap, 4> recent_gaps{};
+  std::size_t next_gap = 0;  ///< decoding the candidates of a confirmed restart
 
   Frame& current() noexcept { return frames[static_cast<std::size_t>(cur)]; }
   Frame& next() noexcept { return frames[static_cast<std::size_t>(1 - cur)]; }
@@ -113,11 +134,31 @@ struct VelodyneDecoder::Impl {
   }
   void end_stream(FrameSink& sink) noexcept {
     if (!started) return;
+    drain_early(sink);
+    restart.reset();
+    recent_gaps.fill(LossGap{});
     release(current(), false, sink);
     release(next(), false, sink);
     started = false;
   }
-  PacketStatus decode(Packet p, std::int64_t receive_time_ns, FrameSink& sink) noexcept;
+  [[nodiscard]] PacketStatus validate(Packet p) const noexcept;
+  /// Absolute sensor time of a packet stamp: the hour from the receive time at the stream's
+  /// start, then following the rollover from the last decoded stamp.
+  [[nodiscard]] std::int64_t stream_time_ns(std::uint32_t ts_us,
+                                            std::int64_t receive_time_ns) const noexcept;
+  /// A valid data packet: decodes it now, holds it in the reorder window, or rejects it.
+  PacketStatus accept(Packet p, std::int64_t receive_time_ns, FrameSink& sink) noexcept;
+  /// A packet older than the last one decoded: late, or part of a restart.
+  PacketStatus behind(Packet p, std::int64_t packet_ns, std::int64_t receive_time_ns,
+                      FrameSink& sink) noexcept;
+  /// Decodes a packet that is later than every packet decoded so far.
+  void decode_at(Packet p, std::int64_t packet_ns, std::int64_t receive_time_ns,
+                 FrameSink& sink) noexcept;
+  void decode_held(std::uint32_t slot, FrameSink& sink) noexcept;
+  /// Decodes the held packets that now follow the last one without a gap.
+  void decode_successors(FrameSink& sink) noexcept;
+  /// Decodes every held packet, in order (end of stream, or a jump forward).
+  void drain_early(FrameSink& sink) noexcept;
 
   /// AzimuthRule::kNebulaReference: the advance (°) of channel `c` of block `b` over its block
   /// azimuth such that block azimuth + advance - rot_deg is nebula's azimuth: its base
@@ -210,9 +251,8 @@ void VelodyneDecoder::Impl::release(Frame& f, bool by_cut, FrameSink& sink) noex
   f.reset();
 }
 
-PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_ns,
-                                           FrameSink& sink) noexcept {
-  // --- Validation: layout, bytes 1204/1205, azimuth range.
+PacketStatus VelodyneDecoder::Impl::validate(Packet p) const noexcept {
+  // Layout, bytes 1204/1205, azimuth range, stamp range.
   bool flags_ok = true;
   bool flags_known = true;
   for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
@@ -241,33 +281,153 @@ PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_n
       }
     }
   }
-  const std::uint32_t ts_us = packet_timestamp_us(p);
-  if (ts_us >= kHourUs) return PacketStatus::kMalformed;
+  if (packet_timestamp_us(p) >= kHourUs) return PacketStatus::kMalformed;
+  return PacketStatus::kOk;
+}
 
-  // --- Time: resolve the hour once, then follow the rollover.
-  if (started && (receive_time_ns - last_receive_ns > kHalfHourNs ||
-                  last_receive_ns - receive_time_ns > kHalfHourNs)) {
+std::int64_t VelodyneDecoder::Impl::stream_time_ns(std::uint32_t ts_us,
+                                                   std::int64_t receive_time_ns) const noexcept {
+  const auto stamp_ns = static_cast<std::int64_t>(ts_us) * 1000;
+  if (!started) {
+    // The hour comes from the receive time: the nearer one.
+    std::int64_t hour_base = receive_time_ns - (receive_time_ns % kHourNs + kHourNs) % kHourNs;
+    const std::int64_t t = hour_base + stamp_ns;
+    if (t - receive_time_ns > kHalfHourNs) hour_base -= kHourNs;
+    if (receive_time_ns - t > kHalfHourNs) hour_base += kHourNs;
+    return hour_base + stamp_ns;
+  }
+  // Then the rollover is followed from the last decoded stamp.
+  if (static_cast<std::uint64_t>(ts_us) + 1'800'000'000ull < last_ts_us) {
+    return hour_base_ns + kHourNs + stamp_ns;  // the stamp wrapped at the top of the hour
+  }
+  if (static_cast<std::uint64_t>(last_ts_us) + 1'800'000'000ull < ts_us) {
+    return hour_base_ns - kHourNs + stamp_ns;  // from before the previous rollover
+  }
+  return hour_base_ns + stamp_ns;
+}
+
+PacketStatus VelodyneDecoder::Impl::accept(Packet p, std::int64_t receive_time_ns,
+                                           FrameSink& sink) noexcept {
+  const PacketStatus valid = validate(p);
+  if (valid != PacketStatus::kOk) return valid;
+  if (started && (receive_time_ns - last_arrival_ns > kHalfHourNs ||
+                  last_arrival_ns - receive_time_ns > kHalfHourNs)) {
     // The host clock jumped (or a capture was spliced): start a new stream.
     end_stream(sink);
   }
-  std::int64_t hour_base = hour_base_ns;
+  const std::int64_t packet_ns = stream_time_ns(packet_timestamp_us(p), receive_time_ns);
   if (!started) {
-    hour_base = receive_time_ns - (receive_time_ns % kHourNs + kHourNs) % kHourNs;
-    const std::int64_t t = hour_base + static_cast<std::int64_t>(ts_us) * 1000;
-    if (t - receive_time_ns > kHalfHourNs) hour_base -= kHourNs;
-    if (receive_time_ns - t > kHalfHourNs) hour_base += kHourNs;
-  } else if (static_cast<std::uint64_t>(ts_us) + 1'800'000'000ull < last_ts_us) {
-    hour_base += kHourNs;  // the stamp wrapped at the top of the hour
-  } else if (static_cast<std::uint64_t>(last_ts_us) + 1'800'000'000ull < ts_us) {
-    return PacketStatus::kStale;  // a late packet from before the previous rollover
+    decode_at(p, packet_ns, receive_time_ns, sink);
+    return PacketStatus::kOk;
   }
-  const std::int64_t packet_ns = hour_base + static_cast<std::int64_t>(ts_us) * 1000;
-  std::int64_t dt_ns = 0;
-  if (started) {
-    dt_ns = packet_ns - last_packet_ns;
-    if (dt_ns < 0) return PacketStatus::kStale;
-    if (dt_ns == 0) return PacketStatus::kDuplicate;
+  const std::int64_t dt_ns = packet_ns - last_packet_ns;
+  if (dt_ns == 0 || early.holds_key(packet_ns)) return PacketStatus::kDuplicate;
+  if (dt_ns < 0) return behind(p, packet_ns, receive_time_ns, sink);
+  // The packet fits the running stream: whatever looked like a restart was not one (those
+  // packets were answered stale already).
+  if (!replaying_restart) {
+    restart.reset();
+    restart_candidates.clear();
   }
+  last_arrival_ns = receive_time_ns;
+  if (dt_ns <= successor_ns || early.capacity() == 0) {
+    decode_at(p, packet_ns, receive_time_ns, sink);
+    decode_successors(sink);
+    return PacketStatus::kOk;
+  }
+  // A gap in front of this packet: hold it, in case the missing packets were only overtaken.
+  // However long the gap (an outage, a clock step forward, the dark sector of a sensor whose
+  // field of view is limited): the packets before it can still be on their way.
+  if (early.full()) {
+    // The window is full: the oldest packet waits no longer, and the gap in front of it is loss.
+    const std::uint32_t oldest = early.oldest();
+    if (packet_ns < early.key(oldest)) {
+      decode_at(p, packet_ns, receive_time_ns, sink);
+      decode_successors(sink);
+      return PacketStatus::kOk;
+    }
+    decode_held(oldest, sink);
+    decode_successors(sink);
+    if (packet_ns - last_packet_ns <= successor_ns) {
+      decode_at(p, packet_ns, receive_time_ns, sink);
+      decode_successors(sink);
+      return PacketStatus::kOk;
+    }
+  }
+  early.push(p.data(), packet_ns, receive_time_ns);
+  return PacketStatus::kOk;
+}
+
+PacketStatus VelodyneDecoder::Impl::behind(Packet p, std::int64_t packet_ns,
+                                           std::int64_t receive_time_ns, FrameSink& sink) noexcept {
+  // Within the window's span: a packet overtaken by more than the window allows, whose
+  // firings' frame may already be gone. Further back: late, or the sensor started over (power
+  // cycle, replay, clock stepped back), which only the packets after it can tell.
+  if (last_packet_ns - packet_ns <= window_span_ns) {
+    // Its gap was counted lost when the window gave up on it: it is stale instead.
+    for (LossGap& g : recent_gaps) {
+      if (g.counted > 0 && packet_ns > g.after_ns && packet_ns < g.before_ns) {
+        --g.counted;
+        --stats.packets_lost;
+        break;
+      }
+    }
+    return PacketStatus::kStale;
+  }
+  if (restart_candidates.holds_key(packet_ns)) return PacketStatus::kDuplicate;
+  if (!restart.continues(packet_ns, window_span_ns)) restart_candidates.clear();
+  restart_candidates.push(p.data(), packet_ns, receive_time_ns);
+  if (!restart.behind(packet_ns, window_span_ns)) return PacketStatus::kStale;
+
+  // kRestartPackets consistent packets behind the stream: it started over. Release what the old
+  // stream holds and decode the candidates as the first packets of the new one; the earlier
+  // candidates were answered stale, and are counted decoded instead.
+  end_stream(sink);
+  ++stats.stream_restarts;
+  PacketStatus own = PacketStatus::kOk;
+  replaying_restart = true;
+  while (!restart_candidates.empty()) {
+    const std::uint32_t slot = restart_candidates.oldest();
+    const bool is_own = restart_candidates.key(slot) == packet_ns;
+    const PacketStatus status =
+        accept(Packet(restart_candidates.bytes(slot), kDataPacketSize),
+               restart_candidates.receive_ns(slot), sink);
+    restart_candidates.erase(slot);
+    if (is_own) {
+      own = status;
+    } else if (status == PacketStatus::kOk && stats.packets_stale > 0) {
+      --stats.packets_stale;
+      ++stats.packets_decoded;
+    }
+  }
+  replaying_restart = false;
+  return own;
+}
+
+void VelodyneDecoder::Impl::decode_held(std::uint32_t slot, FrameSink& sink) noexcept {
+  const std::int64_t key = early.key(slot);
+  const std::int64_t receive_ns = early.receive_ns(slot);
+  const Packet held(early.bytes(slot), kDataPacketSize);
+  early.erase(slot);  // its bytes stay valid: decoding pushes nothing
+  decode_at(held, key, receive_ns, sink);
+}
+
+void VelodyneDecoder::Impl::decode_successors(FrameSink& sink) noexcept {
+  while (!early.empty()) {
+    const std::uint32_t oldest = early.oldest();
+    if (early.key(oldest) - last_packet_ns > successor_ns) return;
+    decode_held(oldest, sink);
+  }
+}
+
+void VelodyneDecoder::Impl::drain_early(FrameSink& sink) noexcept {
+  while (!early.empty()) decode_held(early.oldest(), sink);
+}
+
+void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
+                                      std::int64_t receive_time_ns, FrameSink& sink) noexcept {
+  const std::uint32_t ts_us = packet_timestamp_us(p);
+  const std::int64_t dt_ns = started ? packet_ns - last_packet_ns : 0;
 
   // --- Azimuth unwrapping and loss inference.
   const std::uint16_t az0 = block_azimuth(p, 0);
@@ -288,7 +448,10 @@ PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_n
       const auto gap = static_cast<std::uint64_t>(
           std::clamp<double>(std::round(dt_us / layout.packet_us) - 1.0, 1.0,
                              std::max<double>(packets_per_rotation, 1.0)));
-      stats.packets_lost += gap - std::min(gap, rejected_since_decoded);
+      const std::uint64_t lost = gap - std::min(gap, rejected_since_decoded);
+      stats.packets_lost += lost;
+      recent_gaps[next_gap] = LossGap{last_packet_ns, packet_ns, lost};
+      next_gap = (next_gap + 1) % recent_gaps.size();
       lost_here = true;
     }
   } else {
@@ -299,17 +462,18 @@ PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_n
     next().reset();
     current().clean_start = 360.0 * static_cast<double>(rotation) >= first_v_hi;
     next().clean_start = 360.0 * static_cast<double>(rotation + 1) >= first_v_hi;
+    last_arrival_ns = receive_time_ns;
   }
+  rejected_since_decoded = 0;
   gap_before_packet = lost_here;
   if (lost_here) {
     current().lossy = true;
     next().lossy = true;
   }
   started = true;
-  hour_base_ns = hour_base;
+  hour_base_ns = packet_ns - static_cast<std::int64_t>(ts_us) * 1000;
   last_ts_us = ts_us;
   last_packet_ns = packet_ns;
-  last_receive_ns = receive_time_ns;
   prev_az0 = az0;
   prev_u0 = u0;
   ++packet_seq;
@@ -519,7 +683,6 @@ PacketStatus VelodyneDecoder::Impl::decode(Packet p, std::int64_t receive_time_n
       img.set_pixel(px, range, y_v, -x_v, z, intensity, type, off32);
     }
   }
-  return PacketStatus::kOk;
 }
 
 VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, ReturnMode mode,
@@ -559,8 +722,8 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   }
   d.lasers = detail::make_laser_geometry(d.calibration);
   if (config.firing_cycle_us &&
-      !(*config.firing_cycle_us > 0.5 * firing_cycle_us(model) &&
-        *config.firing_cycle_us < 2.0 * firing_cycle_us(model))) {
+      !(*config.firing_cycle_us > 0.5 * velodyne::firing_cycle_us(model) &&
+        *config.firing_cycle_us < 2.0 * velodyne::firing_cycle_us(model))) {
     throw std::runtime_error("velodyne decoder: firing_cycle_us " +
                              std::to_string(*config.firing_cycle_us) + " implausible for " +
                              model_name(model));
@@ -587,6 +750,16 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   d.packets_per_rotation =
       static_cast<std::uint32_t>(std::llround(rotation_us / d.layout.packet_us));
   d.layers = (d.dual && config.dual == DualReturnPolicy::kBothLayers) ? 2 : 1;
+  if (config.reorder_window > kMaxReorderWindow) {
+    throw std::runtime_error("velodyne decoder: reorder_window " +
+                             std::to_string(config.reorder_window) + " out of range [0, " +
+                             std::to_string(kMaxReorderWindow) + "]");
+  }
+  const double packet_ns = d.layout.packet_us * 1000.0;
+  d.early.configure(config.reorder_window, kDataPacketSize);
+  d.restart_candidates.configure(kRestartPackets, kDataPacketSize);
+  d.successor_ns = static_cast<std::int64_t>(1.5 * packet_ns);
+  d.window_span_ns = static_cast<std::int64_t>((2.0 * config.reorder_window + 2.0) * packet_ns);
 
   SensorInfo& s = d.info;
   s.vendor = "velodyne";
@@ -616,6 +789,7 @@ const DecoderStats& VelodyneDecoder::stats() const noexcept { return impl_->stat
 Model VelodyneDecoder::model() const noexcept { return impl_->model; }
 ReturnMode VelodyneDecoder::return_mode() const noexcept { return impl_->mode; }
 const Calibration& VelodyneDecoder::calibration() const noexcept { return impl_->calibration; }
+double VelodyneDecoder::firing_cycle_us() const noexcept { return impl_->layout.cycle_us; }
 std::uint32_t VelodyneDecoder::row_of_laser(std::uint32_t laser_id) const noexcept {
   return laser_id < impl_->lasers.size() ? impl_->lasers[laser_id].row : 0;
 }
@@ -649,10 +823,8 @@ PacketStatus VelodyneDecoder::feed(std::span<const std::uint8_t> payload,
     status = PacketStatus::kWrongSize;
     ++d.rejected_since_decoded;
   } else {
-    status = d.decode(Packet(payload.data(), kDataPacketSize), receive_time_ns, sink);
-    if (status == PacketStatus::kOk) {
-      d.rejected_since_decoded = 0;
-    } else if (status == PacketStatus::kMalformed) {
+    status = d.accept(Packet(payload.data(), kDataPacketSize), receive_time_ns, sink);
+    if (status == PacketStatus::kMalformed) {
       ++d.rejected_since_decoded;
     }
   }
@@ -662,7 +834,7 @@ PacketStatus VelodyneDecoder::feed(std::span<const std::uint8_t> payload,
 
 void VelodyneDecoder::poll(std::int64_t now_ns, FrameSink& sink) noexcept {
   Impl& d = *impl_;
-  if (d.started && now_ns - d.last_receive_ns > d.gap_timeout_ns) d.end_stream(sink);
+  if (d.started && now_ns - d.last_arrival_ns > d.gap_timeout_ns) d.end_stream(sink);
 }
 
 void VelodyneDecoder::flush(FrameSink& sink) noexcept { impl_->end_stream(sink); }
@@ -687,9 +859,6 @@ std::uint32_t default_columns(Model model, double rpm, double cycle_us) noexcept
 std::optional<StreamEstimate> estimate_stream(
     std::span<const std::span<const std::uint8_t>> data_packets, Model model,
     ReturnMode mode) noexcept {
-  // Smallest spacing first, to recognise gaps.
-  double min_dt = std::numeric_limits<double>::max();
-  const std::span<const std::uint8_t>* prev = nullptr;
   auto usable = [&](std::span<const std::uint8_t> p) {
     return p.size() == kDataPacketSize && detect_return_mode(p, model) == mode;
   };
@@ -697,34 +866,43 @@ std::optional<StreamEstimate> estimate_stream(
     std::int64_t dt = static_cast<std::int64_t>(packet_timestamp_us(Packet(b.data(), kDataPacketSize))) -
                       static_cast<std::int64_t>(packet_timestamp_us(Packet(a.data(), kDataPacketSize)));
     if (dt < -1'800'000'000LL) dt += static_cast<std::int64_t>(kHourUs);  // hour rollover
+    if (dt > 1'800'000'000LL) dt -= static_cast<std::int64_t>(kHourUs);
     return dt;
   };
+  // In timestamp order: packets reordered on the way would otherwise look like gaps and
+  // backward steps (a fixed number of them, so that this allocates nothing).
+  constexpr std::size_t kMaxPackets = 256;
+  std::array<const std::span<const std::uint8_t>*, kMaxPackets> sorted{};
+  std::size_t n = 0;
   for (const auto& p : data_packets) {
-    if (!usable(p)) continue;
-    if (prev) {
-      const std::int64_t dt = dt_of(*prev, p);
-      if (dt > 0) min_dt = std::min(min_dt, static_cast<double>(dt));
-    }
-    prev = &p;
+    if (n == kMaxPackets) break;
+    if (usable(p)) sorted[n++] = &p;
+  }
+  if (n < 2) return std::nullopt;
+  const std::span<const std::uint8_t> origin = *sorted[0];
+  std::stable_sort(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(n),
+                   [&](const auto* a, const auto* b) { return dt_of(origin, *a) < dt_of(origin, *b); });
+  // Smallest spacing first, to recognise gaps.
+  double min_dt = std::numeric_limits<double>::max();
+  for (std::size_t i = 1; i < n; ++i) {
+    const std::int64_t dt = dt_of(*sorted[i - 1], *sorted[i]);
+    if (dt > 0) min_dt = std::min(min_dt, static_cast<double>(dt));
   }
   if (min_dt == std::numeric_limits<double>::max()) return std::nullopt;
   double sum_dt = 0.0;
   double sum_az = 0.0;
   int pairs = 0;
-  prev = nullptr;
-  for (const auto& p : data_packets) {
-    if (!usable(p)) continue;
-    if (prev) {
-      const std::int64_t dt = dt_of(*prev, p);
-      if (dt > 0 && static_cast<double>(dt) <= 1.5 * min_dt) {
-        sum_dt += static_cast<double>(dt);
-        sum_az += 0.01 * static_cast<double>(detail::forward_cdeg(
-                             block_azimuth(Packet(prev->data(), kDataPacketSize), 0),
-                             block_azimuth(Packet(p.data(), kDataPacketSize), 0)));
-        ++pairs;
-      }
+  for (std::size_t i = 1; i < n; ++i) {
+    const std::span<const std::uint8_t> prev = *sorted[i - 1];
+    const std::span<const std::uint8_t> p = *sorted[i];
+    const std::int64_t dt = dt_of(prev, p);
+    if (dt > 0 && static_cast<double>(dt) <= 1.5 * min_dt) {
+      sum_dt += static_cast<double>(dt);
+      sum_az += 0.01 * static_cast<double>(detail::forward_cdeg(
+                           block_azimuth(Packet(prev.data(), kDataPacketSize), 0),
+                           block_azimuth(Packet(p.data(), kDataPacketSize), 0)));
+      ++pairs;
     }
-    prev = &p;
   }
   if (pairs == 0 || !(sum_dt > 0.0)) return std::nullopt;
   StreamEstimate e;

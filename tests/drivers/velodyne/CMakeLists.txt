@@ -7,4 +7,5 @@ ldn_add_gtest(test_velodyne
     test_velodyne_decoder.cpp
     test_velodyne_captures.cpp
     test_velodyne_encoder.cpp
+    test_velodyne_faults.cpp
   LIBS ldn_velodyne ldn_io)

@@ -111,16 +111,19 @@ TEST(VelodyneDecoderInput, BadPacketsAreRejectedAndCounted) {
   EXPECT_EQ(d.feed(position, 0, sink), PacketStatus::kAuxiliary);
   vd::detail::store_u32(position.data() + 198, 4'000'000'000u);
   EXPECT_EQ(d.feed(position, 0, sink), PacketStatus::kMalformed);
-  // Replayed packets.
+  // Replayed packets. packets[2] overtook packets[1]: it waits in the reorder window, and both
+  // decode once packets[1] comes; packets[1] once more is then older than the last decoded.
   EXPECT_EQ(d.feed(packets[0].bytes, packets[0].time_ns, sink), PacketStatus::kDuplicate);
   ASSERT_EQ(d.feed(packets[2].bytes, packets[2].time_ns, sink), PacketStatus::kOk);
+  EXPECT_EQ(d.feed(packets[2].bytes, packets[2].time_ns, sink), PacketStatus::kDuplicate);
+  EXPECT_EQ(d.feed(packets[1].bytes, packets[1].time_ns, sink), PacketStatus::kOk);
   EXPECT_EQ(d.feed(packets[1].bytes, packets[1].time_ns, sink), PacketStatus::kStale);
   const auto& s = d.stats();
-  EXPECT_EQ(s.packets, 13u);
-  EXPECT_EQ(s.packets_decoded, 2u);
+  EXPECT_EQ(s.packets, 15u);
+  EXPECT_EQ(s.packets_decoded, 3u);
   EXPECT_EQ(s.packets_auxiliary, 1u);
   EXPECT_EQ(s.packets_rejected, 8u);
-  EXPECT_EQ(s.packets_stale, 2u);
+  EXPECT_EQ(s.packets_stale, 3u);
   EXPECT_EQ(d.positions_received(), 1u);
   EXPECT_FALSE(d.last_position().has_value());
   // packets[1] came, truncated (and as a bad azimuth): counted rejected, so not also lost.
@@ -150,6 +153,7 @@ TEST(VelodyneDecoderInput, CorruptedTimestampCostsAtMostOneRotationOfLoss) {
   ASSERT_LT(stamp, 3'600'000'000u);  // still inside the hour
   vd::detail::store_u32(stamp_bytes, stamp);
   for (std::size_t i = 0; i <= 30; ++i) (void)d.feed(packets[i].bytes, packets[i].time_ns, sink);
+  d.flush(sink);  // the last packet waits in the reorder window for those it might have passed
   EXPECT_LE(d.stats().packets_lost, d.sensor().packets_per_frame);
   EXPECT_GE(d.stats().packets_lost, 1u);
 }

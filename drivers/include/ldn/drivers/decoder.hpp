@@ -49,6 +49,9 @@ struct DecoderStats {
   /// Returns that arrived but found no pixel: the fixed column grid had already been written
   /// there in this rotation (a motor running slightly faster than the grid's rpm).
   std::uint64_t returns_collided = 0;
+  /// The sensor started over and a new stream began: Ouster init_id change or frame ids that
+  /// went back and stayed back, Velodyne time that went back and stayed back.
+  std::uint64_t stream_restarts = 0;
 
   void count(PacketStatus status) noexcept;
 };

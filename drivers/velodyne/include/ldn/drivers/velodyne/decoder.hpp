@@ -21,9 +21,25 @@
 /// as soon as the block azimuth has passed the cut angle by more than the largest
 /// rot_correction, after a receive gap longer than `gap_timeout_s` (poll), or on flush().
 ///
-/// Loss: Velodyne packets carry no sequence number. A packet timestamp more than 1.5 nominal
-/// packet spacings after the previous one counts the missing packets in
-/// DecoderStats::packets_lost; their pixels stay invalid and the frame is released as partial.
+/// Order: packets are decoded in the order of their timestamps (block azimuths advance with
+/// them). A packet more than 1.5 nominal packet spacings after the last one decoded waits in a
+/// reorder window (DecoderConfig::reorder_window, 8 packets by default) for the packets it
+/// overtook; packets reordered within the window decode exactly as the in-order stream. A
+/// packet older than the last one decoded is kStale, one with the same timestamp kDuplicate;
+/// a stale packet whose gap was already counted lost (the window gave up on it) is then
+/// counted stale only.
+///
+/// Loss: Velodyne packets carry no sequence number. A gap in the timestamps that the window
+/// did not fill (it filled up, or the packet came further ahead than reordering explains)
+/// counts the missing packets in DecoderStats::packets_lost; their pixels stay invalid and the
+/// frame is released as partial.
+///
+/// Restart: a sensor's time that goes back and stays back (power cycle, a replayed capture, a
+/// clock stepped back) starts a new stream, as an Ouster init_id change does: kRestartPackets
+/// consecutive packets further back than the window explains, and close to each other, release
+/// the frames in progress (as partial) and are decoded as the start of the new stream
+/// (DecoderStats::stream_restarts). Until the last of them arrives they are answered kStale and
+/// counted stale; then they are counted decoded. Fewer of them are late packets: stale.
 ///
 /// Times: the packet stamp is µs since the top of the hour; the hour comes from the receive time
 /// of the first packet (the nearer hour), and the decoder follows the hour rollover afterwards.
@@ -97,7 +113,14 @@ struct DecoderConfig {
   /// model by more than 2 % (VLS-128 firmware sends a packet every 160, 165.5 or 173.3 µs).
   std::optional<double> firing_cycle_us;
   AzimuthRule azimuth_rule = AzimuthRule::kFiringTime;
+  /// Reorder window, in packets: a packet that arrives with a gap in front of it waits for up
+  /// to this many later ones, so that packets overtaken on the way still decode in order.
+  /// Costs nothing in order; after a real loss the frame waits this many packets longer.
+  /// 0: decode strictly in arrival order. At most kMaxReorderWindow.
+  std::uint32_t reorder_window = 8;
 };
+
+inline constexpr std::uint32_t kMaxReorderWindow = 64;
 
 class VelodyneDecoder final : public Decoder {
  public:
@@ -121,6 +144,9 @@ class VelodyneDecoder final : public Decoder {
   [[nodiscard]] Model model() const noexcept;
   [[nodiscard]] ReturnMode return_mode() const noexcept;
   [[nodiscard]] const Calibration& calibration() const noexcept;
+  /// Duration of one firing cycle the grid and the loss inference use (µs): the model's, or
+  /// the one measured from the packet spacing or configured.
+  [[nodiscard]] double firing_cycle_us() const noexcept;
   /// Row of laser `laser_id` in the range image.
   [[nodiscard]] std::uint32_t row_of_laser(std::uint32_t laser_id) const noexcept;
   /// Latest position packet whose NMEA sentence parsed, and how many position packets arrived
@@ -162,7 +188,8 @@ struct StreamEstimate {
   double packet_spacing_us = 0.0;  ///< mean spacing of consecutive packets
 };
 /// Estimate from consecutive data packets (azimuth advance over timestamp difference; pairs
-/// further apart than 1.5 times the smallest spacing are skipped as gaps).
+/// further apart than 1.5 times the smallest spacing are skipped as gaps). The packets are
+/// taken in timestamp order (the first 256), so a head reordered on the way gives the same.
 [[nodiscard]] std::optional<StreamEstimate> estimate_stream(
     std::span<const std::span<const std::uint8_t>> data_packets, Model model,
     ReturnMode mode) noexcept;
