@@ -1,3 +1,6 @@
 add_subdirectory(io)
 add_subdirectory(velodyne)
 add_subdirectory(ouster)
+
+# The router that binds datagrams to sensors and their decoders, on real captures.
+ldn_add_gtest(test_drivers SOURCES test_stream_router.cpp LIBS ldn_drivers)

@@ -101,8 +101,11 @@ OusterDecoder::OusterDecoder(const SensorMetadata& metadata, const DecoderConfig
   frame_.allocate({h, width_, layers_});
   stagger_ts_.assign(width_, 0);
   packet_seen_.assign(packet_slots_, 0);
+  released_seen_.assign(packet_slots_, 0);
 
   cache_.configure(config_.cache_size, format_.packet_size);
+  restart_candidates_.configure(kRestartPackets, format_.packet_size);
+  replay_packet_.assign(format_.packet_size, 0);
 
   info_.vendor = "ouster";
   info_.model = metadata_.prod_line;
@@ -161,15 +164,21 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
 
   if (have_init_id_ && init != init_id_) {
     // Sensor reconfigured or restarted: its frame ids start over, so nothing queued still applies.
-    release(sink);
-    stats_.packets_stale += cache_.clear();
-    have_last_released_ = false;
+    start_over(sink);
   }
   init_id_ = init;
   have_init_id_ = true;
 
+  const bool behind_open = open_ && frame_id_difference(fid, frame_id_) < 0;
+  const bool behind_released =
+      !open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0;
+  if (behind_open || behind_released) return behind(packet, fid, t, sink);
+  if (!replaying_restart_) {
+    restart_.reset();
+    restart_candidates_.clear();
+  }
+
   if (open_ && fid != frame_id_) {
-    if (frame_id_difference(fid, frame_id_) < 0) return PacketStatus::kStale;
     if (config_.cache_size == 0) {
       release(sink);
     } else {
@@ -182,9 +191,6 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
       return PacketStatus::kOk;
     }
   }
-  if (!open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0) {
-    return PacketStatus::kStale;
-  }
   if (!open_) start_frame(fid, init);
   last_receive_ns_ = t;
   const PacketStatus status = decode_into_frame(packet);
@@ -193,6 +199,69 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     drain_cache(sink);
   }
   return status;
+}
+
+void OusterDecoder::start_over(FrameSink& sink) noexcept {
+  release(sink);
+  stats_.packets_stale += cache_.clear();
+  have_last_released_ = false;
+  have_last_start_ = false;
+  ++stats_.stream_restarts;
+}
+
+std::int64_t OusterDecoder::earliest_column_time(const std::uint8_t* packet) const noexcept {
+  std::int64_t earliest = -1;
+  for (std::uint32_t i = 0; i < format_.columns_per_packet; ++i) {
+    const std::uint8_t* col = format_.column(packet, i);
+    if (format_.col_measurement_id.get(col) >= width_ || (format_.col_status.get(col) & 1u) == 0) {
+      continue;
+    }
+    const auto ts = static_cast<std::int64_t>(format_.col_timestamp.get(col));  // plausible
+    if (earliest < 0 || ts < earliest) earliest = ts;
+  }
+  return earliest;
+}
+
+PacketStatus OusterDecoder::behind(const std::uint8_t* packet, std::uint32_t fid, std::int64_t t,
+                                   FrameSink& sink) noexcept {
+  // A packet of a frame already released or passed: late, or the sensor started over with the
+  // same init_id (a replayed capture, a legacy profile that has none) and its frame ids went
+  // back. A late packet fills a slot its frame missed, and was fired after the last frame
+  // released began; a stream that started over repeats what was decoded, or fires before it.
+  const std::int64_t fired = earliest_column_time(packet);
+  const std::uint32_t slot = static_cast<std::uint32_t>(format_.col_measurement_id.get(
+                                 format_.column(packet, 0))) / format_.columns_per_packet;
+  const bool repeats_released =
+      have_last_released_ && fid == last_released_ && released_seen_[slot] != 0;
+  const bool fired_before = have_last_start_ && fired >= 0 && fired < last_start_ns_;
+  if (!repeats_released && !fired_before) return PacketStatus::kStale;
+  if (!restart_.continues(fid, 1)) restart_candidates_.clear();
+  const std::uint32_t own_slot = restart_candidates_.push(packet, fid, t);
+  if (!restart_.behind(fid, 1)) return PacketStatus::kStale;
+
+  // kRestartPackets packets of the same or adjacent frames, all fired before the last frame:
+  // a new stream. Its first packets are decoded (in arrival order); they were answered stale.
+  start_over(sink);
+  replaying_restart_ = true;
+  PacketStatus own = PacketStatus::kOk;
+  while (!restart_candidates_.empty()) {
+    const std::uint32_t slot = restart_candidates_.oldest(
+        [this](std::int64_t a, std::int64_t b) {
+          return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+        });
+    const std::int64_t received = restart_candidates_.receive_ns(slot);
+    std::memcpy(replay_packet_.data(), restart_candidates_.bytes(slot), format_.packet_size);
+    restart_candidates_.erase(slot);
+    const PacketStatus status = process(replay_packet_.data(), received, sink);
+    if (slot == own_slot) {
+      own = status;
+    } else if (status == PacketStatus::kOk && stats_.packets_stale > 0) {
+      --stats_.packets_stale;
+      ++stats_.packets_decoded;
+    }
+  }
+  replaying_restart_ = false;
+  return own;
 }
 
 bool OusterDecoder::column_times_plausible(const std::uint8_t* packet) const noexcept {
@@ -355,6 +424,8 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     fi.packets_expected = packets_per_frame_;
     fi.columns_missing = missing_in_window;
     fi.complete = frame_packets_ >= packets_per_frame_;
+    have_last_start_ = true;
+    last_start_ns_ = start;
     if (fi.complete) {
       ++stats_.frames_complete;
     } else {
@@ -370,6 +441,7 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     frame_.clear();
   }
   std::fill(stagger_ts_.begin(), stagger_ts_.end(), 0);
+  std::copy(packet_seen_.begin(), packet_seen_.end(), released_seen_.begin());
   std::fill(packet_seen_.begin(), packet_seen_.end(), std::uint8_t{0});
   frame_packets_ = 0;
 }

@@ -16,6 +16,7 @@
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
+#include "ldn/drivers/packet_order.hpp"
 #include "ouster_test_util.hpp"
 
 namespace os = ldn::drivers::ouster;
@@ -316,6 +317,61 @@ TEST_F(OusterFrames, InitIdChangeReleasesAndRestarts) {
   EXPECT_FALSE(sink.frames[0].info.complete);
   EXPECT_EQ(sink.frames[0].info.packets_received, 5u);
   EXPECT_TRUE(sink.frames[1].info.complete);
+  expect_same_image(sink.frames[1], ref_b_);
+}
+
+// The same init_id, frame ids back: a replayed capture, or a legacy-profile sensor rebooted.
+// kRestartPackets packets that repeat the released frame start a new stream, which then gives
+// the same frames again; fewer of them, or late packets that fill a slot their frame missed,
+// are only stale.
+TEST_F(OusterFrames, FrameIdsBackWithTheSameInitIdRestartTheStream) {
+  auto dec = os::make_decoder(meta_);
+  FrameCollector sink;
+  feed_all(*dec, a_, sink);
+  feed_all(*dec, b_, sink);
+  ASSERT_EQ(sink.frames.size(), 2u);
+  // A few repeated packets of frame b, then its successor (fired a second later): no restart.
+  RangeImage later = img_b_;
+  for (auto& t : later.column_time_ns) t += 1'000'000'000;
+  const auto c = encode_frame(enc_, later, 12);
+  for (std::size_t k = 0; k + 1 < ldn::drivers::kRestartPackets; ++k) {
+    EXPECT_EQ(dec->feed(b_[k], 0, sink), PacketStatus::kStale);
+  }
+  EXPECT_EQ(dec->feed(c[0], 0, sink), PacketStatus::kOk);
+  EXPECT_EQ(dec->stats().stream_restarts, 0u);
+  feed_all(*dec, Packets(c.begin() + 1, c.end()), sink);
+  ASSERT_EQ(sink.frames.size(), 3u);
+  // Now the whole stream again.
+  std::vector<PacketStatus> st;
+  for (const auto& p : a_) st.push_back(dec->feed(p, 0, sink));
+  for (const auto& p : b_) st.push_back(dec->feed(p, 0, sink));
+  EXPECT_EQ(dec->stats().stream_restarts, 1u);
+  for (std::size_t i = ldn::drivers::kRestartPackets - 1; i < st.size(); ++i) {
+    EXPECT_EQ(st[i], PacketStatus::kOk) << "packet " << i;
+  }
+  ASSERT_EQ(sink.frames.size(), 5u);
+  EXPECT_TRUE(sink.frames[3].info.complete);
+  EXPECT_TRUE(sink.frames[4].info.complete);
+  expect_same_image(sink.frames[3], ref_a_);
+  expect_same_image(sink.frames[4], ref_b_);
+  // The candidates answered stale were decoded after all: counted decoded, not stale.
+  EXPECT_EQ(dec->stats().packets_stale, ldn::drivers::kRestartPackets - 1);
+  EXPECT_EQ(dec->stats().packets_decoded, 2 * a_.size() + 2 * b_.size() + c.size());
+}
+
+TEST_F(OusterFrames, LatePacketOfAReleasedFrameIsStaleNotARestart) {
+  auto dec = os::make_decoder(meta_);
+  FrameCollector sink;
+  // Frame a without its last packets, released when the cache fills with frame b's.
+  feed_all(*dec, Packets(a_.begin(), a_.end() - 6), sink);
+  feed_all(*dec, Packets(b_.begin(), b_.begin() + 4), sink);
+  ASSERT_EQ(sink.frames.size(), 1u);
+  for (auto it = a_.end() - 6; it != a_.end(); ++it) {
+    EXPECT_EQ(dec->feed(*it, 0, sink), PacketStatus::kStale);
+  }
+  EXPECT_EQ(dec->stats().stream_restarts, 0u);
+  feed_all(*dec, Packets(b_.begin() + 4, b_.end()), sink);
+  ASSERT_EQ(sink.frames.size(), 2u);
   expect_same_image(sink.frames[1], ref_b_);
 }
 

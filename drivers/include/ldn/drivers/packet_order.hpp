@@ -44,17 +44,19 @@ class HeldPackets {
   [[nodiscard]] bool empty() const noexcept { return used_ == 0; }
   [[nodiscard]] bool full() const noexcept { return used_ >= capacity(); }
 
-  /// Copies the packet (packet_size bytes) in. False, and nothing stored, when full.
-  bool push(const std::uint8_t* packet, std::int64_t key, std::int64_t receive_ns) noexcept {
+  /// Copies the packet (packet_size bytes) in; returns its slot, or npos (nothing stored) when
+  /// full.
+  std::uint32_t push(const std::uint8_t* packet, std::int64_t key,
+                     std::int64_t receive_ns) noexcept {
     for (std::uint32_t s = 0; s < capacity(); ++s) {
       Slot& slot = slots_[s];
       if (slot.full) continue;
       std::memcpy(bytes_.data() + static_cast<std::size_t>(s) * packet_size_, packet, packet_size_);
       slot = Slot{key, receive_ns, arrivals_++, true};
       ++used_;
-      return true;
+      return s;
     }
-    return false;
+    return npos;
   }
 
   /// The held packet with the smallest key, earliest arrival first among equal keys, or npos.

@@ -20,7 +20,13 @@
 /// expected packet; packets of later frames wait in a fixed cache (DecoderConfig::cache_size) and
 /// are replayed after the release; when the cache is full the current frame is released as
 /// partial; packets of released or older frames (wrap-aware frame_id) are kStale; a repeated
-/// packet of the current frame is kDuplicate; an init_id change releases and restarts. Non-legacy
+/// packet of the current frame is kDuplicate; an init_id change releases and restarts, and so do
+/// kRestartPackets consecutive packets of frames already passed (same or adjacent frame ids)
+/// that each either repeat a packet of the last frame released or were fired before it (a
+/// replayed capture, a legacy-profile sensor rebooted: frame ids went back with the same
+/// init_id); those are decoded as the new stream's first packets
+/// (DecoderStats::stream_restarts). A packet of a released frame that fills a slot it missed is
+/// simply late: kStale. Non-legacy
 /// packets whose prod_sn differs from the metadata serial are kForeign (several sensors on one
 /// port). All storage (image, LUT, cache) is allocated by the constructor; feed/poll/flush
 /// allocate nothing and never throw. Not thread-safe: one thread per decoder.
@@ -107,6 +113,13 @@ class OusterDecoder final : public Decoder {
   void start_frame(std::uint32_t frame_id, std::uint32_t init_id) noexcept;
   void release(FrameSink& sink) noexcept;
   void drain_cache(FrameSink& sink) noexcept;
+  /// The sensor started over: releases the frame, drops the cache, forgets the frame ids.
+  void start_over(FrameSink& sink) noexcept;
+  /// A packet of a frame already released or passed: late (stale), or part of a restart.
+  PacketStatus behind(const std::uint8_t* packet, std::uint32_t frame_id, std::int64_t t,
+                      FrameSink& sink) noexcept;
+  /// Earliest timestamp of the packet's valid columns (ns, sensor clock), -1 when none.
+  [[nodiscard]] std::int64_t earliest_column_time(const std::uint8_t* packet) const noexcept;
   [[nodiscard]] std::int64_t frame_id_difference(std::uint32_t a, std::uint32_t b) const noexcept;
 
   SensorMetadata metadata_;
@@ -128,6 +141,7 @@ class OusterDecoder final : public Decoder {
   core::RangeImage frame_;
   std::vector<std::int64_t> stagger_ts_;  // per measurement_id, this frame
   std::vector<std::uint8_t> packet_seen_;  // per packet slot (first measurement_id / cpp)
+  std::vector<std::uint8_t> released_seen_;  // packet_seen_ of the last frame released
   bool open_ = false;
   std::uint32_t frame_id_ = 0;
   std::uint32_t init_id_ = 0;
@@ -144,6 +158,14 @@ class OusterDecoder final : public Decoder {
 
   // Future-frame cache: packets of later frames, keyed by frame id.
   HeldPackets cache_;
+  // Restart with the same init_id: packets behind the stream, held until kRestartPackets of
+  // them say it started over.
+  HeldPackets restart_candidates_;
+  RestartDetector restart_;
+  bool replaying_restart_ = false;
+  std::vector<std::uint8_t> replay_packet_;  // the candidate being decoded
+  bool have_last_start_ = false;
+  std::int64_t last_start_ns_ = 0;  // first firing of the last frame released
 
   DecoderStats stats_;
   std::uint64_t bad_columns_ = 0;
