@@ -109,7 +109,7 @@ struct VelodyneDecoder::Impl {
   /// Packets far behind the stream, held until kRestartPackets of them say it started over.
   HeldPackets restart_candidates;
   RestartDetector restart;
-  bool replaying_restart = false;
+  bool replaying_restart = false;  ///< decoding the candidates of a confirmed restart
   /// The latest gaps counted as loss: a packet of one that comes after all is late, not lost.
   struct LossGap {
     std::int64_t after_ns = 0;   ///< sensor time of the packet before the gap
@@ -117,12 +117,22 @@ struct VelodyneDecoder::Impl {
     std::uint64_t counted = 0;   ///< packets of the gap still counted lost
   };
   std::array<LossGap, 4> recent_gaps{};
-  std::size_t next_gap = 0;  ///< decoding the candidates of a confirmed restart
+  std::size_t next_gap = 0;
+  /// Block azimuth of the last block decoded, relative to the cut and unwrapped (°): how far
+  /// the stream got into its rotations.
+  double last_block_v_deg = 0.0;
 
   Frame& current() noexcept { return frames[static_cast<std::size_t>(cur)]; }
   Frame& next() noexcept { return frames[static_cast<std::size_t>(1 - cur)]; }
 
-  void release(Frame& f, bool by_cut, FrameSink& sink) noexcept;
+  /// `whole_rotation`: every packet of the frame's rotation arrived (the stream passed its end).
+  void release(Frame& f, bool whole_rotation, FrameSink& sink) noexcept;
+  /// True once the block azimuths passed the end of rotation `r`: all its packets were sent.
+  /// Its last firings of lasers with a positive rot_correction may still lie in packets of the
+  /// next rotation (which is why the cut waits for them), but no column is left without data.
+  [[nodiscard]] bool passed_rotation(std::int64_t r) const noexcept {
+    return last_block_v_deg >= 360.0 * static_cast<double>(r + 1);
+  }
   void advance(FrameSink& sink) noexcept {
     release(current(), true, sink);
     cur = 1 - cur;
@@ -137,8 +147,10 @@ struct VelodyneDecoder::Impl {
     drain_early(sink);
     restart.reset();
     recent_gaps.fill(LossGap{});
-    release(current(), false, sink);
-    release(next(), false, sink);
+    // A stream that ends (flush, gap timeout, restart) after a rotation's last packet has that
+    // rotation complete, even if the cut did not come in time to release it.
+    release(current(), passed_rotation(rotation), sink);
+    release(next(), passed_rotation(rotation + 1), sink);
     started = false;
   }
   [[nodiscard]] PacketStatus validate(Packet p) const noexcept;
@@ -191,7 +203,7 @@ struct VelodyneDecoder::Impl {
   }
 };
 
-void VelodyneDecoder::Impl::release(Frame& f, bool by_cut, FrameSink& sink) noexcept {
+void VelodyneDecoder::Impl::release(Frame& f, bool whole_rotation, FrameSink& sink) noexcept {
   if (!f.any_column) {
     if (f.packets > 0) ++stats.frames_dropped;
     f.reset();
@@ -236,7 +248,7 @@ void VelodyneDecoder::Impl::release(Frame& f, bool by_cut, FrameSink& sink) noex
   fi.packets_received = f.packets;
   fi.packets_expected = packets_per_rotation;
   fi.columns_missing = img.count_missing_columns();
-  fi.complete = by_cut && f.clean_start && !f.lossy;
+  fi.complete = whole_rotation && f.clean_start && !f.lossy;
   if (fi.complete) {
     ++stats.frames_complete;
   } else {
@@ -517,6 +529,7 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
     if (!bl.used) continue;
     const std::uint16_t az_b = block_azimuth(p, b);
     const std::int64_t u_b = u0 + detail::forward_cdeg(az0, az_b);
+    last_block_v_deg = (static_cast<double>(u_b) - cut_cdeg) * 0.01;
     // Release the current frame once no firing of this block can still belong to it.
     const double v_lo = (static_cast<double>(u_b) - cut_cdeg) * 0.01 - max_rot_deg;
     if (v_lo >= 360.0 * static_cast<double>(rotation + 3)) {

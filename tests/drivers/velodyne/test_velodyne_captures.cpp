@@ -173,6 +173,47 @@ TEST(VelodyneCollisions, CountedOnEveryCapture) {
   }
 }
 
+// FrameInfo::complete means every packet of the rotation arrived. The VLS-128 capture ends 12
+// packets into its fifth rotation: its fourth frame has all 616 of its packets (603 expected)
+// and no missing column, but the stream ended before the block azimuth passed the cut by the
+// largest rot_correction, so it was released by flush(), and was reported partial.
+TEST(VelodyneCompleteness, FrameWithItsWholeRotationIsCompleteWhenTheStreamEnds) {
+  const auto path = shared_data("velodyne/nebula/vls128/1614315746471294674.pcap");
+  LDN_REQUIRE_SHARED_DATA(path);
+  const auto r = decode_capture(read_capture(path), DecoderConfig{});
+  ASSERT_EQ(r.frames.size(), 5u);
+  EXPECT_EQ(r.decoder->stats().packets_lost, 0u);
+  const auto& fourth = r.frames[3];
+  EXPECT_EQ(fourth.info.columns_missing, 0u);
+  EXPECT_GE(fourth.info.packets_received, fourth.info.packets_expected);
+  EXPECT_TRUE(fourth.info.complete);
+  // The rotations the capture begins and ends inside are partial; the three whole ones are not.
+  for (std::size_t k = 0; k < r.frames.size(); ++k) {
+    const auto& f = r.frames[k].info;
+    EXPECT_EQ(f.complete, k >= 1 && k <= 3) << "frame " << k;
+    EXPECT_EQ(f.complete, f.columns_missing == 0 && f.packets_received >= f.packets_expected)
+        << "frame " << k;
+  }
+  EXPECT_EQ(r.decoder->stats().frames_complete, 3u);
+  EXPECT_EQ(r.decoder->stats().frames_partial, 2u);
+}
+
+// A stream cut short inside a rotation still leaves that frame partial, by flush or by poll.
+TEST(VelodyneCompleteness, StreamEndingInsideARotationLeavesItPartial) {
+  const auto path = shared_data("velodyne/nebula/vls128/1614315746471294674.pcap");
+  LDN_REQUIRE_SHARED_DATA(path);
+  auto packets = read_capture(path);
+  const auto whole = decode_capture(packets, DecoderConfig{});
+  ASSERT_EQ(whole.frames.size(), 5u);
+  // Up to the middle of the fourth rotation.
+  packets.resize(packets.size() - 300);
+  const auto cut = decode_capture(packets, DecoderConfig{});
+  ASSERT_EQ(cut.frames.size(), 4u);
+  EXPECT_TRUE(cut.frames[2].info.complete);
+  EXPECT_FALSE(cut.frames[3].info.complete);
+  EXPECT_GT(cut.frames[3].info.columns_missing, 0u);
+}
+
 TEST(VelodyneMrpt, Vlp16FourScansAndGpsFix) {
   const auto path = shared_data("velodyne/mrpt/sample_velodyne_vlp16_gps.pcap");
   LDN_REQUIRE_SHARED_DATA(path);

@@ -20,6 +20,9 @@
 /// can hold points of two rotations, so two frames are in progress; the current one is released
 /// as soon as the block azimuth has passed the cut angle by more than the largest
 /// rot_correction, after a receive gap longer than `gap_timeout_s` (poll), or on flush().
+/// A frame is complete (FrameInfo::complete: every packet of its rotation arrived) when the
+/// stream began before its rotation, lost no packet in it and went past its end: released by
+/// the cut, or by poll()/flush() after the block azimuths passed its end.
 ///
 /// Order: packets are decoded in the order of their timestamps (block azimuths advance with
 /// them). A packet more than 1.5 nominal packet spacings after the last one decoded waits in a
