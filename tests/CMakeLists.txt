@@ -2,7 +2,9 @@
 # executable, registered with ctest test by test. Test names are "<Suite>.<Test>"; each test is
 # labelled with its module's folder below tests/ (ldn_module_label).
 # ALLOC_COUNTER links tests/common/alloc_counter.cpp, which replaces the binary's global
-# allocation functions (operator new and malloc & co.) to count heap allocations.
+# allocation functions (operator new and malloc & co.) to count heap allocations; under
+# AddressSanitizer, which owns those, it counts through the sanitizer's allocation hook; and
+# alloc_counter_test.cpp, which proves the counter sees this binary's allocations.
 # The label of the tests defined in the current folder: its path below tests/ ("core/nn",
 # "drivers/io", "rt"). ctest -L takes a regular expression, so `-L nn` selects one module and
 # `-L drivers` a whole layer.
@@ -14,7 +16,8 @@ endfunction()
 function(ldn_add_gtest name)
   cmake_parse_arguments(ARG "ALLOC_COUNTER" "" "SOURCES;LIBS" ${ARGN})
   if(ARG_ALLOC_COUNTER)
-    list(APPEND ARG_SOURCES ${PROJECT_SOURCE_DIR}/tests/common/alloc_counter.cpp)
+    list(APPEND ARG_SOURCES ${PROJECT_SOURCE_DIR}/tests/common/alloc_counter.cpp
+                            ${PROJECT_SOURCE_DIR}/tests/common/alloc_counter_test.cpp)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)

@@ -1,7 +1,8 @@
 #pragma once
 // Counts heap allocations made by any thread of the test binary (replaced global operator new
-// and glibc malloc/calloc/realloc/aligned allocators). Counting is always on; tests read the
-// difference over the region they care about.
+// and glibc malloc/calloc/realloc/aligned allocators; under AddressSanitizer, which owns those,
+// its allocation hook). Counting is always on; tests read the difference over the region they
+// care about.
 
 #include <cstdint>
 

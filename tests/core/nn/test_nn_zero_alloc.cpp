@@ -106,19 +106,6 @@ TEST(NnZeroAllocKernels, OnlyOnednnExecuteAllocates) {
   }
 }
 
-TEST(NnZeroAllocCounter, CountsAllocations) {
-  const auto before = ldn::test::allocation_count();
-  auto* p = new int(3);
-  void* q = std::malloc(10);
-  // Keep the compiler from eliding the pair (it may drop an unused new/delete or malloc/free).
-  asm volatile("" : : "r"(p), "r"(q) : "memory");
-  std::free(q);
-  delete p;
-  std::vector<float> v(100);
-  asm volatile("" : : "r"(v.data()) : "memory");
-  EXPECT_EQ(ldn::test::allocation_count() - before, 3u);
-}
-
 INSTANTIATE_TEST_SUITE_P(Backends, NnZeroAlloc,
                          testing::Values(AllocCase{nn::Backend::kPortable, 1},
                                          AllocCase{nn::Backend::kPortable, 2},
