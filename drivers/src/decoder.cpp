@@ -28,4 +28,10 @@ void DecoderStats::count(PacketStatus status) noexcept {
   }
 }
 
+void DecoderStats::recount_stale_as_decoded() noexcept {
+  if (packets_stale == 0) return;
+  --packets_stale;
+  ++packets_decoded;
+}
+
 }  // namespace ldn::drivers

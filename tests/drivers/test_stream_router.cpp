@@ -7,34 +7,14 @@
 #include <cstdio>
 #include <vector>
 
+#include "common/datagrams.hpp"
 #include "common/packet_faults.hpp"
 #include "common/test_data.hpp"
 #include "ldn/drivers/frame_collector.hpp"
-#include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/stream_router.hpp"
 
 namespace ldn::test {
 namespace {
-
-struct Datagram {
-  std::vector<std::uint8_t> bytes;
-  std::int64_t time_ns = 0;
-  std::uint32_t src_ip = 0;
-  std::uint16_t dst_port = 0;
-};
-
-std::vector<Datagram> read_datagrams(const std::filesystem::path& path) {
-  drivers::io::PcapReader reader(path);
-  std::vector<Datagram> out;
-  drivers::io::UdpPacket packet;
-  while (reader.next(packet)) {
-    out.push_back({{packet.payload.begin(), packet.payload.end()},
-                   packet.timestamp_ns,
-                   packet.src_ip,
-                   packet.dst_port});
-  }
-  return out;
-}
 
 struct Routed {
   drivers::FrameCollector frames;
@@ -47,14 +27,8 @@ Routed route(const std::vector<Datagram>& datagrams, const drivers::RouterOption
   Routed r;
   drivers::StreamRouter router(options);
   for (std::size_t i = 0; i < datagrams.size(); ++i) {
-    const Datagram& d = datagrams[i];
-    drivers::io::UdpPacket packet;
-    packet.payload = d.bytes;
-    packet.timestamp_ns = d.time_ns;
-    packet.src_ip = d.src_ip;
-    packet.dst_port = d.dst_port;
-    router.poll(d.time_ns, r.frames);
-    (void)router.route(packet, r.frames);
+    router.poll(datagrams[i].time_ns, r.frames);
+    (void)router.route(datagrams[i].packet(), r.frames);
   }
   router.flush(r.frames);
   r.sensors = router.sensors().size();

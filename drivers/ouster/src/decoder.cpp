@@ -255,9 +255,8 @@ PacketStatus OusterDecoder::behind(const std::uint8_t* packet, std::uint32_t fid
     const PacketStatus status = process(replay_packet_.data(), received, sink);
     if (slot == own_slot) {
       own = status;
-    } else if (status == PacketStatus::kOk && stats_.packets_stale > 0) {
-      --stats_.packets_stale;
-      ++stats_.packets_decoded;
+    } else if (status == PacketStatus::kOk) {
+      stats_.recount_stale_as_decoded();
     }
   }
   replaying_restart_ = false;

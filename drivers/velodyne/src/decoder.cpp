@@ -407,9 +407,8 @@ PacketStatus VelodyneDecoder::Impl::behind(Packet p, std::int64_t packet_ns,
     restart_candidates.erase(slot);
     if (is_own) {
       own = status;
-    } else if (status == PacketStatus::kOk && stats.packets_stale > 0) {
-      --stats.packets_stale;
-      ++stats.packets_decoded;
+    } else if (status == PacketStatus::kOk) {
+      stats.recount_stale_as_decoded();
     }
   }
   replaying_restart = false;

@@ -16,6 +16,7 @@
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
+#include "common/datagrams.hpp"
 #include "ouster_test_util.hpp"
 
 namespace os = ldn::drivers::ouster;
@@ -26,22 +27,10 @@ using ldn::drivers::FrameCollector;
 
 namespace {
 
-struct Datagram {
-  std::vector<std::uint8_t> payload;
-  std::int64_t t = 0;
-  std::uint32_t src_ip = 0;
-  std::uint16_t dst_port = 0;
-};
+using ldn::test::Datagram;
 
 std::vector<Datagram> read_pcap(const std::filesystem::path& path, io::UdpFilter filter = {}) {
-  std::vector<Datagram> out;
-  io::PcapReader reader(path, filter);
-  io::UdpPacket p;
-  while (reader.next(p)) {
-    out.push_back({std::vector<std::uint8_t>(p.payload.begin(), p.payload.end()), p.timestamp_ns,
-                   p.src_ip, p.dst_port});
-  }
-  return out;
+  return ldn::test::read_datagrams(path, filter);
 }
 
 std::filesystem::path pcap_dir() { return ldn::test::shared_data("ouster/pcaps"); }
@@ -59,7 +48,7 @@ Decoded decode_file(const std::string& pcap, const std::string& json, io::UdpFil
   FrameCollector sink;
   Decoded d;
   for (const auto& g : read_pcap(pcap_dir() / pcap, filter)) {
-    d.status.push_back(dec->feed(g.payload, g.t, sink));
+    d.status.push_back(dec->feed(g.payload, g.time_ns, sink));
   }
   dec->flush(sink);
   d.frames = std::move(sink.frames);
@@ -429,8 +418,8 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
       EXPECT_EQ(g.dst_port, 7502u);
       const bool lidar = g.payload.size() > 48;
       // Without any address filter, size and serial alone keep the streams apart.
-      const PacketStatus a = d1->feed(g.payload, g.t, s1);
-      const PacketStatus b = d2->feed(g.payload, g.t, s2);
+      const PacketStatus a = d1->feed(g.payload, g.time_ns, s1);
+      const PacketStatus b = d2->feed(g.payload, g.time_ns, s2);
       if (!lidar) {
         EXPECT_EQ(a, PacketStatus::kAuxiliary);
         EXPECT_EQ(b, PacketStatus::kAuxiliary);
@@ -456,7 +445,7 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
     const auto only_2 = read_pcap(pcap_dir() / c.pcap, io::UdpFilter{std::nullopt, ip_2, std::nullopt});
     auto d2b = os::make_decoder(os::load_metadata(pcap_dir() / c.json_2));
     FrameCollector s2b;
-    for (const auto& g : only_2) EXPECT_NE(d2b->feed(g.payload, g.t, s2b), PacketStatus::kWrongSize);
+    for (const auto& g : only_2) EXPECT_NE(d2b->feed(g.payload, g.time_ns, s2b), PacketStatus::kWrongSize);
     d2b->flush(s2b);
     ASSERT_EQ(s2b.frames.size(), 1u);
     EXPECT_EQ(s2b.frames[0].range_m, s2.frames[0].range_m);

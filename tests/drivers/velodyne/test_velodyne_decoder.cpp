@@ -15,29 +15,6 @@ using drivers::PacketStatus;
 using vd::Model;
 using vd::ReturnMode;
 
-/// Two rotations of a VLP-16 at 600 rpm with every laser seeing a wall at 5 m.
-std::vector<vd::EncodedPacket> vlp16_stream(ReturnMode mode = ReturnMode::kStrongest,
-                                            Model model = Model::kVlp16) {
-  vd::EncoderConfig ec;
-  ec.model = model;
-  ec.return_mode = mode;
-  ec.start_time_ns = 1'700'000'000'000'000'000LL;
-  vd::Encoder enc(ec);
-  vd::RawFirings raw;
-  const std::uint32_t lasers = vd::laser_count(model);
-  raw.cycles = 2 * 1809;
-  raw.distance.assign(raw.cycles * lasers, 2500);
-  raw.intensity.assign(raw.cycles * lasers, 40);
-  raw.last_distance.assign(raw.cycles * lasers, 3000);
-  raw.last_intensity.assign(raw.cycles * lasers, 20);
-  // Every third firing has one echo only: strongest == last.
-  for (std::size_t i = 0; i < raw.distance.size(); i += 3) {
-    raw.last_distance[i] = raw.distance[i];
-    raw.last_intensity[i] = raw.intensity[i];
-  }
-  return enc.encode_firings(raw);
-}
-
 vd::DecoderConfig grid_config() {
   vd::DecoderConfig c;
   c.model = Model::kVlp16;

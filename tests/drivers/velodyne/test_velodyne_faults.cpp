@@ -165,23 +165,10 @@ INSTANTIATE_TEST_SUITE_P(
         FaultCase{"velodyne/nebula/vls128/1614315746471294674.pcap", "VLS_128", true}),
     case_name);
 
-/// Two rotations of a VLP-16 at 600 rpm, every laser on a wall at 5 m.
-std::vector<vd::EncodedPacket> wall_stream() {
-  vd::EncoderConfig ec;
-  ec.model = vd::Model::kVlp16;
-  ec.start_time_ns = 1'700'000'000'000'000'000LL;
-  vd::Encoder enc(ec);
-  vd::RawFirings raw;
-  raw.cycles = 2 * 1809;
-  raw.distance.assign(raw.cycles * 16, 2500);
-  raw.intensity.assign(raw.cycles * 16, 40);
-  return enc.encode_firings(raw);
-}
-
 // A packet later than the window allows is stale, and only it: the packets that overtook it
 // decode, the gap it left is not also counted lost, and the window goes on working after it.
 TEST(VelodyneReorderWindow, OnlyAPacketLaterThanTheWindowIsStale) {
-  const auto packets = wall_stream();
+  const auto packets = vlp16_stream();
   vd::DecoderConfig cfg;
   cfg.rpm = 600.0;
   vd::VelodyneDecoder d(cfg, vd::Model::kVlp16, vd::ReturnMode::kStrongest, 600.0);
@@ -218,7 +205,7 @@ TEST(VelodyneReorderWindow, OnlyAPacketLaterThanTheWindowIsStale) {
 
 // Packets far behind the stream that do not stay there are late, never a restart.
 TEST(VelodyneRestart, AFewLatePacketsDoNotRestartTheStream) {
-  const auto packets = wall_stream();
+  const auto packets = vlp16_stream();
   vd::DecoderConfig cfg;
   cfg.rpm = 600.0;
   vd::VelodyneDecoder d(cfg, vd::Model::kVlp16, vd::ReturnMode::kStrongest, 600.0);

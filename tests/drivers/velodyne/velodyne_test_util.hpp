@@ -11,6 +11,7 @@
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/velodyne/decoder.hpp"
+#include "ldn/drivers/velodyne/encoder.hpp"
 
 namespace ldn::test::velodyne {
 
@@ -64,6 +65,31 @@ inline DecodeResult decode_capture(const std::vector<CapturedPacket>& packets,
   r.decoder->flush(sink);
   r.frames = std::move(sink.frames);
   return r;
+}
+
+/// Two rotations of a VLP-16 at 600 rpm with every laser seeing a wall at 5 m.
+inline std::vector<drivers::velodyne::EncodedPacket> vlp16_stream(
+    drivers::velodyne::ReturnMode mode = drivers::velodyne::ReturnMode::kStrongest,
+    drivers::velodyne::Model model = drivers::velodyne::Model::kVlp16) {
+  namespace vd = drivers::velodyne;
+  vd::EncoderConfig ec;
+  ec.model = model;
+  ec.return_mode = mode;
+  ec.start_time_ns = 1'700'000'000'000'000'000LL;
+  vd::Encoder enc(ec);
+  vd::RawFirings raw;
+  const std::uint32_t lasers = vd::laser_count(model);
+  raw.cycles = 2 * 1809;
+  raw.distance.assign(raw.cycles * lasers, 2500);
+  raw.intensity.assign(raw.cycles * lasers, 40);
+  raw.last_distance.assign(raw.cycles * lasers, 3000);
+  raw.last_intensity.assign(raw.cycles * lasers, 20);
+  // Every third firing has one echo only: strongest == last.
+  for (std::size_t i = 0; i < raw.distance.size(); i += 3) {
+    raw.last_distance[i] = raw.distance[i];
+    raw.last_intensity[i] = raw.intensity[i];
+  }
+  return enc.encode_firings(raw);
 }
 
 }  // namespace ldn::test::velodyne

@@ -54,6 +54,9 @@ struct DecoderStats {
   std::uint64_t stream_restarts = 0;
 
   void count(PacketStatus status) noexcept;
+  /// A packet answered kStale was decoded after all (one of the first packets of a restarted
+  /// stream, held until the restart was certain): it counts as decoded instead.
+  void recount_stale_as_decoded() noexcept;
 };
 
 /// What a decoder knows about its sensor once configured.
