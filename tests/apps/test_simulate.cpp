@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -44,11 +45,12 @@ struct BundledCapture {
   std::string options;    ///< simulate options besides --out and --pcap
   std::string model;      ///< the decoder's sensor model
   std::string info_options;  ///< what `info` needs besides the capture
+  float range_unit_m = 0.002f;  ///< the sensor's distance resolution
 };
 
 const BundledCapture kVlp32c{"snowy_vlp32c.pcap",
                              "--sensor VLP-32C --frames 6 --seed 7 --snowfall-rate 2.0 --speed 8",
-                             "VLP-32C", ""};
+                             "VLP-32C", "", 0.004f};
 const BundledCapture kHdl64e{"snowy_hdl64e.pcap",
                              "--sensor HDL-64E --calibration '" +
                                  ldn::test::source_file("config/calibration/hdl64e-ideal.yaml")
@@ -62,17 +64,15 @@ const BundledCapture kHdl64e{"snowy_hdl64e.pcap",
 // The Ouster metadata sits beside the capture (snowy_os1-64.json), where info looks for it.
 const BundledCapture kOs1_64{"snowy_os1-64.pcap",
                              "--sensor OS-1-64 --frames 6 --seed 13 --snowfall-rate 2.0 --speed 8",
-                             "OS-1-64", ""};
+                             "OS-1-64", "", 0.001f};
 
 std::filesystem::path capture_path(const BundledCapture& capture) {
   return ldn::test::source_file("pcaps/" + capture.file);
 }
 
-void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
-  const std::filesystem::path path = capture_path(capture);
-  const auto sidecar = ldn::core::dataset::read_label_sidecar(path.string() + ".labels");
-  ASSERT_EQ(sidecar.frames.size(), 6u);
-
+/// Router options that decode `capture` written at `path` (its metadata beside it).
+ldn::drivers::RouterOptions router_options(const BundledCapture& capture,
+                                           const std::filesystem::path& path) {
   ldn::drivers::RouterOptions options;
   if (capture.model == "HDL-64E-S3") {
     options.velodyne_calibration = ldn::test::source_file("config/calibration/hdl64e-ideal.yaml");
@@ -80,7 +80,15 @@ void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
   if (capture.model == "OS-1-64") {
     options.ouster_metadata = {std::filesystem::path(path).replace_extension(".json")};
   }
-  ldn::drivers::StreamRouter router(options);
+  return options;
+}
+
+void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
+  const std::filesystem::path path = capture_path(capture);
+  const auto sidecar = ldn::core::dataset::read_label_sidecar(path.string() + ".labels");
+  ASSERT_EQ(sidecar.frames.size(), 6u);
+
+  ldn::drivers::StreamRouter router(router_options(capture, path));
   ldn::drivers::FrameCollector sink = complete_frames();
   ldn::drivers::io::PcapReader reader(path);
   ldn::drivers::io::UdpPacket packet;
@@ -109,27 +117,184 @@ void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
   EXPECT_GT(snow, 1000u);  // 2 mm/h: a few percent of the points are snow
 }
 
-// Byte for byte: the default build compiles for the baseline ISA on every x86-64 CPU (no FMA
-// contraction, no per-machine vector code outside the network's kernels), so the simulation's
-// floating point is the same wherever the test runs. The bundled captures were written by such
-// a build; a -march=native build may round a few coordinates differently.
-void expect_capture_reproducible(const BundledCapture& capture) {
-  const auto dir = std::filesystem::temp_directory_path() / ("ldn_simulate_repro_" + capture.file);
+// How far a regenerated capture is from the bundled one. The simulation is floating point, and
+// its last bits depend on the compiler's flags (optimisation level, sanitizers, FMA contraction
+// on another -march): a range can round to the neighbouring distance unit, an intensity to the
+// neighbouring level, a ray that grazes an edge can hit or miss. Everything else, which is
+// what shows that the command made this capture, must be the same: the datagrams (count,
+// sizes, addresses, times), the frames (count, packets, completeness), every return and its
+// label. Another seed, or another scene, differs in thousands of pixels and labels.
+struct CaptureDifference {
+  std::size_t datagrams = 0;           ///< in the bundled capture
+  std::size_t datagram_mismatches = 0;  ///< size, addresses or time (beyond 1 us) differ
+  std::size_t frames = 0;
+  std::size_t frame_mismatches = 0;    ///< geometry, packets or completeness differ
+  std::size_t returns = 0;             ///< valid pixels of the bundled capture
+  std::size_t presence_mismatches = 0;  ///< a return in one capture only
+  std::size_t range_steps = 0;         ///< same return, range one distance unit apart
+  std::size_t range_mismatches = 0;    ///< same return, range further apart
+  std::size_t intensity_mismatches = 0;  ///< more than one level apart
+  std::size_t labels = 0;              ///< labelled pixels of the bundled sidecar
+  std::size_t label_mismatches = 0;
+  bool metadata_same = true;           ///< Ouster metadata JSON, numbers within 1e-9
+};
+
+struct Datagram {
+  std::size_t size;
+  std::int64_t time_ns;
+  std::uint32_t src_ip;
+  std::uint16_t dst_port;
+};
+
+std::vector<Datagram> datagrams_of(const std::filesystem::path& pcap) {
+  std::vector<Datagram> out;
+  ldn::drivers::io::PcapReader reader(pcap);
+  ldn::drivers::io::UdpPacket packet;
+  while (reader.next(packet)) {
+    out.push_back({packet.payload.size(), packet.timestamp_ns, packet.src_ip, packet.dst_port});
+  }
+  return out;
+}
+
+std::vector<ldn::core::RangeImage> all_frames(const BundledCapture& capture,
+                                              const std::filesystem::path& pcap) {
+  ldn::drivers::StreamRouter router(router_options(capture, pcap));
+  ldn::drivers::FrameCollector sink;
+  ldn::drivers::io::PcapReader reader(pcap);
+  ldn::drivers::io::UdpPacket packet;
+  while (reader.next(packet)) router.route(packet, sink);
+  router.flush(sink);
+  return std::move(sink.frames);
+}
+
+bool json_close(const nlohmann::json& a, const nlohmann::json& b) {
+  if (a.is_number() && b.is_number()) {
+    const double x = a.get<double>();
+    const double y = b.get<double>();
+    return std::abs(x - y) <= 1e-9 * std::max({1.0, std::abs(x), std::abs(y)});
+  }
+  if (a.type() != b.type() || a.size() != b.size()) return false;
+  if (a.is_object()) {
+    for (auto it = a.begin(); it != a.end(); ++it) {
+      if (!b.contains(it.key()) || !json_close(it.value(), b[it.key()])) return false;
+    }
+    return true;
+  }
+  if (a.is_array()) {
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (!json_close(a[i], b[i])) return false;
+    }
+    return true;
+  }
+  return a == b;
+}
+
+CaptureDifference compare_captures(const BundledCapture& capture,
+                                   const std::filesystem::path& bundled,
+                                   const std::filesystem::path& regenerated) {
+  CaptureDifference d;
+  const auto da = datagrams_of(bundled);
+  const auto db = datagrams_of(regenerated);
+  d.datagrams = da.size();
+  d.datagram_mismatches = da.size() > db.size() ? da.size() - db.size() : db.size() - da.size();
+  for (std::size_t i = 0; i < std::min(da.size(), db.size()); ++i) {
+    const bool same = da[i].size == db[i].size && da[i].src_ip == db[i].src_ip &&
+                      da[i].dst_port == db[i].dst_port &&
+                      std::abs(da[i].time_ns - db[i].time_ns) <= 1000;
+    d.datagram_mismatches += same ? 0 : 1;
+  }
+
+  const auto fa = all_frames(capture, bundled);
+  const auto fb = all_frames(capture, regenerated);
+  d.frames = fa.size();
+  d.frame_mismatches = fa.size() > fb.size() ? fa.size() - fb.size() : fb.size() - fa.size();
+  const float unit = capture.range_unit_m;
+  for (std::size_t k = 0; k < std::min(fa.size(), fb.size()); ++k) {
+    const auto& a = fa[k];
+    const auto& b = fb[k];
+    if (a.geometry() != b.geometry() || a.info.packets_received != b.info.packets_received ||
+        a.info.complete != b.info.complete) {
+      ++d.frame_mismatches;
+      continue;
+    }
+    for (std::size_t i = 0; i < a.range_m.size(); ++i) {
+      d.returns += a.valid(i) ? 1 : 0;
+      if (a.valid(i) != b.valid(i)) {
+        ++d.presence_mismatches;
+        continue;
+      }
+      if (!a.valid(i)) continue;
+      const float dr = std::abs(a.range_m[i] - b.range_m[i]);
+      if (dr > 1.5f * unit) {
+        ++d.range_mismatches;
+      } else if (dr > 0.5f * unit) {
+        ++d.range_steps;
+      }
+      if (std::abs(a.intensity[i] - b.intensity[i]) > 1.0f) ++d.intensity_mismatches;
+    }
+  }
+
+  const auto la = ldn::core::dataset::read_label_sidecar(bundled.string() + ".labels");
+  const auto lb = ldn::core::dataset::read_label_sidecar(regenerated.string() + ".labels");
+  if (la.rows != lb.rows || la.cols != lb.cols || la.frames.size() != lb.frames.size()) {
+    d.label_mismatches = std::numeric_limits<std::size_t>::max();
+  } else {
+    for (std::size_t f = 0; f < la.frames.size(); ++f) {
+      for (std::size_t p = 0; p < la.frames[f].size(); ++p) {
+        d.labels += la.frames[f][p] != 0 ? 1 : 0;
+        d.label_mismatches += la.frames[f][p] != lb.frames[f][p] ? 1 : 0;
+      }
+    }
+  }
+  const auto ma = std::filesystem::path(bundled).replace_extension(".json");
+  if (std::filesystem::exists(ma)) {
+    const auto mb = std::filesystem::path(regenerated).replace_extension(".json");
+    std::ifstream ia(ma), ib(mb);
+    d.metadata_same = ib.good() && json_close(nlohmann::json::parse(ia), nlohmann::json::parse(ib));
+  }
+  return d;
+}
+
+/// Runs `simulate` with the capture's options into a fresh folder; returns the pcap path.
+std::filesystem::path simulate_capture(const BundledCapture& capture,
+                                       const std::filesystem::path& dir) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const auto pcap = dir / capture.file;
   const std::string command = std::string(LDN_CLI_PATH) + " simulate " + capture.options +
                               " --out '" + dir.string() + "' --pcap '" + pcap.string() +
                               "' > /dev/null";
-  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  return pcap;
+}
+
+// The bundled capture is what its command makes, up to the last bits of floating point, which
+// depend on the compiler's flags (the bundled captures were written by the default Release
+// build; a sanitizer or -march=native build rounds a few values differently): at most 0.1 % of
+// the returns or labels may differ, and a range by one distance unit at most in 1 %.
+void expect_capture_reproducible(const BundledCapture& capture) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ldn_simulate_repro_" + capture.file);
+  const auto pcap = simulate_capture(capture, dir);
   const std::filesystem::path bundled = capture_path(capture);
-  EXPECT_EQ(read_bytes(pcap), read_bytes(bundled));
-  EXPECT_EQ(read_bytes(pcap.string() + ".labels"), read_bytes(bundled.string() + ".labels"));
-  const auto metadata = std::filesystem::path(bundled).replace_extension(".json");
-  if (std::filesystem::exists(metadata)) {
-    EXPECT_EQ(read_bytes(std::filesystem::path(pcap).replace_extension(".json")),
-              read_bytes(metadata));
-  }
+  const CaptureDifference d = compare_captures(capture, bundled, pcap);
+  std::printf("[ repro    ] %s: %zu datagrams (%zu differ), %zu frames (%zu differ), %zu returns: "
+              "%zu present in one only, %zu one unit apart, %zu further, %zu intensities; "
+              "%zu labels, %zu differ\n",
+              capture.file.c_str(), d.datagrams, d.datagram_mismatches, d.frames,
+              d.frame_mismatches, d.returns, d.presence_mismatches, d.range_steps,
+              d.range_mismatches, d.intensity_mismatches, d.labels, d.label_mismatches);
+  EXPECT_GT(d.datagrams, 0u);
+  EXPECT_EQ(d.datagram_mismatches, 0u);
+  EXPECT_GE(d.frames, 6u);
+  EXPECT_EQ(d.frame_mismatches, 0u);
+  EXPECT_GT(d.returns, 100000u);
+  EXPECT_LE(d.presence_mismatches, d.returns / 1000);
+  EXPECT_LE(d.range_steps, d.returns / 100);
+  EXPECT_EQ(d.range_mismatches, 0u);
+  EXPECT_LE(d.intensity_mismatches, d.returns / 1000);
+  EXPECT_GT(d.labels, 100000u);
+  EXPECT_LE(d.label_mismatches, d.labels / 1000);
+  EXPECT_TRUE(d.metadata_same);
   EXPECT_TRUE(std::filesystem::exists(dir / "sequences" / "00" / "velodyne" / "000005.bin"));
   EXPECT_TRUE(std::filesystem::exists(dir / "sequences" / "00" / "labels" / "000005.label"));
   std::filesystem::remove_all(dir);
@@ -169,6 +334,23 @@ TEST(SimulateCapture, BundledCaptureIsReproducible) { expect_capture_reproducibl
 TEST(SimulateCapture, BundledHdl64eCaptureIsReproducible) { expect_capture_reproducible(kHdl64e); }
 
 TEST(SimulateCapture, BundledOusterCaptureIsReproducible) { expect_capture_reproducible(kOs1_64); }
+
+// The comparison still tells captures apart: the same command with another seed (other snow,
+// the same street) is far outside what rounding explains.
+TEST(SimulateCapture, ReproducibilityCheckRejectsAnotherSeed) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_simulate_repro_other_seed";
+  BundledCapture other = kVlp32c;
+  const std::size_t seed = other.options.find("--seed 7");
+  ASSERT_NE(seed, std::string::npos);
+  other.options.replace(seed, 8, "--seed 8");
+  const auto pcap = simulate_capture(other, dir);
+  const CaptureDifference d = compare_captures(kVlp32c, capture_path(kVlp32c), pcap);
+  std::printf("[ repro    ] seed 8 against seed 7: %zu of %zu returns present in one only, "
+              "%zu of %zu labels differ\n",
+              d.presence_mismatches, d.returns, d.label_mismatches, d.labels);
+  EXPECT_GT(d.label_mismatches, 10 * (d.labels / 1000));
+  std::filesystem::remove_all(dir);
+}
 
 TEST(SimulateCapture, InfoReportsSixCompleteFramesOfEveryBundledCapture) {
   for (const BundledCapture* capture : {&kVlp32c, &kHdl64e, &kOs1_64}) {
