@@ -93,7 +93,12 @@ TEST_P(VelodyneFaults, ReorderedStreamLosesFramesWithoutTheWindow) {
   vd::DecoderConfig strict = grid_;
   strict.reorder_window = 0;
   const auto got = decode_capture(reordered, strict);
-  EXPECT_GT(got.decoder->stats().packets_stale, packets_.size() / 10);
+  const auto& s = got.decoder->stats();
+  std::printf("[ no window] %s: %llu stale, %llu lost, %zu of %zu frames complete\n",
+              GetParam().name, static_cast<unsigned long long>(s.packets_stale),
+              static_cast<unsigned long long>(s.packets_lost), complete_frames(got.frames),
+              got.frames.size());
+  EXPECT_GT(s.packets_stale, packets_.size() / 10);
   if (GetParam().full_rotations) {
     EXPECT_LT(complete_frames(got.frames), complete_frames(clean_.frames));
   }
