@@ -101,12 +101,11 @@ OusterDecoder::OusterDecoder(const SensorMetadata& metadata, const DecoderConfig
   frame_.allocate({h, width_, layers_});
   stagger_ts_.assign(width_, 0);
   packet_seen_.assign(packet_slots_, 0);
+  released_seen_.assign(packet_slots_, 0);
 
-  cache_bytes_.assign(static_cast<std::size_t>(config_.cache_size) * format_.packet_size, 0);
-  cache_frame_id_.assign(config_.cache_size, 0);
-  cache_order_.assign(config_.cache_size, 0);
-  cache_time_.assign(config_.cache_size, 0);
-  cache_full_.assign(config_.cache_size, 0);
+  cache_.configure(config_.cache_size, format_.packet_size);
+  restart_candidates_.configure(kRestartPackets, format_.packet_size);
+  replay_packet_.assign(format_.packet_size, 0);
 
   info_.vendor = "ouster";
   info_.model = metadata_.prod_line;
@@ -165,33 +164,32 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
 
   if (have_init_id_ && init != init_id_) {
     // Sensor reconfigured or restarted: its frame ids start over, so nothing queued still applies.
-    release(sink);
-    for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-      if (cache_full_[s] != 0) ++stats_.packets_stale;
-      cache_full_[s] = 0;
-    }
-    cache_used_ = 0;
-    have_last_released_ = false;
+    start_over(sink);
   }
   init_id_ = init;
   have_init_id_ = true;
 
+  const bool behind_open = open_ && frame_id_difference(fid, frame_id_) < 0;
+  const bool behind_released =
+      !open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0;
+  if (behind_open || behind_released) return behind(packet, fid, t, sink);
+  if (!replaying_restart_) {
+    restart_.reset();
+    restart_candidates_.clear();
+  }
+
   if (open_ && fid != frame_id_) {
-    if (frame_id_difference(fid, frame_id_) < 0) return PacketStatus::kStale;
     if (config_.cache_size == 0) {
       release(sink);
     } else {
-      cache_packet(packet, fid, t);
-      if (cache_used_ >= config_.cache_size) {
+      cache_.push(packet, fid, t);
+      if (cache_.full()) {
         // The vendor gives up on the current frame once the queue is full.
         release(sink);
         drain_cache(sink);
       }
       return PacketStatus::kOk;
     }
-  }
-  if (!open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0) {
-    return PacketStatus::kStale;
   }
   if (!open_) start_frame(fid, init);
   last_receive_ns_ = t;
@@ -201,6 +199,68 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     drain_cache(sink);
   }
   return status;
+}
+
+void OusterDecoder::start_over(FrameSink& sink) noexcept {
+  release(sink);
+  stats_.packets_stale += cache_.clear();
+  have_last_released_ = false;
+  have_last_start_ = false;
+  ++stats_.stream_restarts;
+}
+
+std::int64_t OusterDecoder::earliest_column_time(const std::uint8_t* packet) const noexcept {
+  std::int64_t earliest = -1;
+  for (std::uint32_t i = 0; i < format_.columns_per_packet; ++i) {
+    const std::uint8_t* col = format_.column(packet, i);
+    if (format_.col_measurement_id.get(col) >= width_ || (format_.col_status.get(col) & 1u) == 0) {
+      continue;
+    }
+    const auto ts = static_cast<std::int64_t>(format_.col_timestamp.get(col));  // plausible
+    if (earliest < 0 || ts < earliest) earliest = ts;
+  }
+  return earliest;
+}
+
+PacketStatus OusterDecoder::behind(const std::uint8_t* packet, std::uint32_t fid, std::int64_t t,
+                                   FrameSink& sink) noexcept {
+  // A packet of a frame already released or passed: late, or the sensor started over with the
+  // same init_id (a replayed capture, a legacy profile that has none) and its frame ids went
+  // back. A late packet fills a slot its frame missed, and was fired after the last frame
+  // released began; a stream that started over repeats what was decoded, or fires before it.
+  const std::int64_t fired = earliest_column_time(packet);
+  const std::uint32_t slot = static_cast<std::uint32_t>(format_.col_measurement_id.get(
+                                 format_.column(packet, 0))) / format_.columns_per_packet;
+  const bool repeats_released =
+      have_last_released_ && fid == last_released_ && released_seen_[slot] != 0;
+  const bool fired_before = have_last_start_ && fired >= 0 && fired < last_start_ns_;
+  if (!repeats_released && !fired_before) return PacketStatus::kStale;
+  if (!restart_.continues(fid, 1)) restart_candidates_.clear();
+  const std::uint32_t own_slot = restart_candidates_.push(packet, fid, t);
+  if (!restart_.behind(fid, 1)) return PacketStatus::kStale;
+
+  // kRestartPackets packets of the same or adjacent frames, all fired before the last frame:
+  // a new stream. Its first packets are decoded (in arrival order); they were answered stale.
+  start_over(sink);
+  replaying_restart_ = true;
+  PacketStatus own = PacketStatus::kOk;
+  while (!restart_candidates_.empty()) {
+    const std::uint32_t slot = restart_candidates_.oldest(
+        [this](std::int64_t a, std::int64_t b) {
+          return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+        });
+    const std::int64_t received = restart_candidates_.receive_ns(slot);
+    std::memcpy(replay_packet_.data(), restart_candidates_.bytes(slot), format_.packet_size);
+    restart_candidates_.erase(slot);
+    const PacketStatus status = process(replay_packet_.data(), received, sink);
+    if (slot == own_slot) {
+      own = status;
+    } else if (status == PacketStatus::kOk) {
+      stats_.recount_stale_as_decoded();
+    }
+  }
+  replaying_restart_ = false;
+  return own;
 }
 
 bool OusterDecoder::column_times_plausible(const std::uint8_t* packet) const noexcept {
@@ -363,6 +423,8 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     fi.packets_expected = packets_per_frame_;
     fi.columns_missing = missing_in_window;
     fi.complete = frame_packets_ >= packets_per_frame_;
+    have_last_start_ = true;
+    last_start_ns_ = start;
     if (fi.complete) {
       ++stats_.frames_complete;
     } else {
@@ -378,50 +440,29 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     frame_.clear();
   }
   std::fill(stagger_ts_.begin(), stagger_ts_.end(), 0);
+  std::copy(packet_seen_.begin(), packet_seen_.end(), released_seen_.begin());
   std::fill(packet_seen_.begin(), packet_seen_.end(), std::uint8_t{0});
   frame_packets_ = 0;
 }
 
-bool OusterDecoder::cache_packet(const std::uint8_t* packet, std::uint32_t fid,
-                                 std::int64_t t) noexcept {
-  for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-    if (cache_full_[s] != 0) continue;
-    std::memcpy(cache_bytes_.data() + static_cast<std::size_t>(s) * format_.packet_size, packet,
-                format_.packet_size);
-    cache_frame_id_[s] = fid;
-    cache_order_[s] = cache_seq_++;
-    cache_time_[s] = t;
-    cache_full_[s] = 1;
-    ++cache_used_;
-    return true;
-  }
-  return false;
-}
-
 void OusterDecoder::drain_cache(FrameSink& sink) noexcept {
-  while (cache_used_ > 0) {
+  const auto difference = [this](std::int64_t a, std::int64_t b) {
+    return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+  };
+  while (!cache_.empty()) {
     // Oldest frame first; within a frame, arrival order.
-    std::uint32_t best = config_.cache_size;
-    for (std::uint32_t s = 0; s < config_.cache_size; ++s) {
-      if (cache_full_[s] == 0) continue;
-      if (best == config_.cache_size) {
-        best = s;
-        continue;
-      }
-      const std::int64_t d = frame_id_difference(cache_frame_id_[s], cache_frame_id_[best]);
-      if (d < 0 || (d == 0 && cache_order_[s] < cache_order_[best])) best = s;
-    }
-    const std::uint32_t fid = cache_frame_id_[best];
+    const std::uint32_t best = cache_.oldest(difference);
+    const auto fid = static_cast<std::uint32_t>(cache_.key(best));
     if (open_ && fid != frame_id_) break;
-    cache_full_[best] = 0;
-    --cache_used_;
-    const std::uint8_t* packet = cache_bytes_.data() + static_cast<std::size_t>(best) * format_.packet_size;
+    const std::int64_t t = cache_.receive_ns(best);
+    const std::uint8_t* packet = cache_.bytes(best);
+    cache_.erase(best);  // the bytes stay valid until the next push, which decoding never does
     if (!open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0) {
       ++stats_.packets_stale;
       continue;
     }
     if (!open_) start_frame(fid, init_id_);
-    last_receive_ns_ = std::max(last_receive_ns_, cache_time_[best]);
+    last_receive_ns_ = std::max(last_receive_ns_, t);
     if (decode_into_frame(packet) == PacketStatus::kDuplicate) {
       ++stats_.packets_stale;
       continue;
@@ -443,7 +484,7 @@ void OusterDecoder::flush(FrameSink& sink) noexcept {
   // Bounded: every pass empties at least one cache slot.
   for (std::uint32_t pass = 0; pass <= config_.cache_size + 1; ++pass) {
     release(sink);
-    if (cache_used_ == 0) break;
+    if (cache_.empty()) break;
     drain_cache(sink);
   }
 }

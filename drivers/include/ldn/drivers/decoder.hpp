@@ -49,8 +49,14 @@ struct DecoderStats {
   /// Returns that arrived but found no pixel: the fixed column grid had already been written
   /// there in this rotation (a motor running slightly faster than the grid's rpm).
   std::uint64_t returns_collided = 0;
+  /// The sensor started over and a new stream began: Ouster init_id change or frame ids that
+  /// went back and stayed back, Velodyne time that went back and stayed back.
+  std::uint64_t stream_restarts = 0;
 
   void count(PacketStatus status) noexcept;
+  /// A packet answered kStale was decoded after all (one of the first packets of a restarted
+  /// stream, held until the restart was certain): it counts as decoded instead.
+  void recount_stale_as_decoded() noexcept;
 };
 
 /// What a decoder knows about its sensor once configured.
