@@ -18,8 +18,22 @@ option(LDN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # tunes every file for the build machine instead: such a binary may die with SIGILL on
 # another CPU, so it is for local experiments only.
 option(LDN_NATIVE "Tune every file for the build machine (-march=native; not portable)" OFF)
+# core/ alone (range image, engine, classical filters, datasets) and its tests: the ARM64 cross
+# build (cmake/toolchains/aarch64-linux-gnu.cmake, scripts/test-arm64.sh), where the sensor,
+# ROS 2 and CLI dependencies are not installed for the target.
+option(LDN_CORE_ONLY "Build only core/ and its tests" OFF)
+# GoogleTest built from source (Debian's libgtest-dev ships it in /usr/src/googletest) instead
+# of the installed binaries, which exist for the build machine's architecture only.
+set(LDN_GTEST_SOURCE_DIR "" CACHE PATH "Build GoogleTest from this source tree (empty: find_package)")
 
 add_compile_options(-Wall -Wextra)
+# AArch64 has fused multiply-add in its baseline, and GCC contracts a * b + c into one by
+# default in C++: then whether a multiply is rounded before the add would depend on how the
+# compiler optimised each file, and the int8 kernels could not stay bit-exact with the portable
+# oracle. Written fma() calls still fuse.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
+  add_compile_options(-ffp-contract=off)
+endif()
 if(LDN_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -30,28 +44,44 @@ set(LDN_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
-find_package(yaml-cpp REQUIRED)
-find_package(CLI11 CONFIG REQUIRED)
-find_package(Boost 1.74 REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)
+if(NOT LDN_CORE_ONLY)
+  find_package(yaml-cpp REQUIRED)
+  find_package(CLI11 CONFIG REQUIRED)
+  find_package(Boost 1.74 REQUIRED)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(PCAP REQUIRED IMPORTED_TARGET libpcap)
+endif()
 
 # Module graph (the architecture): core <- drivers <- rt <- apps.
 add_subdirectory(core)
-add_subdirectory(drivers)
-add_subdirectory(sim)
-add_subdirectory(rt)
-add_subdirectory(apps)
+if(NOT LDN_CORE_ONLY)
+  add_subdirectory(drivers)
+  add_subdirectory(sim)
+  add_subdirectory(rt)
+  add_subdirectory(apps)
+endif()
 
 if(LDN_BUILD_TESTS)
   enable_testing()
-  find_package(GTest REQUIRED)
+  if(LDN_GTEST_SOURCE_DIR)
+    set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+    set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    add_subdirectory(${LDN_GTEST_SOURCE_DIR} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+    if(NOT TARGET GTest::gtest)  # GoogleTest 1.11 and later define the namespaced names
+      add_library(GTest::gtest ALIAS gtest)
+      add_library(GTest::gtest_main ALIAS gtest_main)
+    endif()
+  else()
+    find_package(GTest REQUIRED)
+  endif()
   include(GoogleTest)
   add_subdirectory(tests)
 endif()
-if(LDN_BUILD_BENCH)
+if(LDN_BUILD_BENCH AND NOT LDN_CORE_ONLY)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
 
-include(cmake/Install.cmake)
+if(NOT LDN_CORE_ONLY)
+  include(cmake/Install.cmake)
+endif()

@@ -1,4 +1,7 @@
 ldn_add_gtest(test_core SOURCES test_range_image.cpp LIBS ldn_core)
 add_subdirectory(nn)
 add_subdirectory(filters)
-add_subdirectory(dataset)
+# The dataset tests compile in the eval subcommand and link the decoders (not in a core-only build).
+if(NOT LDN_CORE_ONLY)
+  add_subdirectory(dataset)
+endif()

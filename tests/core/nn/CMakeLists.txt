@@ -10,10 +10,13 @@ ldn_add_gtest(test_nn ALLOC_COUNTER
     test_nn_parity.cpp
     test_nn_zero_alloc.cpp
     test_nn_int8.cpp
-    test_nn_int8_onednn.cpp
     test_nn_isa.cpp
     test_nn_returns.cpp
   LIBS ldn_nn)
+# oneDNN's int8 kernels against the oracle, where the build has oneDNN (not on ARM64).
+if(LDN_WITH_ONEDNN)
+  target_sources(test_nn PRIVATE test_nn_int8_onednn.cpp)
+endif()
 # Kernel tests call the internal kernel interface directly.
 target_include_directories(test_nn PRIVATE ${PROJECT_SOURCE_DIR}/core/nn/src)
 
@@ -27,7 +30,7 @@ set_tests_properties(NnParity.GoldenFilesRegenerateFromTorchReference
 
 # The portable build on a CPU without AVX-512: bench and the small-grid parity under qemu-user's
 # Haswell model (AVX2 only). A -march=native build cannot pass it, so it is not registered there.
-if(NOT LDN_NATIVE)
+if(NOT LDN_NATIVE AND NOT LDN_CORE_ONLY)
   add_test(NAME NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_on_avx2_only_cpu.sh $<TARGET_FILE:lidar-denoise> $<TARGET_FILE:test_nn>)
   set_tests_properties(NnIsa.DefaultBuildRunsOnAnAvx2OnlyCpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS ${module})
