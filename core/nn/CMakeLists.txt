@@ -1,16 +1,26 @@
 # ldn_nn: the 4DenoiseNet inference engine (weights loader, arena planner, kernels, engine).
-# Debian's oneDNN package is built with the OpenCL GPU runtime and its config module insists
-# on finding OpenCL (we use the CPU engine only). scripts/install-deps.sh installs
-# ocl-icd-opencl-dev for that; where the headers are missing, point the config at the runtime
-# library the package depends on so the CPU build still configures.
-find_path(LDN_OPENCL_HEADERS NAMES CL/cl.h)
-find_library(LDN_OPENCL_RUNTIME NAMES OpenCL libOpenCL.so.1)
-if(NOT LDN_OPENCL_HEADERS AND LDN_OPENCL_RUNTIME)
-  set(OpenCL_LIBRARY "${LDN_OPENCL_RUNTIME}" CACHE FILEPATH "OpenCL runtime (for oneDNN's config)" FORCE)
-  set(OpenCL_INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/include" CACHE PATH "unused: oneDNN CPU engine only" FORCE)
+# The oneDNN backend is required on x86-64 and optional elsewhere: Debian ships no oneDNN for
+# arm64, so there the backend is absent and asking for it fails at engine creation, naming it.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  set(LDN_ONEDNN_DEFAULT ON)
+else()
+  set(LDN_ONEDNN_DEFAULT OFF)
 endif()
-find_package(dnnl CONFIG REQUIRED)
-find_package(OpenMP REQUIRED)
+option(LDN_WITH_ONEDNN "Build the oneDNN convolution backend" ${LDN_ONEDNN_DEFAULT})
+if(LDN_WITH_ONEDNN)
+  # Debian's oneDNN package is built with the OpenCL GPU runtime and its config module insists
+  # on finding OpenCL (we use the CPU engine only). scripts/install-deps.sh installs
+  # ocl-icd-opencl-dev for that; where the headers are missing, point the config at the runtime
+  # library the package depends on so the CPU build still configures.
+  find_path(LDN_OPENCL_HEADERS NAMES CL/cl.h)
+  find_library(LDN_OPENCL_RUNTIME NAMES OpenCL libOpenCL.so.1)
+  if(NOT LDN_OPENCL_HEADERS AND LDN_OPENCL_RUNTIME)
+    set(OpenCL_LIBRARY "${LDN_OPENCL_RUNTIME}" CACHE FILEPATH "OpenCL runtime (for oneDNN's config)" FORCE)
+    set(OpenCL_INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/include" CACHE PATH "unused: oneDNN CPU engine only" FORCE)
+  endif()
+  find_package(dnnl CONFIG REQUIRED)
+  find_package(OpenMP REQUIRED)
+endif()
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_library(ldn_nn
@@ -27,11 +37,11 @@ add_library(ldn_nn
   src/kernels/avx512/knn_avx512.cpp
   src/kernels/avx512/conv_avx512.cpp
   src/kernels/ref/ops_ref.cpp
-  src/kernels/onednn/conv_onednn.cpp
-  src/kernels/onednn/conv_onednn_int8.cpp
   src/kernels/cpu_features.cpp
   src/kernels/ref/qconv_ref.cpp
   src/kernels/avx512/qconv_vnni.cpp
+  src/kernels/neon/conv_neon.cpp
+  src/kernels/neon/qconv_neon_dot.cpp
   src/quantization.cpp
   src/returns.cpp
 )
@@ -40,8 +50,15 @@ target_include_directories(ldn_nn
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ldn_nn
   PUBLIC ldn_core
-  PRIVATE Eigen3::Eigen DNNL::dnnl nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX
-    OpenSSL::Crypto)
+  PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads OpenSSL::Crypto)
+if(LDN_WITH_ONEDNN)
+  target_sources(ldn_nn PRIVATE src/kernels/onednn/conv_onednn.cpp src/kernels/onednn/conv_onednn_int8.cpp)
+  target_link_libraries(ldn_nn PRIVATE DNNL::dnnl OpenMP::OpenMP_CXX)
+  target_compile_definitions(ldn_nn PRIVATE LDN_HAVE_ONEDNN=1)
+else()
+  target_sources(ldn_nn PRIVATE src/kernels/onednn/onednn_absent.cpp)
+  target_compile_definitions(ldn_nn PRIVATE LDN_HAVE_ONEDNN=0)
+endif()
 # Eigen must not start its own threads: work is split by rows in our pool.
 target_compile_definitions(ldn_nn PRIVATE EIGEN_DONT_PARALLELIZE)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen's

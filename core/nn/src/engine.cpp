@@ -41,6 +41,8 @@ const char* to_string(Backend b) noexcept {
   return "unknown";
 }
 
+bool backend_available(Backend b) noexcept { return b != Backend::kOnednn || LDN_HAVE_ONEDNN; }
+
 std::optional<Backend> backend_from_name(std::string_view name) noexcept {
   for (const Backend b : {Backend::kPortable, Backend::kOnednn, Backend::kNative})
     if (name == to_string(b)) return b;
@@ -200,6 +202,8 @@ std::unique_ptr<ConvKernel> make_conv(const Engine::Impl& e, const ConvSpec& spe
     return detail::make_onednn_conv(spec, h, w, src.ld, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::avx512_available())
     return detail::make_avx512_conv(spec, h, w, *e.pool);
+  if (e.config.backend == Backend::kNative && detail::neon_available())
+    return detail::make_neon_conv(spec, h, w, *e.pool);
   return detail::make_ref_conv(spec, h, w, *e.pool);
 }
 
@@ -209,6 +213,8 @@ std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& 
     return detail::make_onednn_qconv(spec, h, w, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
     return detail::make_vnni_qconv(spec, h, w, *e.pool);
+  if (e.config.backend == Backend::kNative && detail::neon_dot_available() && spec.in_c % 4 == 0)
+    return detail::make_neon_dot_qconv(spec, h, w, *e.pool);
   return detail::make_ref_qconv(spec, h, w, *e.pool);
 }
 
@@ -258,6 +264,10 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
                                 std::to_string(config.threads));
   if (!(config.snow_threshold >= 0.0f && config.snow_threshold <= 1.0f))
     throw std::invalid_argument("engine: snow_threshold must be in [0, 1]");
+  if (!backend_available(config.backend))
+    throw std::runtime_error(std::string("engine: backend '") + to_string(config.backend) +
+                             "' is not available in this build (built without oneDNN); use "
+                             "'native' or 'portable'");
 
   const bool int8 = config.precision == Precision::kInt8;
   if (int8 && !weights.quantized())

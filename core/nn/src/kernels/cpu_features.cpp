@@ -6,14 +6,30 @@
 #include <cstdlib>
 #include <string>
 
+#if defined(__aarch64__) && defined(__linux__)
+#include <asm/hwcap.h>
+#include <sys/auxv.h>
+#endif
+
 #include "kernels/kernels.hpp"
 #include "ldn/core/nn/isa.hpp"
 
 namespace ldn::core::nn {
 namespace {
 
-constexpr Isa kAllIsas[] = {Isa::kPortable, Isa::kAvx2, Isa::kAvx512, Isa::kAvx512Vnni};
+constexpr Isa kAllIsas[] = {Isa::kPortable, Isa::kAvx2,  Isa::kAvx512, Isa::kAvx512Vnni,
+                            Isa::kNeon,     Isa::kNeonDot};
+#if defined(__aarch64__)
+constexpr Isa kHighestIsa = Isa::kNeonDot;
+#else
 constexpr Isa kHighestIsa = Isa::kAvx512Vnni;
+#endif
+
+// The chain an ISA belongs to (isa.hpp): 0 portable, 1 x86-64, 2 AArch64.
+constexpr int architecture_of(Isa isa) noexcept {
+  const auto value = static_cast<std::uint8_t>(isa);
+  return value == 0 ? 0 : value <= static_cast<std::uint8_t>(Isa::kAvx512Vnni) ? 1 : 2;
+}
 
 Isa detect_cpu_isa() noexcept {
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -25,6 +41,11 @@ Isa detect_cpu_isa() noexcept {
   if (vnni) return Isa::kAvx512Vnni;
   if (avx512) return Isa::kAvx512;
   if (avx2) return Isa::kAvx2;
+#endif
+#if defined(__aarch64__) && defined(__linux__)
+  const unsigned long hwcap = getauxval(AT_HWCAP);
+  if ((hwcap & HWCAP_ASIMD) && (hwcap & HWCAP_ASIMDDP)) return Isa::kNeonDot;
+  if (hwcap & HWCAP_ASIMD) return Isa::kNeon;
 #endif
   return Isa::kPortable;
 }
@@ -49,6 +70,8 @@ const char* to_string(Isa isa) noexcept {
     case Isa::kAvx2: return "avx2";
     case Isa::kAvx512: return "avx512";
     case Isa::kAvx512Vnni: return "avx512-vnni";
+    case Isa::kNeon: return "neon";
+    case Isa::kNeonDot: return "neon-dot";
   }
   return "?";
 }
@@ -78,6 +101,7 @@ Isa isa_limit() noexcept {
 
 Isa selected_isa() noexcept {
   const Isa cpu = cpu_isa(), limit = isa_limit();
+  if (architecture_of(cpu) != architecture_of(limit)) return Isa::kPortable;
   return static_cast<std::uint8_t>(cpu) < static_cast<std::uint8_t>(limit) ? cpu : limit;
 }
 
@@ -96,10 +120,18 @@ std::optional<std::string> isa_environment_error() {
 namespace detail {
 
 bool avx512_available() noexcept {
-  return static_cast<std::uint8_t>(selected_isa()) >= static_cast<std::uint8_t>(Isa::kAvx512);
+  const Isa isa = selected_isa();
+  return isa == Isa::kAvx512 || isa == Isa::kAvx512Vnni;
 }
 
 bool vnni_available() noexcept { return selected_isa() == Isa::kAvx512Vnni; }
+
+bool neon_available() noexcept {
+  const Isa isa = selected_isa();
+  return isa == Isa::kNeon || isa == Isa::kNeonDot;
+}
+
+bool neon_dot_available() noexcept { return selected_isa() == Isa::kNeonDot; }
 
 }  // namespace detail
 }  // namespace ldn::core::nn

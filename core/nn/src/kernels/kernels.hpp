@@ -75,6 +75,11 @@ std::unique_ptr<ConvKernel> make_avx512_conv(const ConvSpec& spec, int h, int w,
 /// kernel its make_* function returns the portable one instead.
 [[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
 [[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
+[[nodiscard]] bool neon_available() noexcept;      ///< AArch64 Advanced SIMD (float kernels)
+[[nodiscard]] bool neon_dot_available() noexcept;  ///< Advanced SIMD + SDOT/UDOT (int8 kernels)
+/// AArch64 Advanced SIMD direct convolution, the counterpart of make_avx512_conv; call only
+/// when neon_available(). No scratch, no allocation in run().
+std::unique_ptr<ConvKernel> make_neon_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 /// oneDNN implementation: primitive created here, user-managed scratchpad, fused post-ops.
 std::unique_ptr<ConvKernel> make_onednn_conv(const ConvSpec& spec, int h, int w, int src_ld,
                                              int dst_ld, int threads);
@@ -149,6 +154,9 @@ std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w,
 /// AVX-512 VNNI direct convolution; call only when vnni_available(). Same integers as the
 /// reference, same float epilogue: bit-exact.
 std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// AArch64 direct convolution on the dot-product extension (SDOT); call only when
+/// neon_dot_available(). Bit-exact with the reference like the VNNI kernel.
+std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
 /// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
 void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN

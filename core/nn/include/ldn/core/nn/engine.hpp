@@ -37,6 +37,9 @@ enum class Backend : std::uint8_t {
 };
 
 [[nodiscard]] const char* to_string(Backend b) noexcept;
+/// Whether this build has the backend: kOnednn is absent where oneDNN is not packaged (the
+/// ARM64 build); Engine::create() refuses it there with std::runtime_error.
+[[nodiscard]] bool backend_available(Backend b) noexcept;
 
 /// Arithmetic of the convolutions (quantization.hpp for int8).
 enum class Precision : std::uint8_t {

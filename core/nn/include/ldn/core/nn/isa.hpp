@@ -15,15 +15,21 @@
 
 namespace ldn::core::nn {
 
-/// Kernel instruction sets of x86-64, in increasing order: each includes the ones before it.
+/// Kernel instruction sets: kPortable, then one chain per architecture, each in increasing
+/// order (an entry includes the ones before it in its chain). Chains do not include each
+/// other: a limit naming another architecture's ISA leaves only the portable kernels.
 enum class Isa : std::uint8_t {
   kPortable = 0,    ///< plain C++ (and Eigen at the baseline ISA): every CPU
+  // x86-64
   kAvx2 = 1,        ///< AVX2 + FMA (Haswell and later)
   kAvx512 = 2,      ///< AVX-512F + FMA
   kAvx512Vnni = 3,  ///< AVX-512F/BW/VL + VNNI (int8 dot products)
+  // AArch64
+  kNeon = 4,        ///< Advanced SIMD (every AArch64 CPU): the float kernels
+  kNeonDot = 5,     ///< Advanced SIMD + the dot-product extension (SDOT/UDOT, Armv8.2-A+)
 };
 
-/// "portable", "avx2", "avx512", "avx512-vnni".
+/// "portable", "avx2", "avx512", "avx512-vnni", "neon", "neon-dot".
 [[nodiscard]] const char* to_string(Isa isa) noexcept;
 /// The names of to_string(); empty for anything else.
 [[nodiscard]] std::optional<Isa> isa_from_name(std::string_view name) noexcept;
@@ -32,9 +38,11 @@ enum class Isa : std::uint8_t {
 
 /// The highest ISA this CPU supports (detected once).
 [[nodiscard]] Isa cpu_isa() noexcept;
-/// The cap in force: set_isa_limit()'s, else `LDN_ISA`'s, else the highest there is.
+/// The cap in force: set_isa_limit()'s, else `LDN_ISA`'s, else the highest of the build's
+/// architecture.
 [[nodiscard]] Isa isa_limit() noexcept;
-/// What the kernels may use: the lower of cpu_isa() and isa_limit(). Kernels are picked when
+/// What the kernels may use: the lower of cpu_isa() and isa_limit() (kPortable when they
+/// belong to different architectures). Kernels are picked when
 /// an engine is created; changing the limit later does not change a running engine.
 [[nodiscard]] Isa selected_isa() noexcept;
 /// Caps the kernels' ISA for engines created from now on (thread-safe).
