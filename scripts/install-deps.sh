@@ -13,7 +13,11 @@ packages=(
   cyclonedds-dev cyclonedds-tools
   libssl-dev  # MD5 for the Ouster digest tests (ouster-sdk hashes decoded fields)
   python3 python3-numpy
-  qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test)
+  qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test) and ARM64 tests
+  # ARM64 cross build of core/ (scripts/test-arm64.sh): the cross compiler and C library, and
+  # the one target library core/nn links that is not header-only (OpenSSL's libcrypto, from
+  # Debian's arm64 archive through multiarch). GoogleTest is built from libgtest-dev's sources.
+  g++-aarch64-linux-gnu libc6-dev-arm64-cross libssl-dev:arm64
 )
 # Training and golden-tensor regeneration only: LIDAR_DENOISE_WITH_TORCH=1 adds torch.
 if [[ "${LIDAR_DENOISE_WITH_TORCH:-0}" == "1" ]]; then
@@ -36,5 +40,11 @@ SUDO=""
 if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
 echo "install-deps: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
+# Packages of another architecture (name:arch) need that architecture enabled before the update.
+for p in "${missing[@]}"; do
+  if [[ "$p" == *:* ]] && ! dpkg --print-foreign-architectures | grep -qx "${p##*:}"; then
+    $SUDO dpkg --add-architecture "${p##*:}"
+  fi
+done
 $SUDO apt-get update -q
 $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

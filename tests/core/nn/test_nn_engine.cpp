@@ -43,6 +43,18 @@ TEST(NnEngine, RejectsBadConfigurations) {
   EXPECT_THROW(nn::Engine::create(weights(), c), std::invalid_argument);
 }
 
+TEST(NnEngine, ABackendMissingFromTheBuildIsRefusedByName) {
+  if (nn::backend_available(nn::Backend::kOnednn)) GTEST_SKIP() << "this build has oneDNN";
+  auto c = config(16, 64);
+  c.backend = nn::Backend::kOnednn;
+  try {
+    (void)nn::Engine::create(weights(), c);
+    ADD_FAILURE() << "created an engine on a backend the build does not have";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("onednn"), std::string::npos) << e.what();
+  }
+}
+
 TEST(NnEngine, RefusesAnImageOfAnotherGeometry) {
   auto engine = nn::Engine::create(weights(), config(16, 64));
   RangeImage wrong({16, 128, 1});
@@ -150,7 +162,7 @@ TEST(NnEngine, EveryBackendAgreesOnASyntheticScan) {
   std::vector<float> out[3];
   for (int k = 0; k < 3; ++k) {
     auto c = config(32, 128);
-    c.backend = backends[k];
+    c.backend = nn::backend_available(backends[k]) ? backends[k] : nn::Backend::kPortable;
     c.threads = 2;
     auto engine = nn::Engine::create(weights(), c);
     ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
@@ -164,6 +176,7 @@ TEST(NnEngine, EveryBackendAgreesOnASyntheticScan) {
 }
 
 TEST(NnEngine, OnednnUsesJitConvolutions) {
+  if (!nn::backend_available(nn::Backend::kOnednn)) GTEST_SKIP() << "this build has no oneDNN";
   auto c = config(16, 64);
   c.backend = nn::Backend::kOnednn;
   auto engine = nn::Engine::create(weights(), c);

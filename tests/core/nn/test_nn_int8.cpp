@@ -45,6 +45,17 @@ const QShape kQShapes[] = {
     {1, 3, 96, 32, 1, 1, 0, false, false, true, 0, 0, 128},
 };
 
+// Channel counts the network does not have: input channels a multiple of 4 but not of 16
+// (the vector kernels' short input steps), output channels not a multiple of 4 (partial output
+// vectors), several sources of such widths, a single-pixel-wide image.
+const QShape kQOddShapes[] = {
+    {5, 9, 4, 5, 3, 1, 1, true, false, true, 0, 3, 128},
+    {4, 13, 20, 13, 3, 2, 2, true, true, true, 4, 1, 0},
+    {6, 7, 36, 7, 2, 2, 1, false, false, false, 8, 0, 128},
+    {3, 1, 52, 19, 3, 1, 1, true, true, true, 0, 5, 0},
+    {2, 31, 8, 3, 1, 1, 0, false, true, true, 0, 0, 128},
+};
+
 struct QCase {
   d::QConvSpec spec;
   std::vector<std::uint8_t> src, dst;
@@ -98,7 +109,9 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads) {
   const d::QTensorView want_v{want.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
   const d::QTensorView got_v{got.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
   nn::ThreadPool pool(threads);
+  // kNative: this machine's per-ISA kernel (SDOT on ARM64, VNNI on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_qconv(c.spec, s.h, s.w, pool)
+                : d::neon_dot_available()         ? d::make_neon_dot_qconv(c.spec, s.h, s.w, pool)
                                                   : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got_v, scratch.data());
@@ -115,6 +128,15 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads) {
 TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) {
   for (const auto& s : kQShapes)
     for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
+  for (const auto& s : kQOddShapes) check_qconv(s, nn::Backend::kPortable, 2);
+}
+
+TEST(NnInt8Kernels, NeonDotMatchesNaiveBitForBit) {
+  if (!d::neon_dot_available()) GTEST_SKIP() << "this CPU has no ARM64 dot-product extension";
+  for (const auto& s : kQShapes)
+    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+  for (const auto& s : kQOddShapes)
+    for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
 }
 
 TEST(NnInt8Kernels, VnniMatchesNaiveBitForBit) {
@@ -263,6 +285,30 @@ TEST(NnInt8Engine, NativeAndPortableGiveTheSameProbabilities) {
   EXPECT_EQ(probs[0], probs[1]);
 }
 
+// The same on a 16 x 64 grid with scales from one tiny scan: short enough to run under
+// emulation (scripts/test-arm64.sh), where the larger case above takes minutes.
+TEST(NnInt8Engine, NativeAndPortableGiveTheSameProbabilitiesOnASmallGrid) {
+  const auto weights = nn::calibrate_on_synthetic_scans(nn::Weights::random(4), {4, 16, 1}, 1);
+  ldn::core::RangeImage a({16, 64, 1}), b({16, 64, 1});
+  nn::synthetic_scan(a, 0.0f, 11);
+  nn::synthetic_scan(b, 0.4f, 12);
+  std::vector<std::vector<float>> probs;
+  for (auto backend : {nn::Backend::kPortable, nn::Backend::kNative}) {
+    nn::EngineConfig cfg;
+    cfg.geometry = {16, 64, 1};
+    cfg.precision = nn::Precision::kInt8;
+    cfg.backend = backend;
+    cfg.threads = 2;
+    auto engine = nn::Engine::create(weights, cfg);
+    ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
+    ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
+    const auto p = engine->probabilities();
+    probs.emplace_back(p.begin(), p.end());
+    RecordProperty(std::string("isa_") + nn::to_string(backend), nn::to_string(engine->kernel_isa()));
+  }
+  EXPECT_EQ(probs[0], probs[1]);
+}
+
 TEST(NnInt8Engine, TracksTheFloatEngine) {
   const auto weights = ldn::test::quantized_random_weights(6);
   ldn::core::RangeImage a({32, 256, 1}), b({32, 256, 1});
@@ -311,6 +357,7 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   std::vector<std::unique_ptr<d::QConvKernel>> kernels;
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
   if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
+  if (d::neon_dot_available()) kernels.push_back(d::make_neon_dot_qconv(c.spec, s.h, s.w, pool));
   // oneDNN without VNNI saturates its AVX2 pair sums (see test_nn_int8_onednn.cpp).
   if (nn::cpu_isa() == nn::Isa::kAvx512Vnni) kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
   for (auto& kernel : kernels) {
@@ -322,7 +369,8 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
     for (std::size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::abs(got[i] - want[i]));
     // oneDNN rounds its epilogue differently: within one step; ours are bit-exact.
     EXPECT_LE(worst, std::string(kernel->implementation()).rfind("ref", 0) == 0 ||
-                             std::string(kernel->implementation()).rfind("avx512", 0) == 0
+                             std::string(kernel->implementation()).rfind("avx512", 0) == 0 ||
+                             std::string(kernel->implementation()).rfind("neon", 0) == 0
                          ? 0
                          : 1)
         << kernel->implementation();

@@ -26,10 +26,14 @@ class NnIsa : public testing::Test {
 };
 
 constexpr nn::Isa kEveryIsa[] = {nn::Isa::kPortable, nn::Isa::kAvx2, nn::Isa::kAvx512,
-                                 nn::Isa::kAvx512Vnni};
+                                 nn::Isa::kAvx512Vnni, nn::Isa::kNeon, nn::Isa::kNeonDot};
 
+bool is_arm(nn::Isa isa) { return isa == nn::Isa::kNeon || isa == nn::Isa::kNeonDot; }
+
+// The order of isa.hpp: portable below everything, then one chain per architecture.
 bool below_or_equal(nn::Isa a, nn::Isa b) {
-  return static_cast<int>(a) <= static_cast<int>(b);
+  if (a == nn::Isa::kPortable) return true;
+  return is_arm(a) == is_arm(b) && static_cast<int>(a) <= static_cast<int>(b);
 }
 
 std::vector<float> probabilities_of(nn::Precision precision, const nn::Weights& weights) {
@@ -84,12 +88,14 @@ TEST_F(NnIsa, NativeEngineUnderAPortableLimitRunsOnlyPortableKernels) {
 }
 
 TEST_F(NnIsa, EngineReportsTheKernelsTheCpuAndLimitAllow) {
-  nn::set_isa_limit(nn::Isa::kAvx512Vnni);
+  nn::set_isa_limit(is_arm(nn::cpu_isa()) ? nn::Isa::kNeonDot : nn::Isa::kAvx512Vnni);
   nn::EngineConfig c;
   c.geometry = {16, 64, 1};
   auto engine = nn::Engine::create(nn::Weights::random(2), c);
-  // fp32 has no VNNI kernel: the highest it can run is AVX-512.
-  const nn::Isa expected = nn::cpu_isa() == nn::Isa::kAvx512Vnni ? nn::Isa::kAvx512 : nn::cpu_isa();
+  // fp32 has no VNNI (dot-product) kernel: the highest it can run is AVX-512 (NEON).
+  const nn::Isa expected = nn::cpu_isa() == nn::Isa::kAvx512Vnni ? nn::Isa::kAvx512
+                           : nn::cpu_isa() == nn::Isa::kNeonDot  ? nn::Isa::kNeon
+                                                                 : nn::cpu_isa();
   if (expected == nn::Isa::kAvx2) {
     // No AVX2 kernels yet: an AVX2 CPU runs the portable ones.
     EXPECT_EQ(engine->kernel_isa(), nn::Isa::kPortable);
@@ -118,4 +124,44 @@ TEST_F(NnIsa, EveryLimitComputesTheSameNetwork) {
     for (std::size_t i = 0; i < int8.size(); ++i) worst = std::max(worst, std::fabs(int8[i] - int8_reference[i]));
     EXPECT_LT(worst, 1e-3f) << "int8 under limit " << nn::to_string(limit);
   }
+}
+
+TEST_F(NnIsa, ALimitOfAnotherArchitectureLeavesThePortableKernels) {
+  nn::set_isa_limit(is_arm(nn::cpu_isa()) ? nn::Isa::kAvx512Vnni : nn::Isa::kNeonDot);
+  EXPECT_EQ(nn::selected_isa(), nn::Isa::kPortable);
+}
+
+TEST_F(NnIsa, ArmEngineRunsNeonFloatAndDotProductInt8Kernels) {
+  if (!is_arm(nn::cpu_isa())) GTEST_SKIP() << "not an ARM64 CPU";
+  nn::EngineConfig c;
+  c.geometry = {16, 64, 1};
+  const auto fp32_weights = nn::Weights::random(2);
+  // Only the kernel choice is checked: activation scales from one tiny scan will do (and keep
+  // the test short under emulation).
+  const auto int8_weights = nn::calibrate_on_synthetic_scans(fp32_weights, {4, 16, 1}, 1);
+  auto kernels_of = [&](nn::Precision precision) {
+    c.precision = precision;
+    return nn::Engine::create(precision == nn::Precision::kInt8 ? int8_weights : fp32_weights, c);
+  };
+  nn::set_isa_limit(nn::Isa::kNeonDot);
+  auto fp32 = kernels_of(nn::Precision::kFp32);
+  EXPECT_EQ(fp32->kernel_isa(), nn::Isa::kNeon);
+  for (const auto& impl : fp32->conv_implementations()) EXPECT_NE(impl.find("neon:"), std::string::npos) << impl;
+  auto int8 = kernels_of(nn::Precision::kInt8);
+  const bool dot = nn::cpu_isa() == nn::Isa::kNeonDot;
+  EXPECT_EQ(int8->kernel_isa(), dot ? nn::Isa::kNeonDot : nn::Isa::kPortable);
+  for (const auto& impl : int8->conv_implementations())
+    EXPECT_NE(impl.find(dot ? "neon:dot-int8" : "ref:int8"), std::string::npos) << impl;
+  // Under the plain NEON limit int8 has no kernel of its own: the portable one runs.
+  nn::set_isa_limit(nn::Isa::kNeon);
+  for (const auto& impl : kernels_of(nn::Precision::kInt8)->conv_implementations())
+    EXPECT_NE(impl.find("ref:int8"), std::string::npos) << impl;
+}
+
+// Emulated runs (scripts/test-arm64.sh) name the CPU they emulate, so a detection that missed
+// an extension (and silently tested the other path) fails instead of passing.
+TEST_F(NnIsa, DetectsTheCpuTheRunExpects) {
+  const char* expected = std::getenv("LDN_EXPECT_CPU_ISA");
+  if (expected == nullptr) GTEST_SKIP() << "LDN_EXPECT_CPU_ISA not set";
+  EXPECT_STREQ(nn::to_string(nn::cpu_isa()), expected);
 }

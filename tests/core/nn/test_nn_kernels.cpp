@@ -86,8 +86,10 @@ void check_conv(const Shape& s, nn::Backend backend, int threads) {
   }
   spec.accumulate = s.accumulate;
   nn::ThreadPool pool(threads);
+  // kNative: this machine's per-ISA kernel (NEON on ARM64, AVX-512 on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_conv(spec, s.h, s.w, pool)
-                 : backend == nn::Backend::kNative ? d::make_avx512_conv(spec, s.h, s.w, pool)
+                 : backend == nn::Backend::kNative  ? (d::neon_available() ? d::make_neon_conv(spec, s.h, s.w, pool)
+                                                                           : d::make_avx512_conv(spec, s.h, s.w, pool))
                                                    : d::make_onednn_conv(spec, s.h, s.w, src_ld, dst_ld, threads);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got, scratch.data());
@@ -109,6 +111,19 @@ const Shape kShapes[] = {
     {1, 3, 2, 3, 3, 2, 2, false, false, false, 0, 0},
 };
 
+// Every layer shape of the network (out_c 3, 32, 64, 128; in_c up to 384; the 2x2 dilated
+// convolution with padding 1), one tile short of a multiple of every tile width.
+const Shape kNetworkLayers[] = {
+    {3, 83, 32, 64, 3, 1, 1, true, true, false, 0, 0},
+    {3, 83, 64, 64, 3, 2, 2, true, true, false, 0, 0},
+    {3, 83, 64, 64, 2, 2, 1, true, true, false, 0, 0},
+    {2, 83, 192, 64, 1, 1, 0, true, true, true, 0, 0},
+    {2, 41, 384, 128, 1, 1, 0, true, true, false, 0, 0},
+    {3, 41, 64, 128, 3, 1, 1, true, true, false, 0, 0},
+    {3, 83, 96, 32, 3, 1, 1, true, true, false, 0, 0},
+    {2, 83, 32, 3, 1, 1, 0, false, false, false, 0, 0},
+};
+
 }  // namespace
 
 TEST(NnKernels, PortableConvMatchesNaiveOnOddShapes) {
@@ -117,6 +132,7 @@ TEST(NnKernels, PortableConvMatchesNaiveOnOddShapes) {
 }
 
 TEST(NnKernels, OnednnConvMatchesNaiveOnOddShapes) {
+  if (!nn::backend_available(nn::Backend::kOnednn)) GTEST_SKIP() << "this build has no oneDNN";
   for (const auto& s : kShapes)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kOnednn, threads);
 }
@@ -127,21 +143,21 @@ TEST(NnKernels, Avx512ConvMatchesNaiveOnOddShapes) {
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
 }
 
-// Every layer shape of the network (out_c 3, 32, 64, 128; in_c up to 384; the 2x2 dilated
-// convolution with padding 1), one tile short of a multiple of every tile width.
 TEST(NnKernels, Avx512ConvMatchesNaiveOnTheNetworksLayers) {
   if (!d::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
-  const Shape layers[] = {
-      {3, 83, 32, 64, 3, 1, 1, true, true, false, 0, 0},
-      {3, 83, 64, 64, 3, 2, 2, true, true, false, 0, 0},
-      {3, 83, 64, 64, 2, 2, 1, true, true, false, 0, 0},
-      {2, 83, 192, 64, 1, 1, 0, true, true, true, 0, 0},
-      {2, 41, 384, 128, 1, 1, 0, true, true, false, 0, 0},
-      {3, 41, 64, 128, 3, 1, 1, true, true, false, 0, 0},
-      {3, 83, 96, 32, 3, 1, 1, true, true, false, 0, 0},
-      {2, 83, 32, 3, 1, 1, 0, false, false, false, 0, 0},
-  };
-  for (const auto& s : layers)
+  for (const auto& s : kNetworkLayers)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnKernels, NeonConvMatchesNaiveOnOddShapes) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU (or the ISA limit excludes NEON)";
+  for (const auto& s : kShapes)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnKernels, NeonConvMatchesNaiveOnTheNetworksLayers) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU (or the ISA limit excludes NEON)";
+  for (const auto& s : kNetworkLayers)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
 }
 

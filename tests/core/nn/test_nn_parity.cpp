@@ -57,6 +57,7 @@ void expect_close(const std::string& name, const std::vector<float>& got,
 
 TEST_P(NnParity, MatchesGoldenLayerByLayer) {
   const auto& param = GetParam();
+  if (!nn::backend_available(param.backend)) GTEST_SKIP() << "backend not in this build";
   const auto weights_path = ldn::test::nn_golden("random_weights.safetensors");
   const auto golden_path = ldn::test::nn_golden(param.golden);
   if (!std::filesystem::exists(weights_path) || !std::filesystem::exists(golden_path))

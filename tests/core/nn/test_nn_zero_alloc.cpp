@@ -35,6 +35,7 @@ class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
 
 TEST_P(NnZeroAlloc, SteadyStateForwardPassAllocations) {
   const auto [backend, threads, precision] = GetParam();
+  if (!nn::backend_available(backend)) GTEST_SKIP() << "backend not in this build";
   const auto weights = precision == nn::Precision::kInt8
                            ? ldn::test::quantized_random_weights(5)
                            : nn::Weights::random(5);
@@ -88,6 +89,7 @@ TEST(NnZeroAllocKernels, OnlyOnednnExecuteAllocates) {
   spec.bias = b;
   nn::ThreadPool pool(1);
   for (auto backend : {nn::Backend::kPortable, nn::Backend::kOnednn}) {
+    if (!nn::backend_available(backend)) continue;
     auto k = backend == nn::Backend::kPortable ? ldn::core::nn::detail::make_ref_conv(spec, 6, 10, pool)
                                                : ldn::core::nn::detail::make_onednn_conv(spec, 6, 10, 4, 8, 1);
     std::vector<std::byte> scratch(k->scratch_bytes() + 64);
@@ -104,6 +106,51 @@ TEST(NnZeroAllocKernels, OnlyOnednnExecuteAllocates) {
       EXPECT_LE(n, 24u);
     }
   }
+}
+
+// The per-ISA kernels of this CPU on their own (the engine tests above run them too, but with
+// everything else around them).
+TEST(NnZeroAllocKernels, PerIsaKernelsRunWithoutAllocating) {
+  namespace d = ldn::core::nn::detail;
+  const int h = 6, w = 10;
+  std::vector<float> wt(32 * 16 * 9, 0.01f), b(32, 0.1f), src(h * w * 16, 1.0f), dst(h * w * 32);
+  d::ConvSpec spec;
+  spec.in_c = 16;
+  spec.out_c = 32;
+  spec.kh = spec.kw = 3;
+  spec.pad = 1;
+  spec.weight = wt;
+  spec.bias = b;
+  std::vector<nn::ActivationQuant> inputs(16, {0.05f, 128});
+  const auto qspec = d::quantize_conv(spec, inputs, {0.04f, 128});
+  std::vector<std::uint8_t> qsrc(h * w * 16, 130), qdst(h * w * 32);
+  int checked = 0;
+  for (int threads : {1, 2}) {
+    nn::ThreadPool pool(threads);
+    std::vector<std::unique_ptr<d::ConvKernel>> convs;
+    if (d::avx512_available()) convs.push_back(d::make_avx512_conv(spec, h, w, pool));
+    if (d::neon_available()) convs.push_back(d::make_neon_conv(spec, h, w, pool));
+    for (auto& k : convs) {
+      k->bind({src.data(), h, w, 16, 16}, {dst.data(), h, w, 32, 32}, nullptr);
+      k->run();
+      const auto before = ldn::test::allocation_count();
+      k->run();
+      EXPECT_EQ(ldn::test::allocation_count() - before, 0u) << k->implementation();
+      ++checked;
+    }
+    std::vector<std::unique_ptr<d::QConvKernel>> qconvs;
+    if (d::vnni_available()) qconvs.push_back(d::make_vnni_qconv(qspec, h, w, pool));
+    if (d::neon_dot_available()) qconvs.push_back(d::make_neon_dot_qconv(qspec, h, w, pool));
+    for (auto& k : qconvs) {
+      k->bind({qsrc.data(), h, w, 16, 16}, {qdst.data(), h, w, 32, 32}, nullptr);
+      k->run();
+      const auto before = ldn::test::allocation_count();
+      k->run();
+      EXPECT_EQ(ldn::test::allocation_count() - before, 0u) << k->implementation();
+      ++checked;
+    }
+  }
+  if (checked == 0) GTEST_SKIP() << "no per-ISA kernel on this CPU";
 }
 
 TEST(NnZeroAllocCounter, CountsAllocations) {
