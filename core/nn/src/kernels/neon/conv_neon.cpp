@@ -124,8 +124,10 @@ class ConvNeon final : public ConvKernel {
 
  private:
   // acc[p][v] += weights of one input channel (vector v) * lane `Lane` of pixel p's inputs.
+  // Inlined before the accumulators are split into registers: called out of line, or inlined
+  // late, it leaves them in memory, loaded and stored around every input step.
   template <int V, int P, int Lane>
-  static void fma_lane(float32x4_t (&acc)[P][V], const float32x4_t (&a)[P], const float* wt) noexcept {
+  [[gnu::always_inline]] static void fma_lane(float32x4_t (&acc)[P][V], const float32x4_t (&a)[P], const float* wt) noexcept {
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const float32x4_t wv = vld1q_f32(wt + v * kNeonLanes);
@@ -135,9 +137,10 @@ class ConvNeon final : public ConvKernel {
   }
 
   template <int V, int P>
-  void store(const float32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const float32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
     const float32x4_t slope = vdupq_n_f32(kLeakySlope);
     const int c0 = block * V * kNeonLanes;
+#pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int c = c0 + v * kNeonLanes;
       const int live = std::min(kNeonLanes, spec_.out_c - c);
@@ -145,7 +148,12 @@ class ConvNeon final : public ConvKernel {
       const float32x4_t bias = vld1q_f32(bias_.data() + c);
       const float32x4_t scale = vld1q_f32(scale_.data() + c);
       const float32x4_t shift = vld1q_f32(shift_.data() + c);
-      for (int p = 0; p < n; ++p) {
+      // Constant bounds, so the unrolled loops index the accumulators with constants and
+      // they stay in registers through the whole tile (a variable index would keep them in
+      // memory).
+#pragma GCC unroll 16
+      for (int p = 0; p < P; ++p) {
+        if (p >= n) break;
         float32x4_t r = vaddq_f32(acc[p][v], bias);
         if (spec_.leaky) r = vmaxq_f32(r, vmulq_f32(r, slope));  // slope < 1
         r = vfmaq_f32(shift, r, scale);

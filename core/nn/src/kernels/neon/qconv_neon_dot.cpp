@@ -156,8 +156,10 @@ class QConvNeonDot final : public QConvKernel {
 
  private:
   // acc[p][v] += weight vector v of one group of 4 channels . bytes of lane `Lane` of a[p].
+  // Inlined before the accumulators are split into registers: called out of line, or inlined
+  // late, it leaves them in memory, loaded and stored around every input step.
   template <int V, int P, int Lane>
-  static void dot_lane(int32x4_t (&acc)[P][V], const int8x16_t (&a)[P], const std::int8_t* wt) noexcept {
+  [[gnu::always_inline]] static void dot_lane(int32x4_t (&acc)[P][V], const int8x16_t (&a)[P], const std::int8_t* wt) noexcept {
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int8x16_t wv = vld1q_s8(wt + v * kNeonLanes * 4);
@@ -167,7 +169,7 @@ class QConvNeonDot final : public QConvKernel {
   }
 
   template <int V, int P>
-  void store(const int32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const int32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
     constexpr float kRound = 12582912.0f;  // 1.5 * 2^23, as quantize_value()
     const float32x4_t slope = vdupq_n_f32(kLeakySlope);
     const float32x4_t inv_out = vdupq_n_f32(1.0f / spec_.output.scale);
@@ -179,6 +181,7 @@ class QConvNeonDot final : public QConvKernel {
     const int32x4_t residual_zero = vdupq_n_s32(spec_.residual.zero_point);
     const bool bn = !spec_.bn_scale.empty();
     const int c0 = block * V * kNeonLanes;
+#pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int c = c0 + v * kNeonLanes;
       const int live = std::min(kNeonLanes, spec_.out_c - c);
@@ -188,7 +191,12 @@ class QConvNeonDot final : public QConvKernel {
       const float32x4_t bias = vld1q_f32(bias_.data() + c);
       const float32x4_t scale = vld1q_f32(bn_scale_.data() + c);
       const float32x4_t shift = vld1q_f32(bn_shift_.data() + c);
-      for (int p = 0; p < n; ++p) {
+      // Constant bounds, so the unrolled loops index the accumulators with constants and
+      // they stay in registers through the whole tile (a variable index would keep them in
+      // memory).
+#pragma GCC unroll 16
+      for (int p = 0; p < P; ++p) {
+        if (p >= n) break;
         const float32x4_t sum = vcvtq_f32_s32(vaddq_s32(acc[p][v], comp));
         float32x4_t r = vfmaq_f32(bias, sum, ws);
         if (spec_.leaky) r = vmaxq_f32(r, vmulq_f32(r, slope));
