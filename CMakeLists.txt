@@ -67,6 +67,8 @@ if(LDN_BUILD_TESTS)
     set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
     set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
     add_subdirectory(${LDN_GTEST_SOURCE_DIR} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+    # Its sources are not ours to fix (GCC 12 reports a false -Wrestrict in them).
+    target_compile_options(gtest PRIVATE -w)
     if(NOT TARGET GTest::gtest)  # GoogleTest 1.11 and later define the namespaced names
       add_library(GTest::gtest ALIAS gtest)
       add_library(GTest::gtest_main ALIAS gtest_main)
