@@ -32,8 +32,9 @@ enum class Backend : std::uint8_t {
   kPortable = 0,  ///< im2col + Eigen GEMM; the reference for the others
   kOnednn = 1,    ///< oneDNN primitives with fused post-ops (the library allocates a little
                   ///< inside every primitive execution: not allocation-free)
-  kNative = 2,    ///< the project's own per-ISA kernels: AVX-512 direct convolution where the
-                  ///< CPU has it, else the portable kernel; allocation-free like kPortable
+  kNative = 2,    ///< the project's own per-ISA kernels: AVX-512 (x86-64) or Advanced SIMD
+                  ///< (ARM64) direct convolution where the CPU has it, else the portable
+                  ///< kernel; allocation-free like kPortable
 };
 
 [[nodiscard]] const char* to_string(Backend b) noexcept;
@@ -62,7 +63,7 @@ struct EngineConfig {
   Backend backend = Backend::kNative;
   /// kInt8: every convolution in int8 with the weight file's activation scales (create()
   /// throws std::invalid_argument for a float-only file). kNative runs the AVX-512 VNNI kernel
-  /// where the CPU has it, else the portable int8 kernel.
+  /// (the SDOT kernel on ARM64) where the CPU has it, else the portable int8 kernel.
   Precision precision = Precision::kFp32;
   int threads = 1;                ///< worker threads (>= 1), created once at start-up
   RangeImageGeometry geometry;    ///< rows x cols of the network input (both even, >= 2)
