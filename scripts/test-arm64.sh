@@ -51,6 +51,8 @@ run() {  # run CPU EXPECTED_ISA BINARY [ARGS...]: the binary must pass and have 
     failed=1
   fi
   grep -E '^\[ *(PASSED|FAILED|SKIPPED) *\]|tests? from .* ran' "$log" | grep -v ', listed below' || true
+  # What the emulated run spends its time on, to keep it within a few minutes of CI.
+  grep -E '^\[ +OK \] .* \([0-9]{4,} ms\)$' "$log" | sed 's/^\[ *OK \]/  slow:/' || true
   # A filter that matched nothing would pass silently.
   if ! grep -qE '^\[  PASSED  \] [1-9]' "$log"; then
     echo "no test passed under -cpu $cpu: $binary"
