@@ -87,9 +87,11 @@ void check_conv(const Shape& s, nn::Backend backend, int threads, nn::Isa native
   }
   spec.accumulate = s.accumulate;
   nn::ThreadPool pool(threads);
+  // kNative: this machine's per-ISA kernel (NEON on ARM64, AVX-512 or, with `native`, AVX2 on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_conv(spec, s.h, s.w, pool)
                  : backend == nn::Backend::kNative
                      ? (native == nn::Isa::kAvx2 ? d::make_avx2_conv(spec, s.h, s.w, pool)
+                        : d::neon_available()    ? d::make_neon_conv(spec, s.h, s.w, pool)
                                                  : d::make_avx512_conv(spec, s.h, s.w, pool))
                                                    : d::make_onednn_conv(spec, s.h, s.w, src_ld, dst_ld, threads);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
@@ -133,6 +135,7 @@ TEST(NnKernels, PortableConvMatchesNaiveOnOddShapes) {
 }
 
 TEST(NnKernels, OnednnConvMatchesNaiveOnOddShapes) {
+  if (!nn::backend_available(nn::Backend::kOnednn)) GTEST_SKIP() << "this build has no oneDNN";
   for (const auto& s : kShapes)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kOnednn, threads);
 }
@@ -143,10 +146,20 @@ TEST(NnKernels, Avx512ConvMatchesNaiveOnOddShapes) {
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
 }
 
-// Every layer shape of the network (out_c 3, 32, 64, 128; in_c up to 384; the 2x2 dilated
-// convolution with padding 1), one tile short of a multiple of every tile width.
 TEST(NnKernels, Avx512ConvMatchesNaiveOnTheNetworksLayers) {
   if (!d::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F/FMA";
+  for (const auto& s : kNetworkLayers)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnKernels, NeonConvMatchesNaiveOnOddShapes) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU (or the ISA limit excludes NEON)";
+  for (const auto& s : kShapes)
+    for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
+}
+
+TEST(NnKernels, NeonConvMatchesNaiveOnTheNetworksLayers) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU (or the ISA limit excludes NEON)";
   for (const auto& s : kNetworkLayers)
     for (int threads : {1, 2}) check_conv(s, nn::Backend::kNative, threads);
 }

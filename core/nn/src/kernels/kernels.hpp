@@ -80,6 +80,11 @@ std::unique_ptr<ConvKernel> make_avx2_conv(const ConvSpec& spec, int h, int w, T
 [[nodiscard]] bool avx2_available() noexcept;    ///< AVX2 + FMA (float and int8 kernels)
 [[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
 [[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
+[[nodiscard]] bool neon_available() noexcept;      ///< AArch64 Advanced SIMD (float kernels)
+[[nodiscard]] bool neon_dot_available() noexcept;  ///< Advanced SIMD + SDOT/UDOT (int8 kernels)
+/// AArch64 Advanced SIMD direct convolution, the counterpart of make_avx512_conv; call only
+/// when neon_available(). No scratch, no allocation in run().
+std::unique_ptr<ConvKernel> make_neon_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 /// oneDNN implementation: primitive created here, user-managed scratchpad, fused post-ops.
 std::unique_ptr<ConvKernel> make_onednn_conv(const ConvSpec& spec, int h, int w, int src_ld,
                                              int dst_ld, int threads);
@@ -157,6 +162,9 @@ std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w
 /// AVX2 int8 direct convolution (exact int16 pair products, not the saturating vpmaddubsw);
 /// call only when avx2_available(). Bit-exact with the reference, like the VNNI kernel.
 std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// AArch64 direct convolution on the dot-product extension (SDOT); call only when
+/// neon_dot_available(). Bit-exact with the reference like the VNNI kernel.
+std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
 /// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
 void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN
