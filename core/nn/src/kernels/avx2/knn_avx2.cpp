@@ -2,7 +2,7 @@
 // as the AVX-512 kernel (avx512/knn_avx512.cpp: planar window rows, the stable select-9
 // insertion ladder with strict "<", gathers of the neighbours, per-pixel products over the
 // output channels), with what AVX2 lacks done another way: vector compares and blends for
-// mask registers, gathers from the offset tables for two-source permutes. Summation order and
+// mask registers, scalar lane loads through the offset tables for permutes and gathers. Summation order and
 // the atan2 polynomial follow the scalar kernel (knn_ref.cpp), which stays the oracle.
 
 #include <algorithm>
@@ -185,13 +185,23 @@ void store_indices(const __m256i (&index)[kKnn], std::uint8_t* planes, std::size
   }
 }
 
+/// The neighbour value of each lane: plane[offset[index[l]] + column + l]. Eight scalar loads
+/// rather than vgatherdps, which is microcoded and no faster on many x86 cores.
+inline __m256 gather_lanes(const float* plane, const std::int32_t* offset, __m256i index, int column) noexcept {
+  alignas(32) std::int32_t lane_index[kLanes];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(lane_index), index);
+  alignas(32) float value[kLanes];
+#pragma GCC unroll 8
+  for (int l = 0; l < kLanes; ++l) value[l] = plane[offset[lane_index[l]] + column + l];
+  return _mm256_load_ps(value);
+}
+
 void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                  const TensorView* spatial, const TensorView* temporal, int temporal_key_channel,
                  std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                  int row_end) noexcept {
   const int width = cur.w;
   const std::size_t plane = static_cast<std::size_t>(cur.h) * width;
-  const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
   // Window index -> offset into the planar tile rows (before adding the group's column).
   alignas(32) std::int32_t soff[25];
   alignas(32) std::int32_t toff[49];
@@ -213,7 +223,6 @@ void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& p
       for (int g = 0; g < n_tile; g += kLanes) {
         const int n = std::min(kLanes, n_tile - g);
         const std::size_t p = static_cast<std::size_t>(y) * width + xt + g;
-        const __m256i column = _mm256_add_epi32(iota, _mm256_set1_epi32(g));
         const __m256 rc = _mm256_loadu_ps(&tile.cur[0][2][g + 2]);
 
         // Spatial: 5 x 5 window of cur, centre forced first (key -1).
@@ -227,11 +236,9 @@ void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& p
             best, index);
         if (spatial_index != nullptr) store_indices(index, spatial_index, plane, p, n);
         if (spatial != nullptr) {
-          for (int k = 0; k < kKnn; ++k) {
-            const __m256i off = _mm256_add_epi32(_mm256_i32gather_epi32(soff, index[k], 4), column);
+          for (int k = 0; k < kKnn; ++k)
             for (int ch = 0; ch < 4; ++ch)
-              _mm256_store_ps(v[ch * kKnn + k], _mm256_i32gather_ps(tile.cur[ch][0], off, 4));
-          }
+              _mm256_store_ps(v[ch * kKnn + k], gather_lanes(tile.cur[ch][0], soff, index[k], g));
           matvec_store<36>(v, w.spatial, *spatial, y, xt + g, n);
         }
 
@@ -248,10 +255,9 @@ void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& p
           const __m256 cy = _mm256_loadu_ps(&tile.cur[2][2][g + 2]);
           const __m256 cz = _mm256_loadu_ps(&tile.cur[3][2][g + 2]);
           for (int k = 0; k < kKnn; ++k) {
-            const __m256i off = _mm256_add_epi32(_mm256_i32gather_epi32(toff, index[k], 4), column);
-            const __m256 dx = _mm256_sub_ps(_mm256_i32gather_ps(tile.prev[1][0], off, 4), cx);
-            const __m256 dy = _mm256_sub_ps(_mm256_i32gather_ps(tile.prev[2][0], off, 4), cy);
-            const __m256 dz = _mm256_sub_ps(_mm256_i32gather_ps(tile.prev[3][0], off, 4), cz);
+            const __m256 dx = _mm256_sub_ps(gather_lanes(tile.prev[1][0], toff, index[k], g), cx);
+            const __m256 dy = _mm256_sub_ps(gather_lanes(tile.prev[2][0], toff, index[k], g), cy);
+            const __m256 dz = _mm256_sub_ps(gather_lanes(tile.prev[3][0], toff, index[k], g), cz);
             // Contracted as GCC contracts the scalar code: xy fused, dz^2 rounded first
             // (it is also theta's argument).
             const __m256 xy = _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy));
