@@ -26,6 +26,8 @@ constexpr ShippedModel kShippedModels[] = {
     {"models/4denoisenet-hdl64-int8.safetensors", "int8"},
     {"models/4denoisenet-realsnow.safetensors", "fp32"},
     {"models/4denoisenet-realsnow-int8.safetensors", "int8"},
+    {"models/4denoisenet-vlp32c.safetensors", "fp32"},
+    {"models/4denoisenet-vlp32c-int8.safetensors", "int8"},
 };
 
 // SemanticKITTI labels of the structures a few points wide that a vehicle must see.
