@@ -22,8 +22,9 @@ void add_capture_options(CLI::App& command, CaptureArgs& args) {
       ->default_val(0.0);
   command.add_option("--port", args.port, "Only UDP datagrams to this destination port");
   command.add_option("--source", args.source_address, "Only datagrams from this IPv4 address");
-  command.add_flag("--first-return-only", args.first_return_only,
-                   "Dual-return streams: keep only the first (Ouster) / strongest (Velodyne) return");
+  command.add_flag(
+      "--first-return-only", args.first_return_only,
+      "Dual-return streams: keep only the first (Ouster) / strongest (Velodyne) return");
 }
 
 drivers::RouterOptions router_options(const CaptureArgs& args) {

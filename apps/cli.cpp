@@ -19,14 +19,16 @@ int run_cli(int argc, char** argv) {
   app.require_subcommand(1);
   std::string isa;
   app.add_option("--isa", isa,
-                 "Highest instruction set the network kernels may use (" + ldn::core::nn::isa_names() +
-                     "); default: the best this CPU has, or LDN_ISA")
+                 "Highest instruction set the network kernels may use (" +
+                     ldn::core::nn::isa_names() + "); default: the best this CPU has, or LDN_ISA")
       ->check([](const std::string& name) {
-        return ldn::core::nn::isa_from_name(name) ? std::string() : "not one of: " + ldn::core::nn::isa_names();
+        return ldn::core::nn::isa_from_name(name) ? std::string()
+                                                  : "not one of: " + ldn::core::nn::isa_names();
       });
   // Applied before any subcommand runs: engines pick their kernels when they are created.
   app.parse_complete_callback([&isa] {
-    if (const auto env_error = ldn::core::nn::isa_environment_error()) throw std::invalid_argument(*env_error);
+    if (const auto env_error = ldn::core::nn::isa_environment_error())
+      throw std::invalid_argument(*env_error);
     if (!isa.empty()) ldn::core::nn::set_isa_limit(*ldn::core::nn::isa_from_name(isa));
   });
   ldn::apps::add_info_command(app);

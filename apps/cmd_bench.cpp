@@ -40,7 +40,8 @@ struct BenchArgs {
 core::RangeImageGeometry parse_size(const std::string& s) {
   const auto x = s.find('x');
   auto number = [&](const std::string& part) -> std::uint32_t {
-    if (part.empty() || part.size() > 6 || part.find_first_not_of("0123456789") != std::string::npos)
+    if (part.empty() || part.size() > 6 ||
+        part.find_first_not_of("0123456789") != std::string::npos)
       fail("--size '" + s + "' is not ROWSxCOLS (e.g. 64x2048)");
     return static_cast<std::uint32_t>(std::stoul(part));
   };
@@ -64,7 +65,8 @@ double peak_rss_mb() {
 }
 
 void run_bench(const BenchArgs& a) {
-  if (a.model.empty() == !a.random_weights) fail("give exactly one of --model FILE or --random-weights");
+  if (a.model.empty() == !a.random_weights)
+    fail("give exactly one of --model FILE or --random-weights");
   const auto geometry = parse_size(a.size);
   if (a.threads < 1 || a.threads > 256) fail("--threads must be in [1, 256]");
   if (a.runs < 1) fail("--runs must be >= 1");
@@ -126,10 +128,14 @@ void run_bench(const BenchArgs& a) {
   };
   nlohmann::json stage_json = nlohmann::json::object();
   const std::pair<const char*, double core::nn::StageTimes::*> fields[] = {
-      {"input", &core::nn::StageTimes::input},         {"knn", &core::nn::StageTimes::knn},
-      {"resBlock1", &core::nn::StageTimes::resBlock1}, {"resBlock_pre", &core::nn::StageTimes::resBlock_pre},
-      {"attention", &core::nn::StageTimes::attention}, {"resBlock7", &core::nn::StageTimes::resBlock7},
-      {"upBlock6", &core::nn::StageTimes::upBlock6},   {"head", &core::nn::StageTimes::head}};
+      {"input", &core::nn::StageTimes::input},
+      {"knn", &core::nn::StageTimes::knn},
+      {"resBlock1", &core::nn::StageTimes::resBlock1},
+      {"resBlock_pre", &core::nn::StageTimes::resBlock_pre},
+      {"attention", &core::nn::StageTimes::attention},
+      {"resBlock7", &core::nn::StageTimes::resBlock7},
+      {"upBlock6", &core::nn::StageTimes::upBlock6},
+      {"head", &core::nn::StageTimes::head}};
   for (const auto& [name, field] : fields) stage_json[name] = stage_median(field);
 
   nlohmann::json report;
@@ -152,14 +158,17 @@ void run_bench(const BenchArgs& a) {
     std::cout << report.dump() << "\n";
     return;
   }
-  std::printf("4DenoiseNet %s, backend %s, %s, kernels %s (CPU: %s), %d thread(s), %d runs after %d warm-up\n",
-              a.size.c_str(), report["backend"].get<std::string>().c_str(), a.precision.c_str(),
-              report["isa"].get<std::string>().c_str(), report["cpu_isa"].get<std::string>().c_str(),
-              a.threads, a.runs, a.warmup);
-  std::printf("  forward: median %.1f ms, min %.1f ms, max %.1f ms\n", report["ms_median"].get<double>(),
-              report["ms_min"].get<double>(), report["ms_max"].get<double>());
+  std::printf(
+      "4DenoiseNet %s, backend %s, %s, kernels %s (CPU: %s), %d thread(s), %d runs after %d warm-up\n",
+      a.size.c_str(), report["backend"].get<std::string>().c_str(), a.precision.c_str(),
+      report["isa"].get<std::string>().c_str(), report["cpu_isa"].get<std::string>().c_str(),
+      a.threads, a.runs, a.warmup);
+  std::printf("  forward: median %.1f ms, min %.1f ms, max %.1f ms\n",
+              report["ms_median"].get<double>(), report["ms_min"].get<double>(),
+              report["ms_max"].get<double>());
   std::printf("  stages (median ms):");
-  for (const auto& [name, field] : fields) std::printf(" %s %.1f", name, stage_json[name].get<double>());
+  for (const auto& [name, field] : fields)
+    std::printf(" %s %.1f", name, stage_json[name].get<double>());
   std::printf("\n  arena %.1f MiB, peak RSS %.1f MiB\n", report["arena_mb"].get<double>(),
               report["peak_rss_mb"].get<double>());
 }
@@ -173,8 +182,9 @@ void add_bench_command(CLI::App& app) {
   cmd->add_flag("--random-weights", args->random_weights, "Use fixed-seed random weights");
   cmd->add_option("--size", args->size, "Input ROWSxCOLS")->default_val("64x2048");
   cmd->add_option("--threads", args->threads, "Worker threads")->default_val(1);
-  cmd->add_option("--backend", args->backend,
-                  "Convolution backend: native (own AVX-512 kernels, no allocation), onednn, portable")
+  cmd->add_option(
+         "--backend", args->backend,
+         "Convolution backend: native (own AVX-512 kernels, no allocation), onednn, portable")
       ->check(CLI::IsMember({"portable", "onednn", "native"}))
       ->default_val("native");
   cmd->add_option("--precision", args->precision,

@@ -107,9 +107,8 @@ void add_decode_command(CLI::App& app) {
     if (decode->json) {
       std::cout << summary.dump() << "\n";
     } else {
-      std::printf("wrote %zu frames from %zu sensors to %s (summary: %s)\n",
-                  writer.frames().size(), router.sensors().size(), decode->out.c_str(),
-                  summary_path.string().c_str());
+      std::printf("wrote %zu frames from %zu sensors to %s (summary: %s)\n", writer.frames().size(),
+                  router.sensors().size(), decode->out.c_str(), summary_path.string().c_str());
     }
     throw_on_read_error(*args, read);
   });

@@ -159,7 +159,8 @@ void run_echo(const EchoArgs& args) {
   const dds_entity_t topic = dds_create_topic(participant, &sensor_msgs_msg_dds__PointCloud2__desc,
                                               topic_name.c_str(), nullptr, nullptr);
   if (topic < 0) {
-    throw std::runtime_error("DDS: cannot create topic " + topic_name + ": " + dds_strretcode(topic));
+    throw std::runtime_error("DDS: cannot create topic " + topic_name + ": " +
+                             dds_strretcode(topic));
   }
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
@@ -168,7 +169,8 @@ void run_echo(const EchoArgs& args) {
   dds_qset_data_representation(qos, 1, xcdr1);
   const dds_entity_t reader = dds_create_reader(participant, topic, qos, nullptr);
   dds_delete_qos(qos);
-  if (reader < 0) throw std::runtime_error("DDS: cannot create reader: " + std::string(dds_strretcode(reader)));
+  if (reader < 0)
+    throw std::runtime_error("DDS: cannot create reader: " + std::string(dds_strretcode(reader)));
 
   struct sigaction action {};
   action.sa_handler = on_echo_signal;
@@ -194,7 +196,8 @@ void run_echo(const EchoArgs& args) {
     if (info[0].valid_data) {
       const auto* msg = static_cast<const sensor_msgs_msg_dds__PointCloud2_*>(samples[0]);
       const auto now_wall = std::chrono::system_clock::now().time_since_epoch();
-      const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const double now_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       const double stamp_s = msg->header.stamp.sec + msg->header.stamp.nanosec * 1e-9;
       latencies_ms.push_back((std::chrono::duration<double>(now_wall).count() - stamp_s) * 1000.0);
       std::vector<Point> points;
@@ -241,8 +244,8 @@ void run_echo(const EchoArgs& args) {
   } else {
     std::printf("%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms\n",
                 static_cast<unsigned long long>(frames),
-                static_cast<unsigned long long>(points_total), rate,
-                percentile(latencies_ms, 0.50), percentile(latencies_ms, 0.99));
+                static_cast<unsigned long long>(points_total), rate, percentile(latencies_ms, 0.50),
+                percentile(latencies_ms, 0.99));
   }
   if (frames == 0) {
     throw std::runtime_error("no samples on " + topic_name + " (domain " + std::to_string(domain) +

@@ -29,7 +29,7 @@ namespace ldn::apps {
 void add_eval_command(CLI::App& app);
 
 std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& text,
-                                                         const std::string& what) {
+                                                          const std::string& what) {
   const auto bad = [&] {
     return std::invalid_argument(what + " '" + text + "': expected A-B or A (frame numbers)");
   };
@@ -92,7 +92,8 @@ void apply_rings_option(const std::string& value, bool width_given, ds::EvalOpti
       if (std::filesystem::path(value).extension() == ".json") {
         const auto meta = ldn::drivers::ouster::load_metadata(value);
         // Points are in the sensor frame; the beams meet at the lidar origin above it (mm).
-        table = ring_table_of(meta.beam_altitude_angles, meta.lidar_to_sensor_transform[11] / 1000.0);
+        table =
+            ring_table_of(meta.beam_altitude_angles, meta.lidar_to_sensor_transform[11] / 1000.0);
         if (!width_given && meta.columns_per_frame > 0) {
           options.projection.cols = meta.columns_per_frame;
           width_given = true;
@@ -154,9 +155,10 @@ void print(const char* format, Args... args) {
 // Both views of the per-class removal, the classes that lose the most points first.
 void print_classes(const ds::EvalResult& r) {
   std::vector<ds::ClassRemoval> all = r.classes_all.classes();
-  std::stable_sort(all.begin(), all.end(), [](const ds::ClassRemoval& a, const ds::ClassRemoval& b) {
-    return a.removed > b.removed;
-  });
+  std::stable_sort(all.begin(), all.end(),
+                   [](const ds::ClassRemoval& a, const ds::ClassRemoval& b) {
+                     return a.removed > b.removed;
+                   });
   std::cout << "  per class (all points, collision rule | only points that won their pixel):\n";
   print("    %-22s %5s %9s %8s %7s | %9s %8s %7s\n", "class", "label", "points", "removed", "%",
         "decided", "removed", "%");
@@ -187,12 +189,11 @@ void print_text(const ds::EvalResult& r) {
           r.rings_from_data ? "from the scans" : "from the table", pc.ring_elevations_deg.front(),
           pc.ring_elevations_deg.back(), pc.ring_origin_height_m);
   std::cout << (r.columns_from_data ? ", columns from the scans\n" : "\n");
-  std::cout << "  snow IoU " << fixed(r.total.iou()) << "  precision "
-            << fixed(r.total.precision()) << "  recall " << fixed(r.total.recall())
-            << "  non-snow removed " << fixed(r.total.nonsnow_removed_percent(), 2) << " %\n";
-  std::cout << "  per-scan IoU min " << fixed(r.scan_iou_min) << "  mean "
-            << fixed(r.scan_iou_mean) << "   " << fixed(r.ms_per_scan, 1)
-            << " ms per scan\n";
+  std::cout << "  snow IoU " << fixed(r.total.iou()) << "  precision " << fixed(r.total.precision())
+            << "  recall " << fixed(r.total.recall()) << "  non-snow removed "
+            << fixed(r.total.nonsnow_removed_percent(), 2) << " %\n";
+  std::cout << "  per-scan IoU min " << fixed(r.scan_iou_min) << "  mean " << fixed(r.scan_iou_mean)
+            << "   " << fixed(r.ms_per_scan, 1) << " ms per scan\n";
   std::cout << "  by range:\n";
   for (const auto& b : r.range_bins) {
     char head[48];
@@ -202,8 +203,7 @@ void print_text(const ds::EvalResult& r) {
       std::snprintf(head, sizeof head, "    %5.1f-  inf m", b.min_m);
     std::cout << head << "  points " << b.confusion.total() << "  snow "
               << (b.confusion.tp + b.confusion.fn) << "  IoU " << fixed(b.confusion.iou())
-              << "  non-snow removed " << fixed(b.confusion.nonsnow_removed_percent(), 2)
-              << " %\n";
+              << "  non-snow removed " << fixed(b.confusion.nonsnow_removed_percent(), 2) << " %\n";
   }
   const char* const groups[] = {"single", "nearest of a shared pixel", "farther of a shared pixel"};
   std::cout << "  by return:\n";
@@ -294,14 +294,13 @@ void add_eval_command(CLI::App& app) {
     if (args->snow_label >= 0) options.snow_label = static_cast<std::uint16_t>(args->snow_label);
     if (args->layout == "semantickitti") options.layout = ds::Layout::kSemanticKitti;
     if (args->layout == "snowykitti") options.layout = ds::Layout::kSnowyKitti;
-    options.collisions =
-        args->collision_rule == "pixel" ? ds::CollisionRule::kPixel : ds::CollisionRule::kNearest;
+    options.collisions = args->collision_rule == "pixel" ? ds::CollisionRule::kPixel
+                                                         : ds::CollisionRule::kNearest;
     std::unique_ptr<ProgressBar> progress;
-    const ds::EvalResult result =
-        ds::evaluate(options, [&](std::size_t done, std::size_t total) {
-          if (!progress) progress = std::make_unique<ProgressBar>("eval " + options.filter, total);
-          progress->update(done);
-        });
+    const ds::EvalResult result = ds::evaluate(options, [&](std::size_t done, std::size_t total) {
+      if (!progress) progress = std::make_unique<ProgressBar>("eval " + options.filter, total);
+      progress->update(done);
+    });
     if (progress) progress->finish();
     if (args->json)
       std::cout << ds::to_json(result).dump(2) << "\n";

@@ -53,8 +53,7 @@ nlohmann::json describe(const drivers::SensorStream& sensor, const FrameTally& t
   const auto found = tally.sensors.find(sensor.id);
   j["points_per_frame"] = found == tally.sensors.end() ? std::vector<std::size_t>{}
                                                        : found->second.points;
-  j["frame_complete"] = found == tally.sensors.end() ? std::vector<bool>{}
-                                                     : found->second.complete;
+  j["frame_complete"] = found == tally.sensors.end() ? std::vector<bool>{} : found->second.complete;
   return j;
 }
 
@@ -67,14 +66,13 @@ void print_text(const nlohmann::json& report) {
                 s["return_mode"].get<std::string>().c_str(), s["rpm"].get<double>(),
                 s["rows"].get<int>(), s["columns"].get<int>(),
                 s["layers"].get<int>() > 1 ? "x2 returns" : "");
-    std::printf("  packets %llu (auxiliary %llu), dropped %llu (lost %llu, rejected %llu, "
-                "stale %llu)\n",
-                s["packets"].get<unsigned long long>(),
-                s["packets_auxiliary"].get<unsigned long long>(),
-                s["packets_dropped"].get<unsigned long long>(),
-                s["packets_lost"].get<unsigned long long>(),
-                s["packets_rejected"].get<unsigned long long>(),
-                s["packets_stale"].get<unsigned long long>());
+    std::printf(
+        "  packets %llu (auxiliary %llu), dropped %llu (lost %llu, rejected %llu, "
+        "stale %llu)\n",
+        s["packets"].get<unsigned long long>(), s["packets_auxiliary"].get<unsigned long long>(),
+        s["packets_dropped"].get<unsigned long long>(), s["packets_lost"].get<unsigned long long>(),
+        s["packets_rejected"].get<unsigned long long>(),
+        s["packets_stale"].get<unsigned long long>());
     std::printf("  frames: %llu complete, %llu partial\n",
                 s["frames_complete"].get<unsigned long long>(),
                 s["frames_partial"].get<unsigned long long>());
@@ -86,12 +84,14 @@ void print_text(const nlohmann::json& report) {
     }
   }
   for (const auto& u : report["unrouted"]) {
-    std::printf("unrecognised: %s:%d, %llu datagrams of %d bytes (no matching sensor or "
-                "metadata)\n",
-                u["address"].get<std::string>().c_str(), u["port"].get<int>(),
-                u["packets"].get<unsigned long long>(), u["size"].get<int>());
+    std::printf(
+        "unrecognised: %s:%d, %llu datagrams of %d bytes (no matching sensor or "
+        "metadata)\n",
+        u["address"].get<std::string>().c_str(), u["port"].get<int>(),
+        u["packets"].get<unsigned long long>(), u["size"].get<int>());
   }
-  for (const auto& w : report["warnings"]) std::printf("warning: %s\n", w.get<std::string>().c_str());
+  for (const auto& w : report["warnings"])
+    std::printf("warning: %s\n", w.get<std::string>().c_str());
   if (report["sensors"].empty()) std::printf("no lidar sensor found\n");
 }
 
@@ -110,7 +110,8 @@ void add_info_command(CLI::App& app) {
     const drivers::io::PcapStats& pcap = read.stats;
     nlohmann::json report;
     report["sensors"] = nlohmann::json::array();
-    for (const auto& sensor : router.sensors()) report["sensors"].push_back(describe(sensor, tally));
+    for (const auto& sensor : router.sensors())
+      report["sensors"].push_back(describe(sensor, tally));
     report["unrouted"] = nlohmann::json::array();
     for (const auto& u : router.unrouted()) {
       report["unrouted"].push_back({{"address", drivers::io::format_ipv4(u.address)},

@@ -67,8 +67,8 @@ void run_quantize(const QuantizeArgs& a) {
     options.projection = a.projection;
     if (a.rings != "uniform")
       apply_rings_option(a.rings, a.width_given, options, "quantize: --rings");
-    options.activation_observer = [&](std::string_view name, const float* data, int h, int w,
-                                      int c, int ld) { calibrator.observe(name, data, h, w, c, ld); };
+    options.activation_observer = [&](std::string_view name, const float* data, int h, int w, int c,
+                                      int ld) { calibrator.observe(name, data, h, w, c, ld); };
     std::unique_ptr<ProgressBar> progress;
     const ds::EvalResult r = ds::evaluate(options, [&](std::size_t done, std::size_t total) {
       if (!progress) progress = std::make_unique<ProgressBar>("calibrate " + set.dir, total);
@@ -76,7 +76,8 @@ void run_quantize(const QuantizeArgs& a) {
     });
     if (progress) progress->finish();
     nlohmann::json s = {{"dataset", set.dir}, {"scans", r.scans.size()}};
-    if (set.frames) s["frames"] = std::to_string(set.frames->first) + "-" + std::to_string(set.frames->second);
+    if (set.frames)
+      s["frames"] = std::to_string(set.frames->first) + "-" + std::to_string(set.frames->second);
     sets.push_back(s);
     scans += r.scans.size();
   }
@@ -85,24 +86,31 @@ void run_quantize(const QuantizeArgs& a) {
       {"precision", "int8"},
       {"quantization",
        "post-training static: s8 weights symmetric per output channel, u8 activations per "
-       "tensor (zero point 0 if never negative, else 128), " + a.method + " calibration"},
+       "tensor (zero point 0 if never negative, else 128), " +
+           a.method + " calibration"},
       {"calibration", sets.dump()},
-      {"float_model_checksum", weights.metadata().count("checksum") ? weights.metadata().at("checksum") : ""},
+      {"float_model_checksum",
+       weights.metadata().count("checksum") ? weights.metadata().at("checksum") : ""},
   };
   const nn::Weights quantized = weights.with_quantization(quant, metadata);
   const auto bytes = quantized.to_safetensors();
   {
     std::ofstream f(a.out, std::ios::binary | std::ios::trunc);
     if (!f) throw std::runtime_error("quantize: cannot write " + a.out);
-    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    f.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
     if (!f) throw std::runtime_error("quantize: writing " + a.out + " failed");
   }
   (void)nn::load_weights(a.out);  // what was written loads and validates
 
   if (a.json) {
-    nlohmann::json j = {{"model", a.model}, {"out", a.out}, {"scans", scans}, {"method", a.method},
+    nlohmann::json j = {{"model", a.model},
+                        {"out", a.out},
+                        {"scans", scans},
+                        {"method", a.method},
                         {"calibration", sets}};
-    for (const auto& [name, q] : quant) j["activations"][name] = {{"scale", q.scale}, {"zero_point", q.zero_point}};
+    for (const auto& [name, q] : quant)
+      j["activations"][name] = {{"scale", q.scale}, {"zero_point", q.zero_point}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << "calibrated on " << scans << " scans; wrote " << a.out << "\n";

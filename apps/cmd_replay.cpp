@@ -40,8 +40,8 @@ double parse_rate(const std::string& text) {
     used = 0;
   }
   if (used != text.size() || !std::isfinite(rate) || rate <= 0.0 || rate > 1000.0) {
-    throw std::runtime_error("--rate: expected 'max' or a speed factor in (0, 1000], got '" +
-                             text + "'");
+    throw std::runtime_error("--rate: expected 'max' or a speed factor in (0, 1000], got '" + text +
+                             "'");
   }
   return rate;
 }
@@ -86,7 +86,8 @@ void add_replay_command(CLI::App& app) {
     rt::RunOptions options;
     options.wait_for_readers = args->wait_subscribers;
     options.wait_timeout_s = args->wait_timeout_s;
-    options.geometry = rt::probe_geometry(args->pcap, rt::router_options(config.sensor), replay.filter);
+    options.geometry =
+        rt::probe_geometry(args->pcap, rt::router_options(config.sensor), replay.filter);
     ProgressBar progress("replay", total);
     options.on_tick = [&progress](const rt::PipelineSnapshot& s) { progress.update(s.packets); };
     const rt::RunSummary summary = rt::run_pipeline(config, std::move(source), options);
@@ -95,12 +96,13 @@ void add_replay_command(CLI::App& app) {
     if (args->json) {
       std::cout << rt::summary_json(summary) << "\n";
     } else {
-      std::printf("%s%s\n", summary.interrupted ? "stopped: " : "done: ",
-                  summary.totals.to_line().c_str());
+      std::printf("%s%s\n",
+                  summary.interrupted ? "stopped: " : "done: ", summary.totals.to_line().c_str());
     }
     if (!summary.error.empty()) throw std::runtime_error(summary.error);
     if (summary.totals.frames_assembled == 0 && !summary.interrupted) {
-      throw std::runtime_error(args->pcap + ": no frame could be assembled (wrong sensor model, "
+      throw std::runtime_error(args->pcap +
+                               ": no frame could be assembled (wrong sensor model, "
                                "port or metadata?)");
     }
   });

@@ -26,8 +26,8 @@ void print_summary(const rt::RunSummary& summary, bool json) {
   if (json) {
     std::cout << rt::summary_json(summary) << "\n";
   } else {
-    std::printf("%s%s\n", summary.interrupted ? "stopped: " : "done: ",
-                summary.totals.to_line().c_str());
+    std::printf("%s%s\n",
+                summary.interrupted ? "stopped: " : "done: ", summary.totals.to_line().c_str());
   }
 }
 
@@ -37,8 +37,7 @@ void add_run_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "run", "Filter a live sensor and publish PointCloud2 over DDS (until Ctrl-C)");
   auto args = std::make_shared<RunArgs>();
-  cmd->add_option("--config", args->config, "YAML configuration (see config/*.yaml)")
-      ->required();
+  cmd->add_option("--config", args->config, "YAML configuration (see config/*.yaml)")->required();
   cmd->add_option("--wait-subscribers", args->wait_subscribers,
                   "Wait up to 10 s for this many subscribers before starting");
   cmd->add_flag("--json", args->json, "Print the totals as JSON on stdout at the end");

@@ -8,6 +8,7 @@
 // training, evaluation and deployment see the same projection. HDL-64E without a calibration
 // is the SnowyKITTI projection grid, written as it was simulated (no packets).
 
+#include <strings.h>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -24,7 +25,6 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
-#include <strings.h>
 #include <vector>
 
 #include "capture.hpp"
@@ -43,8 +43,8 @@
 #include "ldn/sim/raycast.hpp"
 #include "ldn/sim/scene.hpp"
 #include "ldn/sim/sensor_model.hpp"
-#include "ldn/sim/snow_clouds.hpp"
 #include "ldn/sim/simulated_metadata.hpp"
+#include "ldn/sim/snow_clouds.hpp"
 #include "ldn/sim/snowfall.hpp"
 #include "progress.hpp"
 
@@ -72,7 +72,7 @@ struct SimulateArgs {
   std::string input;
   std::uint32_t start = 0;
   std::optional<std::uint16_t> input_snow_label;  ///< unset: the layout's own snow class
-  std::vector<std::string> metadata;  ///< capture scenes: Ouster sensor metadata
+  std::vector<std::string> metadata;              ///< capture scenes: Ouster sensor metadata
   /// Scene-specific options given on the command line, not defaulted (for a clear error when
   /// the chosen scene does not use one).
   std::vector<std::string> given;
@@ -337,11 +337,15 @@ LabelledCapture write_decoded_dataset(const SimulateArgs& args, const SimulatedF
 nlohmann::json dataset_report(const SimulateArgs& args, const std::string& sensor_name,
                               const core::RangeImageGeometry& geometry, std::size_t points,
                               std::size_t snow_points) {
-  return {{"frames", args.frames},   {"scene", args.scene},
+  return {{"frames", args.frames},
+          {"scene", args.scene},
           {"snow", args.snow},
-          {"sensor", sensor_name},   {"rows", geometry.rows},
-          {"columns", geometry.cols}, {"points", points},
-          {"snow_points", snow_points}, {"dataset", output_sequence(args).string()}};
+          {"sensor", sensor_name},
+          {"rows", geometry.rows},
+          {"columns", geometry.cols},
+          {"points", points},
+          {"snow_points", snow_points},
+          {"dataset", output_sequence(args).string()}};
 }
 
 nlohmann::json capture_report(const SimulateArgs& args, const std::string& sensor_name,
@@ -433,7 +437,8 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
     }
     writer.close();
     const std::string sidecar_path = args.pcap + ".labels";
-    core::dataset::write_label_sidecar(sidecar_path, {geometry.rows, geometry.cols, capture.sidecar});
+    core::dataset::write_label_sidecar(sidecar_path,
+                                       {geometry.rows, geometry.cols, capture.sidecar});
     report["pcap"] = args.pcap;
     report["packets"] = packets.size();
     report["labels"] = sidecar_path;
@@ -478,15 +483,14 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
   const std::size_t packet_size = encoder.packet_size();
   drivers::FrameCollector decoded = complete_frames();
   for (std::size_t k = 0; k < packet_times.size(); ++k) {
-    decoder->feed(std::span(bytes).subspan(k * packet_size, packet_size), packet_times[k],
-                  decoded);
+    decoder->feed(std::span(bytes).subspan(k * packet_size, packet_size), packet_times[k], decoded);
   }
   decoder->flush(decoded);
   const LabelledCapture capture = write_decoded_dataset(args, simulated, decoded.frames, geometry);
 
-  nlohmann::json report = capture_report(args, prod_line + " " + metadata.lidar_mode + " " +
-                                                   metadata.udp_profile_lidar_name,
-                                         geometry, capture);
+  nlohmann::json report = capture_report(
+      args, prod_line + " " + metadata.lidar_mode + " " + metadata.udp_profile_lidar_name, geometry,
+      capture);
   if (!args.pcap.empty()) {
     drivers::io::PcapWriter writer(args.pcap);
     const std::uint32_t sensor_ip = drivers::io::parse_ipv4(kSensorAddress);
@@ -497,7 +501,8 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
     }
     writer.close();
     const std::string sidecar_path = args.pcap + ".labels";
-    core::dataset::write_label_sidecar(sidecar_path, {geometry.rows, geometry.cols, capture.sidecar});
+    core::dataset::write_label_sidecar(sidecar_path,
+                                       {geometry.rows, geometry.cols, capture.sidecar});
     const std::string metadata_path =
         std::filesystem::path(args.pcap).replace_extension(".json").string();
     std::ofstream json_out(metadata_path, std::ios::binary | std::ios::trunc);
@@ -531,8 +536,9 @@ nlohmann::json simulate_procedural_image(const SimulateArgs& args, sim::SensorKi
   for (std::uint32_t f = 0; f < args.frames; ++f) {
     raycaster.render(f, image, semantic, instance);
     snow_models.apply(image, f, static_cast<double>(image.info.start_time_ns) * 1e-9, snow);
-    const ScanCounts counts = write_image_scan(
-        sequence, f, image, [&](std::size_t p) { return pixel_label(snow[p], semantic[p]); });
+    const ScanCounts counts = write_image_scan(sequence, f, image, [&](std::size_t p) {
+      return pixel_label(snow[p], semantic[p]);
+    });
     total_points += counts.points;
     snow_points += counts.snow_points;
     progress.update(f + 1);
@@ -590,8 +596,9 @@ std::vector<sim::SimPoint> to_sim_points(std::span<const core::nn::Point> points
     for (std::size_t i = 0; i < out.size(); ++i) {
       // A point the projection cannot place gets a ring outside the model: the snowfall then
       // keeps it unchanged.
-      out[i].ring = pixel_of_point[i] < 0 ? sensor.rows()
-                                          : static_cast<std::uint32_t>(pixel_of_point[i]) / grid.cols;
+      out[i].ring = pixel_of_point[i] < 0
+                        ? sensor.rows()
+                        : static_cast<std::uint32_t>(pixel_of_point[i]) / grid.cols;
     }
   } else {
     for (sim::SimPoint& p : out) {
@@ -620,11 +627,10 @@ std::vector<std::size_t> survivor_sources(std::span<const sim::SimPoint> before,
   std::size_t i = 0;
   for (std::size_t j = 0; j < after.size(); ++j) {
     const bool moved = outcome[j] == sim::SnowOutcome::kScattered;
-    while (i < before.size() &&
-           !(before[i].ring == after[j].ring &&
-             (moved ? same_ray(before[i], after[j])
-                    : before[i].x == after[j].x && before[i].y == after[j].y &&
-                          before[i].z == after[j].z))) {
+    while (i < before.size() && !(before[i].ring == after[j].ring &&
+                                  (moved ? same_ray(before[i], after[j])
+                                         : before[i].x == after[j].x && before[i].y == after[j].y &&
+                                               before[i].z == after[j].z))) {
       ++i;
     }
     if (i == before.size()) {
@@ -636,9 +642,8 @@ std::vector<std::size_t> survivor_sources(std::span<const sim::SimPoint> before,
 }
 
 std::size_t SnowModels::apply(std::span<const sim::SimPoint> before,
-                              std::vector<sim::SimPoint>& after, std::uint64_t frame,
-                              double time_s, std::vector<std::uint8_t>& snow,
-                              std::vector<std::size_t>& source) {
+                              std::vector<sim::SimPoint>& after, std::uint64_t frame, double time_s,
+                              std::vector<std::uint8_t>& snow, std::vector<std::size_t>& source) {
   after.assign(before.begin(), before.end());
   std::size_t lost = 0;
   if (flakes_) {
@@ -671,8 +676,7 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
   const core::dataset::Dataset dataset = core::dataset::Dataset::open(args.input);
   const std::string input_sequence = dataset.frames().front().sequence;
   std::vector<const core::dataset::FrameRef*> frames;
-  for (std::uint64_t index = args.start; index < std::uint64_t{args.start} + args.frames;
-       ++index) {
+  for (std::uint64_t index = args.start; index < std::uint64_t{args.start} + args.frames; ++index) {
     const auto* frame = dataset.find(input_sequence, static_cast<std::uint32_t>(index));
     if (frame == nullptr) {
       throw std::runtime_error("simulate: --input " + args.input + " has no frame " +
@@ -726,8 +730,8 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
     std::vector<sim::SimPoint> after;
     std::vector<std::uint8_t> snow;
     std::vector<std::size_t> sources;
-    lost += snow_models->apply(before, after, frame.index, frame.index / sensor.rate_hz, snow,
-                               sources);
+    lost +=
+        snow_models->apply(before, after, frame.index, frame.index / sensor.rate_hz, snow, sources);
 
     std::vector<core::nn::Point> points;
     std::vector<std::uint32_t> labels;
@@ -740,8 +744,8 @@ nlohmann::json simulate_dataset_scene(const SimulateArgs& args, sim::SensorKind 
       snow_points += snow[j] == sim::kLabelSnow;
     }
     total_points += points.size();
-    core::dataset::write_scan(sequence, core::dataset::Layout::kSemanticKitti, frame.index,
-                              points, labels);
+    core::dataset::write_scan(sequence, core::dataset::Layout::kSemanticKitti, frame.index, points,
+                              labels);
     progress.update(static_cast<std::uint32_t>(k + 1));
   }
   progress.finish();
@@ -772,9 +776,9 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
     throw std::runtime_error("simulate: --scene capture needs --input CAPTURE.pcap");
   }
   if (!std::filesystem::is_regular_file(args.input)) {
-    throw std::runtime_error("simulate: --input " + args.input +
-                             (std::filesystem::exists(args.input) ? " is not a capture file"
-                                                                  : " does not exist"));
+    throw std::runtime_error(
+        "simulate: --input " + args.input +
+        (std::filesystem::exists(args.input) ? " is not a capture file" : " does not exist"));
   }
   CaptureArgs capture;
   capture.pcap = args.input;
@@ -869,9 +873,10 @@ nlohmann::json simulate(const SimulateArgs& args) {
     throw std::runtime_error("simulate: --calibration applies to --sensor HDL-64E only");
   }
   if (!args.pcap.empty() && !choice.packets()) {
-    throw std::runtime_error("simulate: --pcap with --sensor HDL-64E needs --calibration FILE "
-                             "(e.g. config/calibration/hdl64e-ideal.yaml): without one it is "
-                             "the SnowyKITTI projection grid, which has no packets");
+    throw std::runtime_error(
+        "simulate: --pcap with --sensor HDL-64E needs --calibration FILE "
+        "(e.g. config/calibration/hdl64e-ideal.yaml): without one it is "
+        "the SnowyKITTI projection grid, which has no packets");
   }
   if (args.scene == "procedural") {
     reject_given_options(args, {"--input", "--start", "--input-snow-label", "--metadata"},
@@ -909,15 +914,16 @@ void add_simulate_command(CLI::App& app) {
                   "the first sensor of the capture --input, decoded by the drivers and assumed "
                   "snow-free; its points are labelled 0)")
       ->default_val("procedural");
-  auto* sensor = cmd->add_option(
-      "--sensor", args->sensor,
-      "Procedural and dir scenes (capture scenes use the capture's own sensor): sensor model: "
-      "VLP-16, VLP-32C, VLS-128 (through their packets and decoder), "
-                  "HDL-64E (without --calibration the SnowyKITTI projection, 64 x 2048, "
-                  "+3..-25 deg, for SnowyKITTI input; with it an HDL-64E S3 through its packets "
-                  "and decoder), OS-1-64, OS-1-128 (1024x10, LEGACY packets, through the Ouster "
-                  "encoder and decoder)")
-                     ->default_val("VLP-32C");
+  auto* sensor =
+      cmd->add_option(
+             "--sensor", args->sensor,
+             "Procedural and dir scenes (capture scenes use the capture's own sensor): sensor model: "
+             "VLP-16, VLP-32C, VLS-128 (through their packets and decoder), "
+             "HDL-64E (without --calibration the SnowyKITTI projection, 64 x 2048, "
+             "+3..-25 deg, for SnowyKITTI input; with it an HDL-64E S3 through its packets "
+             "and decoder), OS-1-64, OS-1-128 (1024x10, LEGACY packets, through the Ouster "
+             "encoder and decoder)")
+          ->default_val("VLP-32C");
   cmd->add_option("--snow", args->snow,
                   "Snow model: physics (isolated flakes, SnowyKITTI-like; --snowfall-rate and "
                   "--terminal-velocity), clustered (the snow clouds a moving car sees: its own "
@@ -932,9 +938,9 @@ void add_simulate_command(CLI::App& app) {
       ->default_val(1.5);
   cmd->add_option("--frames", args->frames, "Consecutive frames")->default_val(5);
   cmd->add_option("--seed", args->seed, "Seed of the scene and the snow")->default_val(1);
-  auto* speed = cmd->add_option("--speed", args->speed,
-                                "Ego speed, m/s (0 to 20; procedural scenes only)")
-                    ->default_val(8.0);
+  auto* speed =
+      cmd->add_option("--speed", args->speed, "Ego speed, m/s (0 to 20; procedural scenes only)")
+          ->default_val(8.0);
   auto* turn = cmd->add_option("--turn", args->turn_deg,
                                "Heading change of the road's turn, degrees (procedural scenes "
                                "only)")
@@ -971,8 +977,7 @@ void add_simulate_command(CLI::App& app) {
                   "(Velodyne) or 7502 (Ouster); procedural scenes only, HDL-64E needs "
                   "--calibration");
   cmd->add_flag("--json", args->json, "Print the summary as JSON");
-  cmd->callback([args, sensor, speed, turn, input, start, snow_label, input_snow_label,
-                 metadata] {
+  cmd->callback([args, sensor, speed, turn, input, start, snow_label, input_snow_label, metadata] {
     // Which options the user gave, not their defaults, decide what does not fit the scene.
     args->given.clear();
     for (const CLI::Option* option : {sensor, speed, turn, input, start, snow_label, metadata}) {
@@ -989,9 +994,9 @@ void add_simulate_command(CLI::App& app) {
     if (args->json) {
       std::cout << report.dump() << "\n";
     } else {
-      std::printf("simulated %u frames of a %s: %zu points, %zu snow; dataset %s%s\n",
-                  args->frames, report["sensor"].get<std::string>().c_str(),
-                  report["points"].get<std::size_t>(), report["snow_points"].get<std::size_t>(),
+      std::printf("simulated %u frames of a %s: %zu points, %zu snow; dataset %s%s\n", args->frames,
+                  report["sensor"].get<std::string>().c_str(), report["points"].get<std::size_t>(),
+                  report["snow_points"].get<std::size_t>(),
                   report["dataset"].get<std::string>().c_str(),
                   args->pcap.empty() ? "" : (", capture " + args->pcap).c_str());
     }

@@ -64,10 +64,11 @@ nlohmann::json to_json(const dataset::SnowStatistics& s) {
 void print_text(const dataset::SnowStatistics& s) {
   std::printf("%zu scans, %zu points, %zu snow (%.2f %%)\n", s.scans, s.points, s.snow_points,
               100.0 * s.snow_share());
-  std::printf("snow with snow within 0.5 m %.1f %%, within 0.2 m %.1f %%; 5 nearest mostly snow "
-              "%.1f %%; isolated (nothing within 0.5 m) %.1f %%\n",
-              100.0 * s.snow_within_0_5m, 100.0 * s.snow_within_0_2m,
-              100.0 * s.nearest_five_mostly_snow, 100.0 * s.isolated_0_5m);
+  std::printf(
+      "snow with snow within 0.5 m %.1f %%, within 0.2 m %.1f %%; 5 nearest mostly snow "
+      "%.1f %%; isolated (nothing within 0.5 m) %.1f %%\n",
+      100.0 * s.snow_within_0_5m, 100.0 * s.snow_within_0_2m, 100.0 * s.nearest_five_mostly_snow,
+      100.0 * s.isolated_0_5m);
   std::printf("snow range p5/p25/p50/p75/p95/p99 %.2f / %.2f / %.2f / %.2f / %.2f / %.2f m\n",
               s.range_m[0], s.range_m[1], s.range_m[2], s.range_m[3], s.range_m[4], s.range_m[5]);
   std::printf("snow z p5/p50/p95 %.2f / %.2f / %.2f m\n", s.height_m[0], s.height_m[1],

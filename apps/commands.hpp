@@ -26,7 +26,7 @@ void add_snow_stats_command(CLI::App& app);
 /// "30-39" or "30": an inclusive range of frame numbers. Throws std::invalid_argument naming
 /// `what` (e.g. "eval: --frames") for anything else.
 std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& text,
-                                                         const std::string& what);
+                                                          const std::string& what);
 
 /// Applies `--rings VALUE` to `options`: "auto" derives the ring table from the scans; an
 /// Ouster metadata file (.json) gives its beam altitudes and columns; a Velodyne calibration

@@ -70,9 +70,9 @@ void run_decode(benchmark::State& state, const std::vector<StoredPacket>& packet
     rotations += sink.frames;
     points += sink.points;
   }
-  state.counters["us_per_rotation"] = benchmark::Counter(
-      static_cast<double>(rotations) / 1e6,
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["us_per_rotation"] =
+      benchmark::Counter(static_cast<double>(rotations) / 1e6,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.counters["points_per_s"] =
       benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsRate);
   state.counters["rotations_per_iter"] =
@@ -81,8 +81,8 @@ void run_decode(benchmark::State& state, const std::vector<StoredPacket>& packet
 
 /// As the product's factory builds it: from the stream's first packets (rpm and, for VLS-128,
 /// the firing cycle measured over them).
-std::unique_ptr<velodyne::VelodyneDecoder> make_velodyne_decoder(const velodyne::DecoderConfig& config,
-                                                                 const std::vector<StoredPacket>& packets) {
+std::unique_ptr<velodyne::VelodyneDecoder> make_velodyne_decoder(
+    const velodyne::DecoderConfig& config, const std::vector<StoredPacket>& packets) {
   std::vector<std::span<const std::uint8_t>> first;
   for (std::size_t i = 0; i < packets.size() && i < 64; ++i) first.emplace_back(packets[i].bytes);
   return velodyne::make_decoder(config, first);
@@ -95,7 +95,8 @@ void velodyne_capture(benchmark::State& state, const std::string& relative) {
     return;
   }
   const auto packets = load_packets(path, velodyne::kDataPacketSize);
-  run_decode(state, packets, [&] { return make_velodyne_decoder(velodyne::DecoderConfig{}, packets); });
+  run_decode(state, packets,
+             [&] { return make_velodyne_decoder(velodyne::DecoderConfig{}, packets); });
 }
 
 /// Ouster: the capture's own packets, as recorded (most shared captures hold one frame, the
@@ -144,10 +145,12 @@ BENCHMARK_CAPTURE(ouster_capture, OS1_32_legacy, "ouster/pcaps/OS-1-32-G_v2.1.1_
 BENCHMARK_CAPTURE(ouster_capture, OS2_128_rng19, "ouster/pcaps/OS-2-128-U1_v2.3.0_1024x10.pcap",
                   "ouster/pcaps/OS-2-128-U1_v2.3.0_1024x10.json")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(ouster_capture, OS1_128_low_bandwidth, "ouster/pcaps/OS-1-128_v2.3.0_1024x10_lb_n3.pcap",
+BENCHMARK_CAPTURE(ouster_capture, OS1_128_low_bandwidth,
+                  "ouster/pcaps/OS-1-128_v2.3.0_1024x10_lb_n3.pcap",
                   "ouster/pcaps/OS-1-128_v2.3.0_1024x10.json")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(ouster_capture, OS0_128_low_bandwidth, "ouster/pcaps/OS-0-128-U1_v2.3.0_1024x10.pcap",
+BENCHMARK_CAPTURE(ouster_capture, OS0_128_low_bandwidth,
+                  "ouster/pcaps/OS-0-128-U1_v2.3.0_1024x10.pcap",
                   "ouster/pcaps/OS-0-128-U1_v2.3.0_1024x10.json")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(ouster_capture, OS0_32_dual, "ouster/pcaps/OS-0-32-U1_v2.2.0_1024x10.pcap",

@@ -196,27 +196,32 @@ int main(int argc, char** argv) {
   const double gmacs = total_macs / (total * 1e6);
 
   if (json) {
-    std::printf("{\"size\": [%d, %d], \"threads\": %d, \"runs\": %d, \"bn_negative\": %s, \"slices\": %s, "
-                "\"gmac\": %.4f, \"total_ms\": %.3f, \"best_ms\": %.3f, \"gmac_per_s\": %.1f, "
-                "\"layers\": [",
-                H, W, threads, runs, bn_negative ? "true" : "false", slices ? "true" : "false", total_macs * 1e-9, total, best, gmacs);
+    std::printf(
+        "{\"size\": [%d, %d], \"threads\": %d, \"runs\": %d, \"bn_negative\": %s, \"slices\": %s, "
+        "\"gmac\": %.4f, \"total_ms\": %.3f, \"best_ms\": %.3f, \"gmac_per_s\": %.1f, "
+        "\"layers\": [",
+        H, W, threads, runs, bn_negative ? "true" : "false", slices ? "true" : "false",
+        total_macs * 1e-9, total, best, gmacs);
     for (std::size_t i = 0; i < layers.size(); ++i) {
       const double ms = median(layer_ms[i]);
-      std::printf("%s{\"name\": \"%s\", \"implementation\": \"%s\", \"gmac\": %.4f, \"ms\": %.3f, "
-                  "\"gmac_per_s\": %.1f}",
-                  i ? ", " : "", layers[i].name.c_str(), kernels[i]->implementation(),
-                  macs(layers[i]) * 1e-9, ms, macs(layers[i]) / (ms * 1e6));
+      std::printf(
+          "%s{\"name\": \"%s\", \"implementation\": \"%s\", \"gmac\": %.4f, \"ms\": %.3f, "
+          "\"gmac_per_s\": %.1f}",
+          i ? ", " : "", layers[i].name.c_str(), kernels[i]->implementation(),
+          macs(layers[i]) * 1e-9, ms, macs(layers[i]) / (ms * 1e6));
     }
     std::printf("]}\n");
     return 0;
   }
   std::printf("oneDNN int8 convolution floor, %dx%d, %d thread(s), median of %d runs%s%s\n", H, W,
-              threads, runs, slices ? ", channel-slice views" : "", bn_negative ? ", some BN scales negative" : "");
+              threads, runs, slices ? ", channel-slice views" : "",
+              bn_negative ? ", some BN scales negative" : "");
   std::printf("%-22s %-28s %8s %9s %9s\n", "layer", "implementation", "GMAC", "ms", "GMAC/s");
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const double ms = median(layer_ms[i]);
-    std::printf("%-22s %-28s %8.3f %9.3f %9.1f\n", layers[i].name.c_str(), kernels[i]->implementation(),
-                macs(layers[i]) * 1e-9, ms, macs(layers[i]) / (ms * 1e6));
+    std::printf("%-22s %-28s %8.3f %9.3f %9.1f\n", layers[i].name.c_str(),
+                kernels[i]->implementation(), macs(layers[i]) * 1e-9, ms,
+                macs(layers[i]) / (ms * 1e6));
   }
   std::printf("total: %.2f GMAC, %.2f ms median (best %.2f), %.1f GMAC/s\n", total_macs * 1e-9,
               total, best, gmacs);

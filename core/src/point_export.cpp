@@ -70,13 +70,14 @@ void write_pcd(const RangeImage& image, const std::filesystem::path& path, bool 
     }
   }
   const std::size_t width = organized ? image.cols() : points.size();
-  const std::size_t height = organized ? static_cast<std::size_t>(image.rows()) * image.layers() : 1;
+  const std::size_t height = organized ? static_cast<std::size_t>(image.rows()) * image.layers()
+                                       : 1;
   std::string header =
       "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
       "FIELDS x y z intensity ring return_type t\nSIZE 4 4 4 4 2 1 4\nTYPE F F F F U U F\n"
-      "COUNT 1 1 1 1 1 1 1\nWIDTH " + std::to_string(width) + "\nHEIGHT " +
-      std::to_string(height) + "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " +
-      std::to_string(points.size()) + "\nDATA binary\n";
+      "COUNT 1 1 1 1 1 1 1\nWIDTH " +
+      std::to_string(width) + "\nHEIGHT " + std::to_string(height) +
+      "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + std::to_string(points.size()) + "\nDATA binary\n";
   std::ofstream out = open_for_writing(path);
   out.write(header.data(), static_cast<std::streamsize>(header.size()));
   out.write(reinterpret_cast<const char*>(points.data()),

@@ -63,7 +63,7 @@ SensorStream* StreamRouter::find_sensor(std::uint32_t address, std::uint16_t por
 }
 
 StreamRouter::PendingVelodyne* StreamRouter::find_pending(std::uint32_t address,
-                                                         std::uint16_t port) noexcept {
+                                                          std::uint16_t port) noexcept {
   PendingVelodyne* same_address = nullptr;
   for (auto& pending : pending_) {
     if (pending.address != address) continue;
@@ -119,7 +119,8 @@ SensorStream* StreamRouter::create_ouster(const io::UdpPacket& packet) {
   OusterCandidate* match = nullptr;
   for (auto& candidate : ouster_candidates_) {
     if (candidate.bound || candidate.lidar_packet_size != packet.payload.size()) continue;
-    if (match == nullptr || candidate.metadata.udp_port_lidar == packet.dst_port) match = &candidate;
+    if (match == nullptr || candidate.metadata.udp_port_lidar == packet.dst_port)
+      match = &candidate;
   }
   if (match == nullptr) return nullptr;
   ouster::DecoderConfig config;
@@ -169,7 +170,8 @@ PacketStatus StreamRouter::route(const io::UdpPacket& packet, FrameSink& sink) {
   PendingVelodyne* pending = find_pending(packet.src_ip, packet.dst_port);
   const bool lidar = starts_new_sensor(packet);
   if (pending != nullptr && (pending->port == packet.dst_port || !lidar)) {
-    pending->packets.push_back({{packet.payload.begin(), packet.payload.end()}, packet.timestamp_ns});
+    pending->packets.push_back(
+        {{packet.payload.begin(), packet.payload.end()}, packet.timestamp_ns});
     if (packet.payload.size() == velodyne::kDataPacketSize &&
         ++pending->data_packets >= kRpmProbePackets) {
       release_pending(static_cast<std::size_t>(pending - pending_.data()), sink);

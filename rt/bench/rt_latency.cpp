@@ -137,8 +137,9 @@ int main(int argc, char** argv) {
     config.sensor.model = third;
     config.sensor.port = static_cast<std::uint16_t>(argc > 4 ? std::atoi(argv[4]) : 2368);
     if (argc > 5 && std::string(argv[5]) != "-") config.sensor.metadata = argv[5];
-    config.dds.layout = argc > 6 && std::string(argv[6]) == "dense" ? ldn::rt::CloudLayout::kDense
-                                                                      : ldn::rt::CloudLayout::kOrganized;
+    config.dds.layout = argc > 6 && std::string(argv[6]) == "dense"
+                            ? ldn::rt::CloudLayout::kDense
+                            : ldn::rt::CloudLayout::kOrganized;
   }
   const ldn::rt::SensorConfig& sensor = config.sensor;
   const bool dense = config.dds.layout == ldn::rt::CloudLayout::kDense;

@@ -113,8 +113,8 @@ class Section {
   }
 
   [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
-    throw std::runtime_error(file_ + ": " + (key.empty() ? std::string("(document)") : key) +
-                             ": " + problem);
+    throw std::runtime_error(file_ + ": " + (key.empty() ? std::string("(document)") : key) + ": " +
+                             problem);
   }
 
   [[nodiscard]] std::string key_path(std::string_view key) const {
@@ -171,9 +171,7 @@ class Section {
     }
   }
 
-  void read_string(std::string_view key, std::string& out) const {
-    read(key, out, "a string");
-  }
+  void read_string(std::string_view key, std::string& out) const { read(key, out, "a string"); }
 
   void read_path(std::string_view key, std::filesystem::path& out,
                  const std::filesystem::path& base) const {
@@ -205,8 +203,8 @@ class Section {
     const YAML::Node value = get(key);
     if (!value || value.IsNull()) return;
     const auto out_of_range = [&](const std::string& got) {
-      fail(key_path(key), "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                              "], got " + got);
+      fail(key_path(key),
+           "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + got);
     };
     // An integer beyond 64 bits is out of range, not "not an integer".
     if (value.IsScalar() && is_decimal_integer(value.Scalar())) {
@@ -268,13 +266,13 @@ void read_stage(const Section& parent, std::string_view name, StageConfig& stage
 }
 
 void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path& base) {
-  s.allow({"model", "calibration", "metadata", "address", "port", "source_address",
-           "cut_angle_deg", "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s"});
+  s.allow({"model", "calibration", "metadata", "address", "port", "source_address", "cut_angle_deg",
+           "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s"});
   s.read_string("model", c.model);
   static constexpr std::string_view kModels[] = {
-      "auto",     "VLP-16",  "VLP-32C",  "HDL-32E", "HDL-64E", "HDL-64E-S2", "HDL-64E-S3",
-      "VLS-128",  "OS-0-32", "OS-0-64",  "OS-0-128", "OS-1-16", "OS-1-32",   "OS-1-64",
-      "OS-1-128", "OS-2-32", "OS-2-64",  "OS-2-128", "OS-1-32-G"};
+      "auto",     "VLP-16",  "VLP-32C", "HDL-32E",  "HDL-64E",  "HDL-64E-S2", "HDL-64E-S3",
+      "VLS-128",  "OS-0-32", "OS-0-64", "OS-0-128", "OS-1-16",  "OS-1-32",    "OS-1-64",
+      "OS-1-128", "OS-2-32", "OS-2-64", "OS-2-128", "OS-1-32-G"};
   bool known = false;
   for (const auto m : kModels) known = known || m == c.model;
   if (!known) s.fail(s.key_path("model"), "unknown sensor model " + in_quotes(c.model));
@@ -333,8 +331,8 @@ void read_window(const Section& s, core::filters::Window& w, bool spatial) {
 }
 
 void parse_dror(const Section& d, core::filters::DrorParams& p) {
-  d.allow({"radius_multiplier", "azimuth_resolution_deg", "min_search_radius_m",
-           "min_neighbours", "half_window_rows", "half_window_cols", "wrap_columns"});
+  d.allow({"radius_multiplier", "azimuth_resolution_deg", "min_search_radius_m", "min_neighbours",
+           "half_window_rows", "half_window_cols", "wrap_columns"});
   read_float(d, "radius_multiplier", p.radius_multiplier, 0.01, 100.0);
   read_float(d, "azimuth_resolution_deg", p.azimuth_resolution_deg, 0.001, 10.0);
   read_float(d, "min_search_radius_m", p.min_search_radius_m, 0.0, 10.0);
@@ -374,8 +372,8 @@ void parse_free_space(const Section& d, core::filters::FreeSpaceParams& p) {
 }
 
 void parse_filter(const Section& s, FilterConfig& c, const std::filesystem::path& base) {
-  s.allow({"type", "model", "precision", "backend", "threads", "threshold", "dror", "dsor",
-           "lior", "freespace"});
+  s.allow({"type", "model", "precision", "backend", "threads", "threshold", "dror", "dsor", "lior",
+           "freespace"});
   if (const auto type = s.read_enum("type", kFilterTypeNames)) c.type = *type;
   s.read_path("model", c.model, base);
   // bf16 is a precision users ask for (other engines have it): say so instead of "unknown".
@@ -432,14 +430,15 @@ bool valid_ros_name(const std::string& name) {
 }
 
 void parse_dds(const Section& s, DdsConfig& c, const std::filesystem::path& base) {
-  s.allow({"domain", "prefix", "frame_id", "topics", "layout", "max_blocking_ms",
-           "cyclone_config"});
+  s.allow(
+      {"domain", "prefix", "frame_id", "topics", "layout", "max_blocking_ms", "cyclone_config"});
   s.read_int("domain", c.domain, 0, 232);
   s.read_string("prefix", c.prefix);
   if (!valid_ros_name(c.prefix)) {
     s.fail(s.key_path("prefix"),
            "must be a ROS name: letters, digits, '_' and '/' separators, no leading or trailing "
-           "'/', got " + in_quotes(c.prefix));
+           "'/', got " +
+               in_quotes(c.prefix));
   }
   s.read_string("frame_id", c.frame_id);
   if (c.frame_id.empty()) s.fail(s.key_path("frame_id"), "must not be empty");
@@ -462,8 +461,8 @@ void reject_duplicate_keys(const YAML::Node& root, const std::string& file) {
   // A configuration has a few hundred nodes; the bound also ends alias loops.
   constexpr std::size_t kMaxNodes = 100000;
   const auto fail = [&](const std::string& key, const std::string& problem) {
-    throw std::runtime_error(file + ": " + (key.empty() ? std::string("(document)") : key) +
-                             ": " + problem);
+    throw std::runtime_error(file + ": " + (key.empty() ? std::string("(document)") : key) + ": " +
+                             problem);
   };
   std::vector<std::pair<YAML::Node, std::string>> pending{{root, ""}};
   std::size_t visited = 0;

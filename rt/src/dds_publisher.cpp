@@ -62,7 +62,8 @@ struct DdsPublisher::Impl {
   }
 };
 
-DdsPublisher::DdsPublisher(const DdsConfig& config) : config_(config), impl_(std::make_unique<Impl>()) {
+DdsPublisher::DdsPublisher(const DdsConfig& config)
+    : config_(config), impl_(std::make_unique<Impl>()) {
   Impl& impl = *impl_;
   impl.frame_id = config.frame_id;
   impl.layout = config.layout;
@@ -73,8 +74,8 @@ DdsPublisher::DdsPublisher(const DdsConfig& config) : config_(config), impl_(std
     if (xml.front() != '<' && xml.rfind("file://", 0) != 0) xml = "file://" + xml;
     const dds_entity_t domain = dds_create_domain(config.domain, xml.c_str());
     if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
-      check(domain, "creating domain " + std::to_string(config.domain) + " with " +
-                        config.cyclone_config);
+      check(domain,
+            "creating domain " + std::to_string(config.domain) + " with " + config.cyclone_config);
     }
   }
   dds_qos_t* pqos = dds_create_qos();
@@ -167,8 +168,8 @@ PublishStatus DdsPublisher::publish(const core::RangeImage& frame,
     --sec;
   }
   for (auto& cw : impl_->clouds) {
-    const CloudShape shape = fill_cloud(frame, result, cw.selection, impl_->layout,
-                                        std::span<std::uint8_t>(cw.data));
+    const CloudShape shape =
+        fill_cloud(frame, result, cw.selection, impl_->layout, std::span<std::uint8_t>(cw.data));
     if (shape.height == 0 && shape.width == 0) {
       status = PublishStatus::kError;  // not prepared for this geometry
       continue;

@@ -48,8 +48,7 @@ void EngineFilter::filter(const core::RangeImage& in, FilterResult& out) noexcep
   const std::size_t layer0 = in.geometry().pixels_per_layer();
   const bool ran = engine_ && engine_->run(in) == core::nn::RunStatus::kOk;
   if (!ran) ++rejected_frames_;
-  const std::span<const float> snow =
-      ran ? engine_->snow_probability() : std::span<const float>();
+  const std::span<const float> snow = ran ? engine_->snow_probability() : std::span<const float>();
   const float threshold = static_cast<float>(config_.threshold);
   std::uint32_t kept = 0;
   std::uint32_t removed = 0;

@@ -97,7 +97,8 @@ std::unique_ptr<FrameFilter> make_filter(const FilterConfig& filter) {
     case FilterType::kDsor:
     case FilterType::kLior:
     case FilterType::kFreeSpace:
-    case FilterType::kFreeSpaceDror: return make_classical(to_string(filter.type), filter.classical);
+    case FilterType::kFreeSpaceDror:
+      return make_classical(to_string(filter.type), filter.classical);
     case FilterType::kDenoiseNet: return std::make_unique<EngineFilter>(filter);
   }
   throw std::runtime_error("filter.type: unknown");

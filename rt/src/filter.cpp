@@ -88,8 +88,8 @@ void ClassicalFilter::filter(const core::RangeImage& in, FilterResult& out) noex
     ++rejected_frames_;
     for (std::size_t i = 0; i < n; ++i) out.keep[i] = in.valid(i) ? 1 : 0;
     std::fill(out.snow_prob.begin(),
-              out.snow_prob.begin() + static_cast<std::ptrdiff_t>(
-                                          std::min(n, out.snow_prob.size())),
+              out.snow_prob.begin() +
+                  static_cast<std::ptrdiff_t>(std::min(n, out.snow_prob.size())),
               0.0f);
     out.recount(in);
     has_previous_ = false;

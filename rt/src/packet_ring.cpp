@@ -29,7 +29,7 @@ constexpr std::size_t record_bytes(std::size_t payload) {
 
 PacketRing::PacketRing(std::size_t capacity_bytes)
     : buffer_(new std::uint8_t[std::bit_ceil(capacity_bytes < kMinCapacity ? kMinCapacity
-                                                                          : capacity_bytes)]),
+                                                                           : capacity_bytes)]),
       mask_(std::bit_ceil(capacity_bytes < kMinCapacity ? kMinCapacity : capacity_bytes) - 1) {
   static_assert(sizeof(Header) == kHeaderBytes, "record_bytes() assumes kHeaderBytes");
 }

@@ -55,8 +55,8 @@ std::string apply_thread_config(const StageConfig& stage, const char* name) {
     CPU_SET(static_cast<unsigned>(stage.cpu), &set);
     const int rc = pthread_setaffinity_np(pthread_self(), sizeof(set), &set);
     if (rc != 0) {
-      warning += std::string("stage ") + name + ": cannot pin to CPU " +
-                 std::to_string(stage.cpu) + " (" + std::strerror(rc) + "); running unpinned";
+      warning += std::string("stage ") + name + ": cannot pin to CPU " + std::to_string(stage.cpu) +
+                 " (" + std::strerror(rc) + "); running unpinned";
     }
   }
   if (stage.priority > 0) {

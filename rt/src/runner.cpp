@@ -57,7 +57,8 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
 
   const SignalScope signals;
   if (options.wait_for_readers > 0) {
-    const auto timeout = std::chrono::milliseconds(static_cast<long>(options.wait_timeout_s * 1000));
+    const auto timeout =
+        std::chrono::milliseconds(static_cast<long>(options.wait_timeout_s * 1000));
     if (!publisher.wait_for_readers(options.wait_for_readers, timeout)) {
       summary.warnings.push_back("only " + std::to_string(publisher.matched_readers()) + " of " +
                                  std::to_string(options.wait_for_readers) +
@@ -70,8 +71,8 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   const auto start = std::chrono::steady_clock::now();
   pipeline.start();
   auto next_status = start + std::chrono::seconds(1);
-  const auto report_period = std::chrono::milliseconds(
-      static_cast<long>(config.pipeline.stats_period_s * 1000.0));
+  const auto report_period =
+      std::chrono::milliseconds(static_cast<long>(config.pipeline.stats_period_s * 1000.0));
   auto next_report = start + report_period;
   std::size_t warnings_shown = 0;
   while (!pipeline.finished()) {
@@ -101,8 +102,7 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   publisher.publish_status(summary.totals);
   summary.warnings = pipeline.warnings();
   summary.error = pipeline.error();
-  summary.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
 

@@ -76,25 +76,25 @@ std::string PipelineSnapshot::to_line() const {
   char text[768];
   const auto& e2e = latency[static_cast<std::size_t>(Stage::kEndToEnd)];
   const auto& filt = latency[static_cast<std::size_t>(Stage::kFilter)];
-  std::snprintf(text, sizeof(text),
-                "packets %llu (kernel drops %llu, ring drops %llu, lost %llu, rejected %llu) | "
-                "frames %llu assembled, %llu partial, %llu dropped, %llu published, "
-                "%llu deadline misses, %llu publish timeouts%s | points %llu published, %llu removed | "
-                "filter p50 %.2f p99 %.2f ms | "
-                "end-to-end p50 %.2f p99 %.2f max %.2f ms",
-                static_cast<unsigned long long>(packets),
-                static_cast<unsigned long long>(kernel_drops),
-                static_cast<unsigned long long>(ring_drops),
-                static_cast<unsigned long long>(packets_lost),
-                static_cast<unsigned long long>(packets_rejected),
-                static_cast<unsigned long long>(frames_assembled),
-                static_cast<unsigned long long>(frames_partial),
-                static_cast<unsigned long long>(frames_dropped),
-                static_cast<unsigned long long>(frames_published),
-                static_cast<unsigned long long>(deadline_misses),
-                static_cast<unsigned long long>(publish_timeouts), degraded ? " DEGRADED" : "",
-                static_cast<unsigned long long>(points_published),
-                static_cast<unsigned long long>(points_removed), filt.p50_ms, filt.p99_ms, e2e.p50_ms, e2e.p99_ms, e2e.max_ms);
+  std::snprintf(
+      text, sizeof(text),
+      "packets %llu (kernel drops %llu, ring drops %llu, lost %llu, rejected %llu) | "
+      "frames %llu assembled, %llu partial, %llu dropped, %llu published, "
+      "%llu deadline misses, %llu publish timeouts%s | points %llu published, %llu removed | "
+      "filter p50 %.2f p99 %.2f ms | "
+      "end-to-end p50 %.2f p99 %.2f max %.2f ms",
+      static_cast<unsigned long long>(packets), static_cast<unsigned long long>(kernel_drops),
+      static_cast<unsigned long long>(ring_drops), static_cast<unsigned long long>(packets_lost),
+      static_cast<unsigned long long>(packets_rejected),
+      static_cast<unsigned long long>(frames_assembled),
+      static_cast<unsigned long long>(frames_partial),
+      static_cast<unsigned long long>(frames_dropped),
+      static_cast<unsigned long long>(frames_published),
+      static_cast<unsigned long long>(deadline_misses),
+      static_cast<unsigned long long>(publish_timeouts), degraded ? " DEGRADED" : "",
+      static_cast<unsigned long long>(points_published),
+      static_cast<unsigned long long>(points_removed), filt.p50_ms, filt.p99_ms, e2e.p50_ms,
+      e2e.p99_ms, e2e.max_ms);
   return text;
 }
 

@@ -127,7 +127,9 @@ void BM_RaycastFrame(benchmark::State& state) {
     benchmark::DoNotOptimize(image.range_m.data());
   }
 }
-BENCHMARK(BM_RaycastFrame)->Arg(static_cast<int>(SensorKind::kHdl64e))->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RaycastFrame)
+    ->Arg(static_cast<int>(SensorKind::kHdl64e))
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

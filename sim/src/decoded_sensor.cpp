@@ -49,9 +49,8 @@ std::vector<float> decoded_row_elevations_rad(const core::RangeImage& frame,
       elevations[r] = median(row_values);
     }
   }
-  const bool descending =
-      std::adjacent_find(elevations.begin(), elevations.end(), std::less_equal<>()) ==
-      elevations.end();
+  const bool descending = std::adjacent_find(elevations.begin(), elevations.end(),
+                                             std::less_equal<>()) == elevations.end();
   if (!descending && decoder_table.size() == elevations.size()) return decoder_table;
   return elevations;
 }
@@ -113,7 +112,7 @@ OusterFamily ouster_family(const std::string& prod_line) {
 /// The sensor model of a decoded sensor, on the decoder's grid: its kind's characteristics,
 /// the beams, first column and rate measured from the decoded frame and the decoder.
 SensorModel decoded_sensor_model(const drivers::SensorInfo& info,
-                                      const core::RangeImage& first_frame) {
+                                 const core::RangeImage& first_frame) {
   const std::vector<float> elevations =
       decoded_row_elevations_rad(first_frame, info.row_elevation_rad);
   SensorModel sensor;
@@ -126,9 +125,8 @@ SensorModel decoded_sensor_model(const drivers::SensorInfo& info,
   } else if (info.vendor == "ouster") {
     // The RNG15 profiles carry range in 8 mm units.
     const bool low_bandwidth = info.profile.starts_with("RNG15");
-    sensor = make_ouster_model(ouster_family(info.model), first_frame.rows(),
-                                    first_frame.cols(), static_cast<float>(info.frame_rate_hz),
-                                    low_bandwidth);
+    sensor = make_ouster_model(ouster_family(info.model), first_frame.rows(), first_frame.cols(),
+                               static_cast<float>(info.frame_rate_hz), low_bandwidth);
     sensor.elevation_rad = elevations;  // the unit's own beams, not the family's uniform table
   } else {
     throw std::runtime_error("simulate: sensor vendor '" + info.vendor + "' is not supported");
@@ -140,6 +138,5 @@ SensorModel decoded_sensor_model(const drivers::SensorInfo& info,
   sensor.validate();
   return sensor;
 }
-
 
 }  // namespace ldn::sim

@@ -14,9 +14,9 @@ constexpr double kEps = 1e-9;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct LocalHit {
-  double t = kInf;     ///< entry
+  double t = kInf;  ///< entry
   double t_exit = kInf;
-  Vec3 normal;         ///< local frame, not normalised
+  Vec3 normal;  ///< local frame, not normalised
 };
 
 // Ray (o, d) in the shape's local frame; only hits with t > kMinT count (a ray starting inside
@@ -177,16 +177,21 @@ Raycaster::Raycaster(const Scene& scene, SensorModel sensor)
   std::vector<std::uint32_t> count(cells + 1, 0);
   const auto cell_range = [&](std::size_t i, std::int32_t& ix0, std::int32_t& iy0,
                               std::int32_t& ix1, std::int32_t& iy1) {
-    ix0 = std::clamp(static_cast<std::int32_t>((bounds[4 * i] - grid_x0_) / cell_), 0, grid_nx_ - 1);
-    iy0 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 1] - grid_y0_) / cell_), 0, grid_ny_ - 1);
-    ix1 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 2] - grid_x0_) / cell_), 0, grid_nx_ - 1);
-    iy1 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 3] - grid_y0_) / cell_), 0, grid_ny_ - 1);
+    ix0 =
+        std::clamp(static_cast<std::int32_t>((bounds[4 * i] - grid_x0_) / cell_), 0, grid_nx_ - 1);
+    iy0 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 1] - grid_y0_) / cell_), 0,
+                     grid_ny_ - 1);
+    ix1 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 2] - grid_x0_) / cell_), 0,
+                     grid_nx_ - 1);
+    iy1 = std::clamp(static_cast<std::int32_t>((bounds[4 * i + 3] - grid_y0_) / cell_), 0,
+                     grid_ny_ - 1);
   };
   for (std::size_t i = 0; i < statics.size(); ++i) {
     std::int32_t ix0, iy0, ix1, iy1;
     cell_range(i, ix0, iy0, ix1, iy1);
     for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
-      for (std::int32_t ix = ix0; ix <= ix1; ++ix) ++count[static_cast<std::size_t>(iy) * grid_nx_ + ix];
+      for (std::int32_t ix = ix0; ix <= ix1; ++ix)
+        ++count[static_cast<std::size_t>(iy) * grid_nx_ + ix];
     }
   }
   cell_begin_.assign(cells + 1, 0);
@@ -415,7 +420,8 @@ bool Raycaster::render(std::uint64_t frame_index, core::RangeImage& image,
       const double tex_draw = rng.uniform();
       const RayHit hit = cast_prepared(pose.translation, dir, max_cast, leaf);
       if (hit.distance_m <= 0.0) continue;
-      const float range = sensor_.quantize_range(hit.distance_m + sensor_.range_noise_sigma_m * noise);
+      const float range =
+          sensor_.quantize_range(hit.distance_m + sensor_.range_noise_sigma_m * noise);
       if (range < sensor_.min_range_m || range > sensor_.max_range_m) continue;
       double intensity = 0.0;
       if (hit.retroreflective) {
@@ -423,8 +429,8 @@ bool Raycaster::render(std::uint64_t frame_index, core::RangeImage& image,
       } else {
         const double incidence = std::abs(hit.normal.dot(dir));
         const Vec3 world = pose.translation + hit.distance_m * dir;
-        intensity = sensor_.intensity_max * hit.reflectivity * incidence *
-                    (1.0 + 0.15 * texture(world));
+        intensity =
+            sensor_.intensity_max * hit.reflectivity * incidence * (1.0 + 0.15 * texture(world));
       }
       if (!sensor_.detectable(intensity, range)) continue;
       const std::size_t p = image.index(0, row, col);
@@ -449,7 +455,8 @@ std::vector<SimPoint> to_points(const core::RangeImage& image) {
       for (std::uint32_t col = 0; col < image.cols(); ++col) {
         const std::size_t p = image.index(layer, row, col);
         if (!image.valid(p)) continue;
-        points.push_back(SimPoint{image.x_m[p], image.y_m[p], image.z_m[p], image.intensity[p], row});
+        points.push_back(
+            SimPoint{image.x_m[p], image.y_m[p], image.z_m[p], image.intensity[p], row});
       }
     }
   }

@@ -79,10 +79,10 @@ std::vector<Primitive> pedestrian_parts(Rng& rng, std::uint32_t instance, double
                        SemanticClass::kPedestrian, instance));
   parts.push_back(part(ShapeKind::kCylinder, {0.0, -0.1, 0.0}, {0.08, 0.0, 0.48 * height}, cloth,
                        SemanticClass::kPedestrian, instance));
-  parts.push_back(part(ShapeKind::kEllipsoid, {0.0, 0.0, 0.66 * height},
-                       {0.14, 0.24, 0.2 * height}, cloth, SemanticClass::kPedestrian, instance));
-  parts.push_back(part(ShapeKind::kEllipsoid, {0.0, 0.0, 0.93 * height}, {0.1, 0.09, 0.12},
-                       0.25f, SemanticClass::kPedestrian, instance));
+  parts.push_back(part(ShapeKind::kEllipsoid, {0.0, 0.0, 0.66 * height}, {0.14, 0.24, 0.2 * height},
+                       cloth, SemanticClass::kPedestrian, instance));
+  parts.push_back(part(ShapeKind::kEllipsoid, {0.0, 0.0, 0.93 * height}, {0.1, 0.09, 0.12}, 0.25f,
+                       SemanticClass::kPedestrian, instance));
   radius = height + 0.2;
   return parts;
 }
@@ -90,14 +90,16 @@ std::vector<Primitive> pedestrian_parts(Rng& rng, std::uint32_t instance, double
 }  // namespace
 
 void SceneConfig::validate() const {
-  require(ego_speed_m_s >= 0.0 && ego_speed_m_s <= kMaxSpeed, "ego_speed_m_s", "must be in [0, 20]");
+  require(ego_speed_m_s >= 0.0 && ego_speed_m_s <= kMaxSpeed, "ego_speed_m_s",
+          "must be in [0, 20]");
   require(std::abs(ego_accel_m_s2) <= 5.0, "ego_accel_m_s2", "must be in [-5, 5]");
   require(duration_s > 0.0 && duration_s <= 60.0, "duration_s", "must be in (0, 60]");
   require(turn_start_m >= 0.0 && turn_start_m <= 1000.0, "turn_start_m", "must be in [0, 1000]");
   require(std::abs(turn_angle_rad) <= kPi, "turn_angle_rad", "must be in [-pi, pi]");
   require(turn_radius_m >= 15.0 && turn_radius_m <= 10000.0, "turn_radius_m",
           "must be in [15, 10000]");
-  require(sensor_height_m > 0.3 && sensor_height_m <= 5.0, "sensor_height_m", "must be in (0.3, 5]");
+  require(sensor_height_m > 0.3 && sensor_height_m <= 5.0, "sensor_height_m",
+          "must be in (0.3, 5]");
   require(std::abs(road_slope) <= 0.15, "road_slope", "must be in [-0.15, 0.15]");
   require(lane_width_m >= 2.5 && lane_width_m <= 5.0, "lane_width_m", "must be in [2.5, 5]");
   require(lanes_per_direction >= 1 && lanes_per_direction <= 3, "lanes_per_direction",
@@ -288,11 +290,12 @@ void Scene::generate() {
     Primitive p;
     p.shape = ShapeKind::kBox;
     p.pose.rotation = Rotation::from_forward_left({dx, dy, g * dx}, {-dy, dx, -g * dy});
-    p.pose.translation = Vec3{mid.x, mid.y, ground_z(mid.x, mid.y)} + (0.5 * height) * p.pose.rotation.az;
+    p.pose.translation =
+        Vec3{mid.x, mid.y, ground_z(mid.x, mid.y)} + (0.5 * height) * p.pose.rotation.az;
     // Lengthen a little so that consecutive chords leave no gap on the outside of a curve.
     const double kappa = std::abs(line_.curvature(0.5 * (s0 + s1)));
-    p.half_extent = Vec3{0.5 * len + 0.03 + 0.25 * width * kappa * (s1 - s0), 0.5 * width,
-                         0.5 * height};
+    p.half_extent =
+        Vec3{0.5 * len + 0.03 + 0.25 * width * kappa * (s1 - s0), 0.5 * width, 0.5 * height};
     p.reflectivity = reflectivity;
     p.semantic = semantic;
     p.instance = instance;
@@ -351,11 +354,10 @@ void Scene::generate() {
       const std::uint32_t id = next_instance++;
       const Pose frame = upright_pose(s, side * (W + 0.5), 0.0);
       const double h = rng.uniform(6.0, 8.0);
-      add_static(frame,
-                 {part(ShapeKind::kCylinder, {0.0, 0.0, config_.curb_height_m}, {0.1, 0.0, h},
-                       0.35f, SemanticClass::kPole, id),
-                  part(ShapeKind::kBox, {0.0, -side * 0.8, config_.curb_height_m + h},
-                       {0.12, 0.8, 0.08}, 0.35f, SemanticClass::kPole, id)});
+      add_static(frame, {part(ShapeKind::kCylinder, {0.0, 0.0, config_.curb_height_m},
+                              {0.1, 0.0, h}, 0.35f, SemanticClass::kPole, id),
+                         part(ShapeKind::kBox, {0.0, -side * 0.8, config_.curb_height_m + h},
+                              {0.12, 0.8, 0.08}, 0.35f, SemanticClass::kPole, id)});
     }
     // Traffic signs: a thin pole with a retro-reflective plate facing the traffic.
     for (double s = s_min + rng.uniform(0.0, 40.0); s < s_max; s += rng.uniform(30.0, 60.0)) {
@@ -378,12 +380,11 @@ void Scene::generate() {
       if (rng.uniform() >= config_.tree_density) continue;
       const std::uint32_t id = next_instance++;
       const Pose frame = upright_pose(s, side * (W + sw - 0.8), 0.0);
-      add_static(frame,
-                 {part(ShapeKind::kCylinder, {0.0, 0.0, config_.curb_height_m},
-                       {trunk_r, 0.0, trunk_h}, 0.3f, SemanticClass::kVegetation, id),
-                  part(ShapeKind::kEllipsoid,
-                       {0.0, 0.0, config_.curb_height_m + trunk_h + 0.7 * crown_h},
-                       {crown_r, crown_r, crown_h}, 0.5f, SemanticClass::kVegetation, id)});
+      add_static(frame, {part(ShapeKind::kCylinder, {0.0, 0.0, config_.curb_height_m},
+                              {trunk_r, 0.0, trunk_h}, 0.3f, SemanticClass::kVegetation, id),
+                         part(ShapeKind::kEllipsoid,
+                              {0.0, 0.0, config_.curb_height_m + trunk_h + 0.7 * crown_h},
+                              {crown_r, crown_r, crown_h}, 0.5f, SemanticClass::kVegetation, id)});
     }
     // Parked cars in the parking strip, facing the traffic direction of their side.
     if (config_.parking_width_m >= 1.8) {

@@ -54,8 +54,7 @@ SensorModel velodyne_base(SensorKind kind) {
       m.min_range_m = 0.5f;
       m.max_range_m = 245.0f;
       break;
-    default:
-      throw std::invalid_argument("make_velodyne_model: kind is not a Velodyne sensor");
+    default: throw std::invalid_argument("make_velodyne_model: kind is not a Velodyne sensor");
   }
   return m;
 }
@@ -114,8 +113,8 @@ std::int64_t SensorModel::period_ns() const noexcept {
 }
 
 std::uint32_t SensorModel::column_time_offset_ns(std::uint32_t col) const noexcept {
-  return static_cast<std::uint32_t>(
-      (static_cast<std::int64_t>(col) * period_ns()) / static_cast<std::int64_t>(cols));
+  return static_cast<std::uint32_t>((static_cast<std::int64_t>(col) * period_ns()) /
+                                    static_cast<std::int64_t>(cols));
 }
 
 float SensorModel::quantize_range(double range_m) const noexcept {
@@ -191,16 +190,11 @@ std::vector<double> driver_elevations_deg(drivers::velodyne::Model model) {
 std::vector<double> velodyne_default_elevations_deg(SensorKind kind) {
   using drivers::velodyne::Model;
   switch (kind) {
-    case SensorKind::kHdl64e:
-      return uniform_elevations_deg(3.0, -25.0, 64);
-    case SensorKind::kVlp16:
-      return driver_elevations_deg(Model::kVlp16);
-    case SensorKind::kVlp32c:
-      return driver_elevations_deg(Model::kVlp32c);
-    case SensorKind::kVls128:
-      return driver_elevations_deg(Model::kVls128);
-    default:
-      throw std::invalid_argument("velodyne_default_elevations_deg: not a Velodyne kind");
+    case SensorKind::kHdl64e: return uniform_elevations_deg(3.0, -25.0, 64);
+    case SensorKind::kVlp16: return driver_elevations_deg(Model::kVlp16);
+    case SensorKind::kVlp32c: return driver_elevations_deg(Model::kVlp32c);
+    case SensorKind::kVls128: return driver_elevations_deg(Model::kVls128);
+    default: throw std::invalid_argument("velodyne_default_elevations_deg: not a Velodyne kind");
   }
 }
 
@@ -282,8 +276,7 @@ SensorModel make_sensor_model(SensorKind kind) {
       if (kind == SensorKind::kHdl64e) m.first_column_azimuth_rad = kPi;
       return m;
     }
-    case SensorKind::kOs1_64:
-      return make_ouster_model(OusterFamily::kOs1, 64, 1024, 10.0f, false);
+    case SensorKind::kOs1_64: return make_ouster_model(OusterFamily::kOs1, 64, 1024, 10.0f, false);
     case SensorKind::kOs1_128:
       return make_ouster_model(OusterFamily::kOs1, 128, 1024, 10.0f, false);
   }

@@ -27,9 +27,7 @@ constexpr double kMergeWindowM = 0.2;
 /// Largest particle (a clump), as the physics model's redraw limit.
 constexpr double kMaxDiameterM = 0.02;
 
-double angle_difference(double a, double b) noexcept {
-  return std::remainder(a - b, kTwoPi);
-}
+double angle_difference(double a, double b) noexcept { return std::remainder(a - b, kTwoPi); }
 
 void require(bool ok, const char* field, double value, const char* range) {
   if (!ok) {
@@ -207,8 +205,8 @@ void SnowClouds::place_puffs(std::uint64_t seed, double time_s,
       const double d = 2.5 + 1.5 * k + rng.uniform(0.0, 1.0);
       const double cy = lateral + 0.3 * rng.normal();
       const double cz = -height + rng.uniform(0.8, 2.6);
-      const double ext = c.passing_extinction_per_m * plume_load * rng.uniform(0.6, 1.4) *
-                         (1.0 - 0.08 * k);
+      const double ext =
+          c.passing_extinction_per_m * plume_load * rng.uniform(0.6, 1.4) * (1.0 - 0.08 * k);
       add(vehicle_x + behind * d, cy, cz, 1.0 + 0.15 * d, 0.8 + 0.1 * d, 0.6 + 0.05 * d, ext,
           CloudSource::kPassingVehicle);
     }
@@ -229,8 +227,8 @@ void SnowClouds::place_puffs(std::uint64_t seed, double time_s,
     const double cz = rng.uniform(-0.8, 1.5);
     const double ax = rng.uniform(1.0, 2.5), ay = rng.uniform(1.0, 2.5);
     const double az = rng.uniform(0.6, 1.2);
-    const double k = c.gust_extinction_per_m * rng.uniform(0.5, 1.5) *
-                     std::sin(kPi * age / c.gust_lifetime_s);
+    const double k =
+        c.gust_extinction_per_m * rng.uniform(0.5, 1.5) * std::sin(kPi * age / c.gust_lifetime_s);
     add(cx, cy, cz, ax, ay, az, k, CloudSource::kGust);
   }
   scratch.puff_count = n;
@@ -323,8 +321,8 @@ CloudHit SnowClouds::trace(const float direction[3], double path_end_m, double e
   std::uint8_t all[SnowCloudScratch::kMaxPuffs];
   for (std::uint32_t i = 0; i < scratch.puff_count; ++i) all[i] = static_cast<std::uint8_t>(i);
   truncated = false;
-  const Crossings c = cross(direction, path_end_m, std::span(all, scratch.puff_count), scratch,
-                            truncated);
+  const Crossings c =
+      cross(direction, path_end_m, std::span(all, scratch.puff_count), scratch, truncated);
   CloudHit hit;
   hit.optical_depth = c.depth;
   if (c.n > 0 && exp1 < c.depth) {
@@ -391,8 +389,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
                        SnowCloudScratch& scratch, SnowCloudStats* stats) const noexcept {
   const std::uint32_t rows = image.rows(), cols = image.cols();
   const std::size_t pixels = image.geometry().pixels();
-  if (rows != sensor_.rows() || cols != sensor_.cols || image.layers() == 0 ||
-      image.layers() > 2) {
+  if (rows != sensor_.rows() || cols != sensor_.cols || image.layers() == 0 || image.layers() > 2) {
     return false;
   }
   if ((!outcome.empty() && outcome.size() != pixels) ||
@@ -404,10 +401,10 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
   SnowCloudStats local;
   const bool dual = image.layers() == 2;
   const bool first_second = config_.dual_naming == DualReturnNaming::kFirstSecond;
-  const core::ReturnType snow_type_dual =
-      first_second ? core::ReturnType::kFirst : core::ReturnType::kStrongest;
-  const core::ReturnType surface_type_dual =
-      first_second ? core::ReturnType::kSecond : core::ReturnType::kLast;
+  const core::ReturnType snow_type_dual = first_second ? core::ReturnType::kFirst
+                                                       : core::ReturnType::kStrongest;
+  const core::ReturnType surface_type_dual = first_second ? core::ReturnType::kSecond
+                                                          : core::ReturnType::kLast;
 
   for (std::uint32_t col = 0; col < cols; ++col) {
     const double column_azimuth = sensor_.column_azimuth_rad(col);
@@ -541,9 +538,9 @@ SnowCloudStats SnowClouds::apply(std::vector<SimPoint>& points, std::uint64_t se
     const float d[3] = {static_cast<float>(pt.x / range), static_cast<float>(pt.y / range),
                         static_cast<float>(pt.z / range)};
     bool truncated = false;
-    const Crossings c = count == 0 ? Crossings{}
-                                   : cross(d, range, std::span(scratch->column_puffs, count),
-                                           *scratch, truncated);
+    const Crossings c =
+        count == 0 ? Crossings{}
+                   : cross(d, range, std::span(scratch->column_puffs, count), *scratch, truncated);
     stats.crossings_truncated += truncated ? 1 : 0;
     if (c.n == 0) {
       out.push_back(pt);
@@ -553,8 +550,7 @@ SnowCloudStats SnowClouds::apply(std::vector<SimPoint>& points, std::uint64_t se
     }
     ++stats.beams_in_clouds;
     SnowDraw drawn;
-    const bool snow =
-        draw_snow(c, range - kMergeWindowM, sensor_, config_, *scratch, rng, drawn);
+    const bool snow = draw_snow(c, range - kMergeWindowM, sensor_, config_, *scratch, rng, drawn);
     const double surface =
         pt.intensity * std::exp(-2.0 * c.depth) * (1.0 - (snow ? drawn.share : 0.0));
     const bool surface_detected = still_detected(sensor_, pt.intensity, surface, range);

@@ -30,9 +30,9 @@ void SnowfallParams::validate() const {
                                 " is outside [0.5, 3.0] mm/h");
   }
   if (!(terminal_velocity_m_s >= 0.5 && terminal_velocity_m_s <= 2.0)) {
-    throw std::invalid_argument("SnowfallParams: terminal_velocity_m_s = " +
-                                std::to_string(terminal_velocity_m_s) +
-                                " is outside [0.5, 2.0] m/s");
+    throw std::invalid_argument(
+        "SnowfallParams: terminal_velocity_m_s = " + std::to_string(terminal_velocity_m_s) +
+        " is outside [0.5, 2.0] m/s");
   }
   if (size_law != SizeLaw::kSekhonSrivastava && size_law != SizeLaw::kGunnMarshall) {
     throw std::invalid_argument("SnowfallParams: unknown size_law");
@@ -46,8 +46,8 @@ double occupancy_ratio(const SnowfallParams& p) noexcept {
 }
 
 double diameter_rate_per_cm(const SnowfallParams& p) noexcept {
-  const double rain_rate = std::pow(p.rate_mm_h / (487.0 * 0.1 * 0.003 * p.terminal_velocity_m_s),
-                                    1.5);
+  const double rain_rate =
+      std::pow(p.rate_mm_h / (487.0 * 0.1 * 0.003 * p.terminal_velocity_m_s), 1.5);
   if (p.size_law == SizeLaw::kGunnMarshall) return 25.5 * std::pow(rain_rate, -0.48);
   return 22.9 * std::pow(rain_rate, -0.45);
 }
@@ -174,8 +174,7 @@ void FlakePool::index_field(Field& field) const {
   }
   for (std::uint32_t b = 0; b < kBins; ++b) {
     std::sort(field.entries.begin() + field.bin_begin[b],
-              field.entries.begin() + field.bin_begin[b + 1],
-              [](const Entry& a, const Entry& c) {
+              field.entries.begin() + field.bin_begin[b + 1], [](const Entry& a, const Entry& c) {
                 return a.range_m < c.range_m || (a.range_m == c.range_m && a.flake < c.flake);
               });
   }
@@ -273,9 +272,7 @@ BeamResult simulate_beam(std::span<FlakeSlice> candidates, double beam_azimuth_r
         amp = flake_peak * rho_t / r2;
         to_surface = target_intensity / (flake_peak / r2);
         break;
-      case TargetAmplitude::kPaperText:
-        amp = target_intensity * rho_t;
-        break;
+      case TargetAmplitude::kPaperText: amp = target_intensity * rho_t; break;
       case TargetAmplitude::kRawPower:
         amp = target_intensity * rho_t / r2;
         to_surface = r2;
@@ -381,8 +378,7 @@ BeamResult simulate_beam(std::span<FlakeSlice> candidates, double beam_azimuth_r
 
 // ---- Snowfall -----------------------------------------------------------------------------
 
-Snowfall::Snowfall(SensorModel sensor, std::shared_ptr<const FlakePool> pool,
-                   SnowfallConfig config)
+Snowfall::Snowfall(SensorModel sensor, std::shared_ptr<const FlakePool> pool, SnowfallConfig config)
     : sensor_(std::move(sensor)), pool_(std::move(pool)), config_(config) {
   sensor_.validate();
   if (!pool_) throw std::invalid_argument("Snowfall: pool is null");
@@ -433,8 +429,8 @@ BeamResult Snowfall::beam(const ChannelField& channel, double azimuth, double ra
                           bool& truncated) const noexcept {
   const double az_field = wrap_pi(azimuth + channel.rotation_rad);
   const double half = 0.5 * sensor_.beam_divergence_rad;
-  const double limit =
-      range > 0.0 ? range : std::min<double>(sensor_.max_range_m, FlakePool::kFieldRadius);
+  const double limit = range > 0.0 ? range
+                                   : std::min<double>(sensor_.max_range_m, FlakePool::kFieldRadius);
   std::size_t n = 0;
   truncated = false;
   pool_->for_each_near(channel.field, az_field, half, limit, [&](const FlakeSlice& f) {
@@ -459,8 +455,8 @@ double Snowfall::finish_range(double range, Rng& rng) const noexcept {
   return sensor_.quantize_range(range + sensor_.range_noise_sigma_m * rng.normal());
 }
 
-std::uint32_t added_return_time_offset_ns(const core::RangeImage& image,
-                                          const SensorModel& sensor, std::uint32_t col) noexcept {
+std::uint32_t added_return_time_offset_ns(const core::RangeImage& image, const SensorModel& sensor,
+                                          std::uint32_t col) noexcept {
   if (image.column_valid[col] == 0) return sensor.column_time_offset_ns(col);
   return static_cast<std::uint32_t>(
       std::max<std::int64_t>(0, image.column_time_ns[col] - image.info.start_time_ns));
@@ -475,7 +471,8 @@ bool Snowfall::apply(core::RangeImage& image, std::uint64_t seed, std::span<Snow
   if (rows != sensor_.rows() || cols != sensor_.cols || rows > SnowfallScratch::kMaxRows) {
     return false;
   }
-  if ((!outcome.empty() && outcome.size() != pixels) || (!label.empty() && label.size() != pixels)) {
+  if ((!outcome.empty() && outcome.size() != pixels) ||
+      (!label.empty() && label.size() != pixels)) {
     return false;
   }
   map_channels(seed, rows, scratch);
@@ -522,9 +519,7 @@ bool Snowfall::apply(core::RangeImage& image, std::uint64_t seed, std::span<Snow
             }
           }
           switch (result) {
-            case SnowOutcome::kUnchanged:
-              ++local.unchanged;
-              break;
+            case SnowOutcome::kUnchanged: ++local.unchanged; break;
             case SnowOutcome::kAttenuated:
               ++local.attenuated;
               image.intensity[p] = sensor_.quantize_intensity(b.intensity);
@@ -560,20 +555,18 @@ bool Snowfall::apply(core::RangeImage& image, std::uint64_t seed, std::span<Snow
               const double ce = std::cos(elevation);
               const double r = new_range;
               const std::uint32_t t = added_return_time_offset_ns(image, sensor_, col);
-              image.set_pixel(p, static_cast<float>(r),
-                              static_cast<float>(r * ce * std::cos(azimuth)),
-                              static_cast<float>(r * ce * std::sin(azimuth)),
-                              static_cast<float>(r * std::sin(elevation)),
-                              sensor_.quantize_intensity(b.intensity), core::ReturnType::kSingle,
-                              t);
+              image.set_pixel(
+                  p, static_cast<float>(r), static_cast<float>(r * ce * std::cos(azimuth)),
+                  static_cast<float>(r * ce * std::sin(azimuth)),
+                  static_cast<float>(r * std::sin(elevation)),
+                  sensor_.quantize_intensity(b.intensity), core::ReturnType::kSingle, t);
               break;
             }
             case SnowOutcome::kLost:
               ++local.lost;
               image.set_pixel(p, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, core::ReturnType::kNone, 0);
               break;
-            case SnowOutcome::kEmpty:
-              break;
+            case SnowOutcome::kEmpty: break;
           }
         }
         if (!outcome.empty()) outcome[p] = result;
@@ -601,9 +594,9 @@ SnowfallStats Snowfall::apply(std::vector<SimPoint>& points, std::uint64_t seed,
   std::size_t out = 0;
   for (std::size_t i = 0; i < points.size(); ++i) {
     SimPoint pt = points[i];
-    const double range = std::sqrt(static_cast<double>(pt.x) * pt.x +
-                                   static_cast<double>(pt.y) * pt.y +
-                                   static_cast<double>(pt.z) * pt.z);
+    const double range =
+        std::sqrt(static_cast<double>(pt.x) * pt.x + static_cast<double>(pt.y) * pt.y +
+                  static_cast<double>(pt.z) * pt.z);
     SnowOutcome result = SnowOutcome::kUnchanged;
     if (pt.ring < sensor_.rows() && range > 0.0 && std::isfinite(range)) {
       bool truncated = false;

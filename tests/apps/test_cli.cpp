@@ -62,8 +62,8 @@ TEST(CliErrors, UnknownModelIsRejected) {
 
 TEST(CliErrors, BadOusterMetadataIsRejected) {
   const auto pcap = ldn::test::shared_data("ouster/pcaps/OS-2-128-U1_v2.3.0_1024x10.pcap");
-  const auto bad = ldn::test::shared_data(
-      "ouster/metadata/malformed/incomplete_data_format_nonlegacy.json");
+  const auto bad =
+      ldn::test::shared_data("ouster/metadata/malformed/incomplete_data_format_nonlegacy.json");
   LDN_REQUIRE_SHARED_DATA(pcap);
   const Result r = run_cli("info " + quoted(pcap) + " --metadata " + quoted(bad));
   EXPECT_NE(r.exit_code, 0);
@@ -102,15 +102,16 @@ TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
   const auto scans = ldn::test::shared_data("snowykitti-dev/sequences/22");
   LDN_REQUIRE_SHARED_DATA(scans);
   const auto out = std::filesystem::temp_directory_path() / "ldn_cli_huge_int8.safetensors";
-  const Result quantize = run_cli("quantize --model " +
-                                  quoted(std::filesystem::path(LDN_SOURCE_DIR) /
-                                         "models/4denoisenet-hdl64.safetensors") +
-                                  " --calibration " + quoted(scans) + "@0-1 --out " + quoted(out) +
-                                  " --width 65536 --height 4096");
+  const Result quantize = run_cli(
+      "quantize --model " +
+      quoted(std::filesystem::path(LDN_SOURCE_DIR) / "models/4denoisenet-hdl64.safetensors") +
+      " --calibration " + quoted(scans) + "@0-1 --out " + quoted(out) +
+      " --width 65536 --height 4096");
   EXPECT_NE(quantize.exit_code, 0) << quantize.out;
   // The projection refuses the image size before any arena is planned; either way the
   // message names the size, never an allocator failure.
-  EXPECT_NE(quantize.out.find("4096 x 65536 pixels is more than"), std::string::npos) << quantize.out;
+  EXPECT_NE(quantize.out.find("4096 x 65536 pixels is more than"), std::string::npos)
+      << quantize.out;
   EXPECT_EQ(quantize.out.find("bad_alloc"), std::string::npos) << quantize.out;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
@@ -182,8 +183,8 @@ TEST(CliDecode, WritesKittiFramesAndSummary) {
   LDN_REQUIRE_SHARED_DATA(pcap);
   const auto out = std::filesystem::temp_directory_path() / "ldn_cli_decode";
   std::filesystem::remove_all(out);
-  const Result r = run_cli_stdout("decode " + quoted(pcap) + " --out " + quoted(out) +
-                                  " --format both --json");
+  const Result r =
+      run_cli_stdout("decode " + quoted(pcap) + " --out " + quoted(out) + " --format both --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto summary = nlohmann::json::parse(r.out);
   ASSERT_FALSE(summary["frames"].empty());
@@ -236,7 +237,8 @@ TEST(CliEval, RealSnowArgsFileRunsAndScoresEveryPointOfBothReturns) {
       word = quoted(ldn::test::source_file(word));
     arguments += " " + word;
   }
-  const auto scan = ldn::test::shared_data("real-snow/wads-sample/sequences/00/velodyne/000000.bin");
+  const auto scan =
+      ldn::test::shared_data("real-snow/wads-sample/sequences/00/velodyne/000000.bin");
   LDN_REQUIRE_SHARED_DATA(scan);
   const Result r = run_cli_stdout("eval" + arguments + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
@@ -254,7 +256,8 @@ TEST(CliQuantize, MakesAnInt8ModelThatEvalRuns) {
   std::filesystem::remove_all(dir);
   const auto data = dir / "scans";
   const auto int8 = dir / "int8.safetensors";
-  ASSERT_EQ(run_cli("simulate --sensor VLP-16 --frames 2 --seed 5 --out " + quoted(data)).exit_code, 0);
+  ASSERT_EQ(run_cli("simulate --sensor VLP-16 --frames 2 --seed 5 --out " + quoted(data)).exit_code,
+            0);
   const std::string grid = " --height 16 --width 1800 --fov-up 15 --fov-down -15";
   const auto model = ldn::test::source_file("models/4denoisenet-hdl64.safetensors");
   const Result q = run_cli_stdout("quantize --model " + quoted(model) + " --calibration " +
@@ -272,13 +275,14 @@ TEST(CliQuantize, MakesAnInt8ModelThatEvalRuns) {
     ASSERT_EQ(e.exit_code, 0) << precision << ": " << e.out;
     EXPECT_GT(nlohmann::json::parse(e.out)["points"].get<int>(), 1000) << precision;
   }
-  const Result again = run_cli("quantize --model " + quoted(int8) + " --calibration " + quoted(data) +
-                               " --out " + quoted(dir / "twice.safetensors"));
+  const Result again = run_cli("quantize --model " + quoted(int8) + " --calibration " +
+                               quoted(data) + " --out " + quoted(dir / "twice.safetensors"));
   EXPECT_NE(again.exit_code, 0);
   EXPECT_NE(again.out.find("already quantized"), std::string::npos) << again.out;
   const Result float_as_int8 = run_cli("eval --dataset " + quoted(data) + " --filter 4dn --model " +
                                        quoted(model) + " --precision int8" + grid);
   EXPECT_NE(float_as_int8.exit_code, 0);
-  EXPECT_NE(float_as_int8.out.find("lidar-denoise quantize"), std::string::npos) << float_as_int8.out;
+  EXPECT_NE(float_as_int8.out.find("lidar-denoise quantize"), std::string::npos)
+      << float_as_int8.out;
   std::filesystem::remove_all(dir);
 }

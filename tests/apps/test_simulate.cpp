@@ -41,26 +41,24 @@ ldn::drivers::FrameCollector complete_frames() {
 
 /// A bundled capture, the command that made it and what decodes it.
 struct BundledCapture {
-  std::string file;       ///< under pcaps/
-  std::string options;    ///< simulate options besides --out and --pcap
-  std::string model;      ///< the decoder's sensor model
-  std::string info_options;  ///< what `info` needs besides the capture
+  std::string file;             ///< under pcaps/
+  std::string options;          ///< simulate options besides --out and --pcap
+  std::string model;            ///< the decoder's sensor model
+  std::string info_options;     ///< what `info` needs besides the capture
   float range_unit_m = 0.002f;  ///< the sensor's distance resolution
 };
 
 const BundledCapture kVlp32c{"snowy_vlp32c.pcap",
                              "--sensor VLP-32C --frames 6 --seed 7 --snowfall-rate 2.0 --speed 8",
                              "VLP-32C", "", 0.004f};
-const BundledCapture kHdl64e{"snowy_hdl64e.pcap",
-                             "--sensor HDL-64E --calibration '" +
-                                 ldn::test::source_file("config/calibration/hdl64e-ideal.yaml")
-                                     .string() +
-                                 "' --frames 6 --seed 11 --snowfall-rate 2.0 --speed 8",
-                             "HDL-64E-S3",
-                             "--calibration '" +
-                                 ldn::test::source_file("config/calibration/hdl64e-ideal.yaml")
-                                     .string() +
-                                 "'"};
+const BundledCapture kHdl64e{
+    "snowy_hdl64e.pcap",
+    "--sensor HDL-64E --calibration '" +
+        ldn::test::source_file("config/calibration/hdl64e-ideal.yaml").string() +
+        "' --frames 6 --seed 11 --snowfall-rate 2.0 --speed 8",
+    "HDL-64E-S3",
+    "--calibration '" + ldn::test::source_file("config/calibration/hdl64e-ideal.yaml").string() +
+        "'"};
 // The Ouster metadata sits beside the capture (snowy_os1-64.json), where info looks for it.
 const BundledCapture kOs1_64{"snowy_os1-64.pcap",
                              "--sensor OS-1-64 --frames 6 --seed 13 --snowfall-rate 2.0 --speed 8",
@@ -125,18 +123,18 @@ void expect_sidecar_matches_decoded_pixels(const BundledCapture& capture) {
 // sizes, addresses, times), the frames (count, packets, completeness), every return and its
 // label. Another seed, or another scene, differs in thousands of pixels and labels.
 struct CaptureDifference {
-  std::size_t datagrams = 0;           ///< in the bundled capture
+  std::size_t datagrams = 0;            ///< in the bundled capture
   std::size_t datagram_mismatches = 0;  ///< size, addresses or time (beyond 1 us) differ
   std::size_t frames = 0;
-  std::size_t frame_mismatches = 0;    ///< geometry, packets or completeness differ
-  std::size_t returns = 0;             ///< valid pixels of the bundled capture
-  std::size_t presence_mismatches = 0;  ///< a return in one capture only
-  std::size_t range_steps = 0;         ///< same return, range one distance unit apart
-  std::size_t range_mismatches = 0;    ///< same return, range further apart
+  std::size_t frame_mismatches = 0;      ///< geometry, packets or completeness differ
+  std::size_t returns = 0;               ///< valid pixels of the bundled capture
+  std::size_t presence_mismatches = 0;   ///< a return in one capture only
+  std::size_t range_steps = 0;           ///< same return, range one distance unit apart
+  std::size_t range_mismatches = 0;      ///< same return, range further apart
   std::size_t intensity_mismatches = 0;  ///< more than one level apart
-  std::size_t labels = 0;              ///< labelled pixels of the bundled sidecar
+  std::size_t labels = 0;                ///< labelled pixels of the bundled sidecar
   std::size_t label_mismatches = 0;
-  bool metadata_same = true;           ///< Ouster metadata JSON, numbers within 1e-9
+  bool metadata_same = true;  ///< Ouster metadata JSON, numbers within 1e-9
 };
 
 struct Datagram {
@@ -277,12 +275,13 @@ void expect_capture_reproducible(const BundledCapture& capture) {
   const auto pcap = simulate_capture(capture, dir);
   const std::filesystem::path bundled = capture_path(capture);
   const CaptureDifference d = compare_captures(capture, bundled, pcap);
-  std::printf("[ repro    ] %s: %zu datagrams (%zu differ), %zu frames (%zu differ), %zu returns: "
-              "%zu present in one only, %zu one unit apart, %zu further, %zu intensities; "
-              "%zu labels, %zu differ\n",
-              capture.file.c_str(), d.datagrams, d.datagram_mismatches, d.frames,
-              d.frame_mismatches, d.returns, d.presence_mismatches, d.range_steps,
-              d.range_mismatches, d.intensity_mismatches, d.labels, d.label_mismatches);
+  std::printf(
+      "[ repro    ] %s: %zu datagrams (%zu differ), %zu frames (%zu differ), %zu returns: "
+      "%zu present in one only, %zu one unit apart, %zu further, %zu intensities; "
+      "%zu labels, %zu differ\n",
+      capture.file.c_str(), d.datagrams, d.datagram_mismatches, d.frames, d.frame_mismatches,
+      d.returns, d.presence_mismatches, d.range_steps, d.range_mismatches, d.intensity_mismatches,
+      d.labels, d.label_mismatches);
   EXPECT_GT(d.datagrams, 0u);
   EXPECT_EQ(d.datagram_mismatches, 0u);
   EXPECT_GE(d.frames, 6u);
@@ -301,9 +300,8 @@ void expect_capture_reproducible(const BundledCapture& capture) {
 }
 
 void expect_info_reports_six_complete_frames(const BundledCapture& capture) {
-  const Result r =
-      run("info '" + capture_path(capture).string() + "' " + capture.info_options + " --json",
-          false);
+  const Result r = run(
+      "info '" + capture_path(capture).string() + "' " + capture.info_options + " --json", false);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto report = nlohmann::json::parse(r.out);
   ASSERT_EQ(report["sensors"].size(), 1u) << r.out;
@@ -345,9 +343,10 @@ TEST(SimulateCapture, ReproducibilityCheckRejectsAnotherSeed) {
   other.options.replace(seed, 8, "--seed 8");
   const auto pcap = simulate_capture(other, dir);
   const CaptureDifference d = compare_captures(kVlp32c, capture_path(kVlp32c), pcap);
-  std::printf("[ repro    ] seed 8 against seed 7: %zu of %zu returns present in one only, "
-              "%zu of %zu labels differ\n",
-              d.presence_mismatches, d.returns, d.label_mismatches, d.labels);
+  std::printf(
+      "[ repro    ] seed 8 against seed 7: %zu of %zu returns present in one only, "
+      "%zu of %zu labels differ\n",
+      d.presence_mismatches, d.returns, d.label_mismatches, d.labels);
   EXPECT_GT(d.label_mismatches, 10 * (d.labels / 1000));
   std::filesystem::remove_all(dir);
 }
@@ -396,9 +395,9 @@ OutputFrame read_output_frame(const std::filesystem::path& out, std::uint32_t fr
 }
 
 std::size_t count_label(const OutputFrame& frame, std::uint32_t label) {
-  return static_cast<std::size_t>(std::count_if(
-      frame.labels.begin(), frame.labels.end(),
-      [label](std::uint32_t l) { return (l & 0xFFFFu) == label; }));
+  return static_cast<std::size_t>(
+      std::count_if(frame.labels.begin(), frame.labels.end(),
+                    [label](std::uint32_t l) { return (l & 0xFFFFu) == label; }));
 }
 
 /// A small clean street in the SemanticKITTI layout: ground (40) and two walls (50), some
@@ -433,9 +432,8 @@ std::filesystem::path write_tiny_dataset(const std::string& name, std::uint32_t 
 TEST(SimulateSensors, Hdl64eProceduralDatasetIsOnTheSnowyKittiGrid) {
   const auto out = std::filesystem::temp_directory_path() / "ldn_simulate_hdl64e";
   std::filesystem::remove_all(out);
-  const Result r = run("simulate --sensor HDL-64E --frames 2 --seed 3 --out '" + out.string() +
-                           "' --json",
-                       false);
+  const Result r = run(
+      "simulate --sensor HDL-64E --frames 2 --seed 3 --out '" + out.string() + "' --json", false);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto report = nlohmann::json::parse(r.out);
   EXPECT_EQ(report["rows"], 64);
@@ -469,8 +467,8 @@ TEST(SimulateSensors, Hdl64eProceduralDatasetIsOnTheSnowyKittiGrid) {
 TEST(SimulateSensors, OusterProceduralDatasetIsWritten) {
   const auto out = std::filesystem::temp_directory_path() / "ldn_simulate_os1";
   std::filesystem::remove_all(out);
-  const Result r = run("simulate --sensor OS-1-64 --frames 1 --out '" + out.string() + "' --json",
-                       false);
+  const Result r =
+      run("simulate --sensor OS-1-64 --frames 1 --out '" + out.string() + "' --json", false);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_EQ(nlohmann::json::parse(r.out)["rows"], 64);
   EXPECT_GT(read_output_frame(out, 0).points.size(), 1000u);
@@ -495,10 +493,9 @@ TEST(SimulateDirScene, ReplacesTheInputSnowAndKeepsTheRest) {
   std::size_t new_snow = 0;
   for (std::uint32_t f = 1; f <= 2; ++f) {
     const std::string stem = dataset::frame_stem(f);
-    const dataset::Scan clean =
-        dataset::read_scan(input_sequence / "velodyne" / (stem + ".bin"),
-                           input_sequence / "labels" / (stem + ".label"),
-                           dataset::Layout::kSemanticKitti);
+    const dataset::Scan clean = dataset::read_scan(input_sequence / "velodyne" / (stem + ".bin"),
+                                                   input_sequence / "labels" / (stem + ".label"),
+                                                   dataset::Layout::kSemanticKitti);
     const OutputFrame snowy = read_output_frame(out, f);  // the input's frame numbers
     new_snow += count_label(snowy, 110);
     // Every non-snow output point is an input point with its own label word, unmoved.
@@ -510,7 +507,8 @@ TEST(SimulateDirScene, ReplacesTheInputSnowAndKeepsTheRest) {
                clean.points[i].z == snowy.points[j].z)) {
         ++i;
       }
-      ASSERT_LT(i, clean.points.size()) << "frame " << f << " point " << j << " is not an input point";
+      ASSERT_LT(i, clean.points.size())
+          << "frame " << f << " point " << j << " is not an input point";
       EXPECT_EQ(snowy.labels[j], clean.labels[i]);
       ++kept;
       ++i;
@@ -542,9 +540,8 @@ TEST(SimulateDirScene, ErrorsAreClear) {
   EXPECT_NE(no_input.exit_code, 0);
   EXPECT_NE(no_input.out.find("--input"), std::string::npos) << no_input.out;
 
-  const Result missing = run("simulate --scene dir --input '" + input.string() +
-                                 "' --start 1 --frames 3" + out,
-                             true);
+  const Result missing =
+      run("simulate --scene dir --input '" + input.string() + "' --start 1 --frames 3" + out, true);
   EXPECT_NE(missing.exit_code, 0);
   EXPECT_NE(missing.out.find("000002"), std::string::npos) << missing.out;
 
@@ -557,8 +554,8 @@ TEST(SimulateDirScene, ErrorsAreClear) {
   EXPECT_NE(scene.exit_code, 0);
   EXPECT_NE(scene.out.find("forest"), std::string::npos) << scene.out;
 
-  const Result speed = run("simulate --scene dir --speed 3 --input '" + input.string() + "'" + out,
-                           true);
+  const Result speed =
+      run("simulate --scene dir --speed 3 --input '" + input.string() + "'" + out, true);
   EXPECT_NE(speed.exit_code, 0);
   EXPECT_NE(speed.out.find("--speed"), std::string::npos) << speed.out;
   std::filesystem::remove_all(input);
@@ -717,8 +714,8 @@ TEST(SimulateCaptureScene, ErrorsAreClear) {
   EXPECT_NE(missing.exit_code, 0);
   EXPECT_NE(missing.out.find("/tmp/ldn_no_such_capture.pcap"), std::string::npos) << missing.out;
 
-  const Result pcap = run("simulate" + input + " --pcap /tmp/ldn_simulate_capture_x.pcap" + out,
-                          true);
+  const Result pcap =
+      run("simulate" + input + " --pcap /tmp/ldn_simulate_capture_x.pcap" + out, true);
   EXPECT_NE(pcap.exit_code, 0);
   EXPECT_NE(pcap.out.find("not supported for capture scenes"), std::string::npos) << pcap.out;
 
@@ -752,9 +749,11 @@ TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
   const auto capture = tmp / "ldn_simulate_clustered_capture";
   for (const auto& path : {procedural, dir, capture}) std::filesystem::remove_all(path);
 
-  const Result p = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
-                       "--out '" + procedural.string() + "' --json",
-                       false);
+  const Result p =
+      run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+          "--out '" +
+              procedural.string() + "' --json",
+          false);
   ASSERT_EQ(p.exit_code, 0) << p.out;
   EXPECT_EQ(nlohmann::json::parse(p.out)["snow"], "clustered");
   const dataset::SnowStatistics s = output_statistics(procedural, 2);
@@ -765,9 +764,11 @@ TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
   EXPECT_GE(s.range_m[0], 3.0);
 
   // The procedural scans as a dataset: their snow is removed and new clouds are added.
-  const Result d = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
-                       "--input '" + procedural.string() + "' --out '" + dir.string() + "' --json",
-                       false);
+  const Result d =
+      run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+          "--input '" +
+              procedural.string() + "' --out '" + dir.string() + "' --json",
+          false);
   ASSERT_EQ(d.exit_code, 0) << d.out;
   const auto dir_report = nlohmann::json::parse(d.out);
   EXPECT_EQ(dir_report["snow"], "clustered");
@@ -789,9 +790,11 @@ TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
     dataset::write_scan(kitti_style / "sequences" / "00", dataset::Layout::kSemanticKitti, f,
                         frame.points, frame.labels);
   }
-  const Result k = run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
-                       "--input '" + kitti_style.string() + "' --out '" + kitti_out.string() + "'",
-                       false);
+  const Result k =
+      run("simulate --scene dir --sensor HDL-64E --snow clustered --frames 2 "
+          "--input '" +
+              kitti_style.string() + "' --out '" + kitti_out.string() + "'",
+          false);
   ASSERT_EQ(k.exit_code, 0) << k.out;
   const dataset::SnowStatistics ks = output_statistics(kitti_out, 2);
   EXPECT_GT(ks.snow_points, 1000u);
@@ -800,10 +803,10 @@ TEST(SimulateSnowModels, ClusteredSnowIsClusteredInEverySceneKind) {
   std::filesystem::remove_all(kitti_out);
 
   // A capture decoded by the drivers.
-  const Result c = run("simulate --scene capture --snow clustered --frames 2 --input '" +
-                           capture_path(kVlp32c).string() + "' --out '" + capture.string() +
-                           "' --json",
-                       false);
+  const Result c =
+      run("simulate --scene capture --snow clustered --frames 2 --input '" +
+              capture_path(kVlp32c).string() + "' --out '" + capture.string() + "' --json",
+          false);
   ASSERT_EQ(c.exit_code, 0) << c.out;
   const dataset::SnowStatistics cs = output_statistics(capture, 2);
   EXPECT_GT(cs.snow_points, 500u);
@@ -884,9 +887,11 @@ TEST(SimulateSnowModels, ClusteredSnowOnADualReturnCaptureWritesBothLayers) {
 TEST(SnowStatsCommand, ReportsTheStatisticsOfASimulatedDataset) {
   const auto out = std::filesystem::temp_directory_path() / "ldn_snow_stats_input";
   std::filesystem::remove_all(out);
-  const Result s = run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
-                       "--out '" + out.string() + "' --json",
-                       false);
+  const Result s =
+      run("simulate --sensor HDL-64E --snow clustered --speed 12 --frames 2 --seed 2 "
+          "--out '" +
+              out.string() + "' --json",
+          false);
   ASSERT_EQ(s.exit_code, 0) << s.out;
   const auto simulated = nlohmann::json::parse(s.out);
   const Result r = run("snow-stats --dataset '" + out.string() + "' --json", false);

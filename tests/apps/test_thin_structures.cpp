@@ -47,16 +47,19 @@ const nlohmann::json* find_class(const nlohmann::json& classes, int label) {
 TEST(ThinStructures, ShippedModelsKeepPolesSignsAndPeopleInSnowfall) {
   const auto scene = std::filesystem::temp_directory_path() / "ldn_thin_structures";
   std::filesystem::remove_all(scene);
-  const Result simulated = run("simulate --scene procedural --sensor HDL-64E --snow physics --frames 3 --seed 7 "
-                               "--speed 8 --out " + scene.string() + " --json",
-                               false);
+  const Result simulated =
+      run("simulate --scene procedural --sensor HDL-64E --snow physics --frames 3 --seed 7 "
+          "--speed 8 --out " +
+              scene.string() + " --json",
+          false);
   ASSERT_EQ(simulated.exit_code, 0) << simulated.out;
   for (const auto& model : kShippedModels) {
     const std::string path = ldn::test::source_file(model.file).string();
     ASSERT_TRUE(std::filesystem::exists(path)) << path;
-    const Result r = run("eval --dataset " + scene.string() + " --filter 4dn --model " + path + " --precision " +
-                             model.precision + " --threads 2 --snow-label 110 --per-class --json",
-                         false);
+    const Result r =
+        run("eval --dataset " + scene.string() + " --filter 4dn --model " + path + " --precision " +
+                model.precision + " --threads 2 --snow-label 110 --per-class --json",
+            false);
     ASSERT_EQ(r.exit_code, 0) << model.file << ": " << r.out;
     const auto result = nlohmann::json::parse(r.out);
     EXPECT_GE(result.at("recall").get<double>(), kSnowRecallFloor) << model.file;
@@ -65,10 +68,12 @@ TEST(ThinStructures, ShippedModelsKeepPolesSignsAndPeopleInSnowfall) {
       for (const int label : kThinClasses) {
         const nlohmann::json* c = find_class(classes, label);
         ASSERT_NE(c, nullptr) << "the scene has no points of class " << label;
-        EXPECT_GE(c->at("points").get<int>(), 100) << c->at("name") << ": too few points to measure";
+        EXPECT_GE(c->at("points").get<int>(), 100)
+            << c->at("name") << ": too few points to measure";
         EXPECT_LE(c->at("removed_pct").get<double>(), kThinRemovedLimitPct)
-            << model.file << " removed " << c->at("removed").get<int>() << " of " << c->at("points").get<int>()
-            << " " << c->at("name").get<std::string>() << " points (" << view << ")";
+            << model.file << " removed " << c->at("removed").get<int>() << " of "
+            << c->at("points").get<int>() << " " << c->at("name").get<std::string>() << " points ("
+            << view << ")";
       }
     }
   }

@@ -39,9 +39,9 @@ std::uint64_t allocation_count() noexcept { return g_allocations.load(std::memor
 #if defined(LDN_ALLOC_COUNTER_ASAN)
 
 // sanitizer/allocator_interface.h, which GCC does not ship; the runtime exports it.
-extern "C" int __sanitizer_install_malloc_and_free_hooks(
-    void (*malloc_hook)(const volatile void*, std::size_t),
-    void (*free_hook)(const volatile void*));
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*,
+                                                                             std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 
 namespace {
 void on_malloc(const volatile void*, std::size_t) { count(); }

@@ -23,10 +23,10 @@ inline std::filesystem::path source_file(const std::string& relative) {
 }  // namespace ldn::test
 
 /// Skips the current test with a clear message when a shared data file is missing.
-#define LDN_REQUIRE_SHARED_DATA(path)                                                 \
-  do {                                                                                \
-    if (!std::filesystem::exists(path)) {                                             \
-      GTEST_SKIP() << "shared data not found: " << (path).string()                    \
-                   << " (tests read ../shared/data in place; absent here)";          \
-    }                                                                                 \
+#define LDN_REQUIRE_SHARED_DATA(path)                                       \
+  do {                                                                      \
+    if (!std::filesystem::exists(path)) {                                   \
+      GTEST_SKIP() << "shared data not found: " << (path).string()          \
+                   << " (tests read ../shared/data in place; absent here)"; \
+    }                                                                       \
   } while (0)

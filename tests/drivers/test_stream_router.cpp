@@ -74,13 +74,14 @@ TEST_P(RouterTimeJump, CaptureReplayedTwiceInARowResynchronisesAtOnce) {
     return s.packets_rejected + s.packets_stale + s.packets_lost;
   };
   const std::uint64_t after_seam = not_decoded(replayed.stats) - 2 * not_decoded(single.stats);
-  std::printf("[ replay   ] %s: %zu datagrams per pass; first pass %zu frames (%zu complete), "
-              "both passes %zu (%zu complete); %llu more rejected, stale or lost than twice one "
-              "pass, %llu restarts\n",
-              c.name, once.size(), single.frames.frames.size(), complete(single.frames.frames),
-              replayed.frames.frames.size(), complete(replayed.frames.frames),
-              static_cast<unsigned long long>(after_seam),
-              static_cast<unsigned long long>(replayed.stats.stream_restarts));
+  std::printf(
+      "[ replay   ] %s: %zu datagrams per pass; first pass %zu frames (%zu complete), "
+      "both passes %zu (%zu complete); %llu more rejected, stale or lost than twice one "
+      "pass, %llu restarts\n",
+      c.name, once.size(), single.frames.frames.size(), complete(single.frames.frames),
+      replayed.frames.frames.size(), complete(replayed.frames.frames),
+      static_cast<unsigned long long>(after_seam),
+      static_cast<unsigned long long>(replayed.stats.stream_restarts));
   EXPECT_EQ(replayed.sensors, 1u);
   EXPECT_EQ(after_seam, 0u);
   EXPECT_EQ(replayed.stats.stream_restarts, 1u);
@@ -98,8 +99,8 @@ INSTANTIATE_TEST_SUITE_P(
         ReplayCase{"velodyne/veloview/monterey-first-100-packets.pcap", nullptr, "HDL_32E"},
         ReplayCase{"ouster/pcaps/OS-1-128_v2.3.0_1024x10_lb_n3.pcap",
                    "ouster/pcaps/OS-1-128_v2.3.0_1024x10.json", "OS_1_128"},
-        ReplayCase{"ouster/pcaps/OS-1-64_1024x10_fw20.pcap", "ouster/pcaps/OS-1-64_sensor_config_reduced.json",
-                   "OS_1_64_legacy"}),
+        ReplayCase{"ouster/pcaps/OS-1-64_1024x10_fw20.pcap",
+                   "ouster/pcaps/OS-1-64_sensor_config_reduced.json", "OS_1_64_legacy"}),
     [](const ::testing::TestParamInfo<ReplayCase>& info) { return std::string(info.param.name); });
 
 }  // namespace

@@ -57,7 +57,8 @@ class RawReader {
   }
 
   /// Collects samples until `count` arrived or `timeout` passed.
-  std::vector<std::vector<std::uint8_t>> collect(std::size_t count, std::chrono::milliseconds timeout) {
+  std::vector<std::vector<std::uint8_t>> collect(std::size_t count,
+                                                 std::chrono::milliseconds timeout) {
     std::vector<std::vector<std::uint8_t>> out;
     const auto until = std::chrono::steady_clock::now() + timeout;
     while (out.size() < count && std::chrono::steady_clock::now() < until) {

@@ -15,11 +15,11 @@
 #include <thread>
 #include <vector>
 
+#include "common/test_data.hpp"
 #include "ldn/rt/assembler.hpp"
 #include "ldn/rt/filter.hpp"
 #include "ldn/rt/publisher.hpp"
 #include "ldn/rt/sources.hpp"
-#include "common/test_data.hpp"
 
 namespace ldn::rt::test {
 
@@ -91,9 +91,8 @@ class SyntheticAssembler final : public FrameAssembler {
       for (std::uint32_t c = 0; c < cols; ++c) {
         const float az = 6.2831853f * static_cast<float>(c) / static_cast<float>(cols);
         const float z = 1.0f - 0.1f * static_cast<float>(r);
-        frame_.set_pixel(frame_.index(0, r, c), 10.0f, 10.0f * std::cos(az),
-                         10.0f * std::sin(az), z, static_cast<float>(r), core::ReturnType::kSingle,
-                         c * 1000u);
+        frame_.set_pixel(frame_.index(0, r, c), 10.0f, 10.0f * std::cos(az), 10.0f * std::sin(az),
+                         z, static_cast<float>(r), core::ReturnType::kSingle, c * 1000u);
       }
     }
     frame_.intensity[0] = static_cast<float>(next_id_);
@@ -145,7 +144,8 @@ class RecordingPublisher final : public FramePublisher {
     geometry_ = g;
   }
   using FramePublisher::publish;
-  PublishStatus publish(const core::RangeImage& frame, const FilterResult& result) noexcept override {
+  PublishStatus publish(const core::RangeImage& frame,
+                        const FilterResult& result) noexcept override {
     const auto n = count_.load();
     if (n < ids_.size()) ids_[n] = frame.info.frame_id;
     kept_total_ += result.kept;
@@ -153,7 +153,8 @@ class RecordingPublisher final : public FramePublisher {
     return PublishStatus::kOk;
   }
   [[nodiscard]] std::vector<std::uint64_t> ids() const {
-    return {ids_.begin(), ids_.begin() + static_cast<std::ptrdiff_t>(std::min(count_.load(), ids_.size()))};
+    return {ids_.begin(),
+            ids_.begin() + static_cast<std::ptrdiff_t>(std::min(count_.load(), ids_.size()))};
   }
   [[nodiscard]] std::size_t count() const noexcept { return count_.load(); }
   [[nodiscard]] std::uint64_t kept_total() const noexcept { return kept_total_; }

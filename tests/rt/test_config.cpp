@@ -3,10 +3,10 @@
 #include <filesystem>
 #include <fstream>
 
+#include "common/test_data.hpp"
 #include "ldn/rt/assembler.hpp"
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/factory.hpp"
-#include "common/test_data.hpp"
 
 namespace ldn::rt {
 namespace {
@@ -23,8 +23,8 @@ std::string error_of(const std::string& yaml) {
 TEST(ConfigExamples, EveryShippedConfigParses) {
   const auto dir = ldn::test::source_file("config");
   int count = 0;
-  for (const auto& name : {"vlp16.yaml", "vlp32c.yaml", "hdl64e.yaml", "os1-64.yaml", "os1-128.yaml",
-                           "demo-hdl64e.yaml"}) {
+  for (const auto& name : {"vlp16.yaml", "vlp32c.yaml", "hdl64e.yaml", "os1-64.yaml",
+                           "os1-128.yaml", "demo-hdl64e.yaml"}) {
     SCOPED_TRACE(name);
     Config c;
     ASSERT_NO_THROW(c = load_config(dir / name));
@@ -112,7 +112,8 @@ TEST(ConfigErrors, OutOfRangeValuesAreNamed) {
   EXPECT_NE(e2.find("filter.threshold"), std::string::npos) << e2;
   const auto e3 = error_of("sensor: {model: VLP-16}\npipeline: {deadline_ms: -1}\n");
   EXPECT_NE(e3.find("pipeline.deadline_ms"), std::string::npos) << e3;
-  const auto e4 = error_of("sensor: {model: VLP-16}\npipeline: {stages: {filter: {priority: 120}}}\n");
+  const auto e4 =
+      error_of("sensor: {model: VLP-16}\npipeline: {stages: {filter: {priority: 120}}}\n");
   EXPECT_NE(e4.find("pipeline.stages.filter.priority"), std::string::npos) << e4;
   const auto e5 = error_of("sensor: {model: VLP-16}\ndds: {domain: 300}\n");
   EXPECT_NE(e5.find("dds.domain"), std::string::npos) << e5;
@@ -143,10 +144,12 @@ TEST(ConfigErrors, SecondYamlDocumentIsRejected) {
 TEST(ConfigErrors, IntegerBeyond64BitsIsOutOfRangeNotNegativeOrNotAnInteger) {
   const auto big = error_of("sensor: {model: VLP-16, port: 18446744073709551615}\n");
   EXPECT_NE(big.find("sensor.port: must be in [1, 65535], got '18446744073709551615'"),
-            std::string::npos) << big;
+            std::string::npos)
+      << big;
   const auto negative = error_of("sensor: {model: VLP-16, port: -18446744073709551616}\n");
   EXPECT_NE(negative.find("sensor.port: must be in [1, 65535]"), std::string::npos) << negative;
-  const auto depth = error_of("sensor: {model: VLP-16}\npipeline: {queue_depth: 99999999999999999999}\n");
+  const auto depth =
+      error_of("sensor: {model: VLP-16}\npipeline: {queue_depth: 99999999999999999999}\n");
   EXPECT_NE(depth.find("pipeline.queue_depth: must be in [1, 16]"), std::string::npos) << depth;
   const auto text = error_of("sensor: {model: VLP-16, port: 12ab}\n");
   EXPECT_NE(text.find("must be an integer"), std::string::npos) << text;
@@ -197,9 +200,9 @@ TEST(ConfigFilter, EveryTypeIsAccepted) {
     const char* text;
     FilterType type;
   };
-  for (const Case c : {Case{"passthrough", FilterType::kPassThrough}, Case{"dror", FilterType::kDror},
-                       Case{"dsor", FilterType::kDsor}, Case{"lior", FilterType::kLior},
-                       Case{"freespace", FilterType::kFreeSpace},
+  for (const Case c : {Case{"passthrough", FilterType::kPassThrough},
+                       Case{"dror", FilterType::kDror}, Case{"dsor", FilterType::kDsor},
+                       Case{"lior", FilterType::kLior}, Case{"freespace", FilterType::kFreeSpace},
                        Case{"freespace+dror", FilterType::kFreeSpaceDror}}) {
     SCOPED_TRACE(c.text);
     const Config config = parse_config(
@@ -207,13 +210,14 @@ TEST(ConfigFilter, EveryTypeIsAccepted) {
     EXPECT_EQ(config.filter.type, c.type);
     EXPECT_STREQ(to_string(config.filter.type), c.text);
   }
-  const Config fourdn =
-      parse_config("sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors}\n", "t.yaml");
+  const Config fourdn = parse_config(
+      "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors}\n", "t.yaml");
   EXPECT_EQ(fourdn.filter.type, FilterType::kDenoiseNet);
 }
 
 TEST(ConfigFilter, PrecisionIsFp32OrInt8) {
-  const std::string base = "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors, precision: ";
+  const std::string base =
+      "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: m.safetensors, precision: ";
   EXPECT_EQ(parse_config(base + "int8}\n", "t.yaml").filter.precision, core::nn::Precision::kInt8);
   EXPECT_EQ(parse_config(base + "fp32}\n", "t.yaml").filter.precision, core::nn::Precision::kFp32);
   const auto bf16 = error_of(base + "bf16}\n");
@@ -229,13 +233,14 @@ TEST(ConfigFilter, BackendIsOneOfTheEnginesBackends) {
   for (const auto backend :
        {core::nn::Backend::kPortable, core::nn::Backend::kOnednn, core::nn::Backend::kNative}) {
     SCOPED_TRACE(core::nn::to_string(backend));
-    const Config c = parse_config(
-        base + ", backend: " + core::nn::to_string(backend) + "}\n", "t.yaml");
+    const Config c =
+        parse_config(base + ", backend: " + core::nn::to_string(backend) + "}\n", "t.yaml");
     EXPECT_EQ(c.filter.backend, backend);
   }
   const auto e = error_of(base + ", backend: cuda}\n");
   EXPECT_NE(e.find("filter.backend: must be one of onednn, portable, native, got 'cuda'"),
-            std::string::npos) << e;
+            std::string::npos)
+      << e;
 }
 
 TEST(ConfigFilter, ClassicalSectionsMapOntoTheCoreParameters) {
@@ -318,7 +323,8 @@ TEST(ConfigFilter, BadClassicalKeysAreNamed) {
            Case{"{type: freespace-dror}", "filter.type", "freespace+dror"},
        }) {
     SCOPED_TRACE(c.filter_yaml);
-    const auto e = error_of(std::string("sensor: {model: VLP-16}\nfilter: ") + c.filter_yaml + "\n");
+    const auto e =
+        error_of(std::string("sensor: {model: VLP-16}\nfilter: ") + c.filter_yaml + "\n");
     EXPECT_NE(e.find("test.yaml"), std::string::npos) << e;
     EXPECT_NE(e.find(c.key), std::string::npos) << e;
     EXPECT_NE(e.find(c.problem), std::string::npos) << e;
@@ -331,8 +337,9 @@ TEST(ConfigFilter, BadClassicalKeysAreNamed) {
 
 TEST(ConfigErrors, MissingModelFileIsNamedBeforeStart) {
   const auto dir = std::filesystem::temp_directory_path();
-  Config c = parse_config("sensor: {model: VLP-16}\nfilter: {type: 4dn, model: no-such-model.safetensors}\n",
-                          "run.yaml", dir);
+  Config c = parse_config(
+      "sensor: {model: VLP-16}\nfilter: {type: 4dn, model: no-such-model.safetensors}\n",
+      "run.yaml", dir);
   c.source = "run.yaml";
   try {
     check_files(c);
@@ -377,9 +384,9 @@ TEST(ConfigFactory, ExpectedGeometryIsWhatTheStreamDecodesTo) {
       "sensor: {model: OS-1-64, port: 7502, metadata: " + meta.string() + "}\n", "os.yaml");
   const auto from_metadata = expected_geometry(ouster.sensor);
   ASSERT_TRUE(from_metadata.has_value());
-  EXPECT_EQ(*from_metadata, *probe_geometry(ldn::test::source_file("pcaps/snowy_os1-64.pcap"),
-                                            router_options(ouster.sensor),
-                                            udp_filter(ouster.sensor)));
+  EXPECT_EQ(*from_metadata,
+            *probe_geometry(ldn::test::source_file("pcaps/snowy_os1-64.pcap"),
+                            router_options(ouster.sensor), udp_filter(ouster.sensor)));
   const Config vlp = load_config(dir / "vlp16.yaml");
   ASSERT_TRUE(expected_geometry(vlp.sensor).has_value());
   EXPECT_EQ(expected_geometry(vlp.sensor)->rows, 16u);

@@ -172,7 +172,8 @@ TEST(DdsPublisher, StatusTopicCarriesTheCounters) {
   const dds_entity_t participant = dds_create_participant(test::test_domain(), nullptr, nullptr);
   ASSERT_GT(participant, 0);
   const dds_entity_t topic = dds_create_topic(participant, &ldn_msg_dds__PipelineStatus__desc,
-                                              dds_topic_name(prefix, "status").c_str(), nullptr, nullptr);
+                                              dds_topic_name(prefix, "status").c_str(), nullptr,
+                                              nullptr);
   ASSERT_GT(topic, 0);
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));

@@ -22,8 +22,8 @@ struct Result {
 };
 
 std::filesystem::path temp_dir() {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("ldn_rt_cli_" + std::to_string(getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("ldn_rt_cli_" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   return dir;
 }
@@ -101,9 +101,8 @@ TEST(RtCli, PortInUseIsAClearErrorAndNonZeroExit) {
   taken.rcvbuf_bytes = 0;
   UdpSource holder(taken);
   const std::uint16_t port = holder.receiver().port();
-  const auto path = write_config(
-      "port.yaml", "sensor: {model: VLP-16, address: 127.0.0.1, port: " + std::to_string(port) +
-                       "}\ndds: {domain: 231}\n");
+  const auto path = write_config("port.yaml", "sensor: {model: VLP-16, address: 127.0.0.1, port: " +
+                                                  std::to_string(port) + "}\ndds: {domain: 231}\n");
   const Result r = cli("run --config " + path.string());
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.err.find(std::to_string(port)), std::string::npos) << r.err;
@@ -126,18 +125,18 @@ TEST(RtCliEndToEnd, ReplayToEchoAcrossProcesses) {
   test::use_loopback_dds();
   const std::string prefix = test::unique_prefix("ldn_cli");
   const std::string domain = std::to_string(test::test_domain());
-  const auto config = write_config(
-      "e2e.yaml", "sensor: {model: HDL-32E, port: 2368}\nfilter: {type: dror}\n"
-                  "pipeline: {stats_period_s: 0}\n"
-                  "dds: {domain: " + domain + ", prefix: " + prefix + ", layout: dense}\n");
+  const auto config = write_config("e2e.yaml",
+                                   "sensor: {model: HDL-32E, port: 2368}\nfilter: {type: dror}\n"
+                                   "pipeline: {stats_period_s: 0}\n"
+                                   "dds: {domain: " +
+                                       domain + ", prefix: " + prefix + ", layout: dense}\n");
   const auto out_dir = temp_dir() / "echo_out";
   auto echo = std::async(std::launch::async, [&] {
     return cli("echo --topic " + prefix + "/points --count 19 --timeout 30 --json --domain " +
                domain + " --out " + out_dir.string());
   });
-  const Result replay =
-      cli("replay --config " + config.string() + " --pcap " + pcap.string() +
-          " --rate 1.0 --wait-subscribers 1 --wait-timeout 20 --json");
+  const Result replay = cli("replay --config " + config.string() + " --pcap " + pcap.string() +
+                            " --rate 1.0 --wait-subscribers 1 --wait-timeout 20 --json");
   const Result echoed = echo.get();
   ASSERT_EQ(replay.status, 0) << replay.err;
   ASSERT_EQ(echoed.status, 0) << echoed.err;

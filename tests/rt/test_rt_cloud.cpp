@@ -36,7 +36,8 @@ struct Scene {
 TEST(RtCloud, OrganizedKeepsTheGridWithNaNHoles) {
   Scene s;
   std::vector<std::uint8_t> buf(max_cloud_bytes(s.image.geometry()));
-  const auto shape = fill_cloud(s.image, s.result, CloudSelection::kKept, CloudLayout::kOrganized, buf);
+  const auto shape =
+      fill_cloud(s.image, s.result, CloudSelection::kKept, CloudLayout::kOrganized, buf);
   EXPECT_EQ(shape.height, 3u);
   EXPECT_EQ(shape.width, 4u);
   EXPECT_EQ(shape.points, 10u);
@@ -69,7 +70,8 @@ TEST(RtCloud, DenseHoldsOnlySelectedPointsInImageOrder) {
   EXPECT_EQ(kept.height, 1u);
   EXPECT_EQ(kept.width, 10u);
   EXPECT_EQ(kept.bytes, 10u * kPointStep);
-  const auto snow = fill_cloud(s.image, s.result, CloudSelection::kRemoved, CloudLayout::kDense, buf);
+  const auto snow =
+      fill_cloud(s.image, s.result, CloudSelection::kRemoved, CloudLayout::kDense, buf);
   ASSERT_EQ(snow.width, 1u);
   EXPECT_FLOAT_EQ(le_f32(buf.data() + 0), 3.0f);   // x of (2, 0)
   EXPECT_EQ(le_u16(buf.data() + 16), 2u);          // ring

@@ -127,7 +127,9 @@ void replay_and_check(const std::string& sensor_yaml, const std::filesystem::pat
   pipeline.join();
   const PipelineSnapshot s = pipeline.snapshot();
   ASSERT_TRUE(pipeline.error().empty()) << pipeline.error();
-  std::printf("%s\n publish p50 %.2f max %.2f ms, filter max %.2f, errors %llu\n", s.to_line().c_str(), s.latency[3].p50_ms, s.latency[3].max_ms, s.latency[2].max_ms, (unsigned long long)s.publish_errors);
+  std::printf("%s\n publish p50 %.2f max %.2f ms, filter max %.2f, errors %llu\n",
+              s.to_line().c_str(), s.latency[3].p50_ms, s.latency[3].max_ms, s.latency[2].max_ms,
+              (unsigned long long)s.publish_errors);
   EXPECT_EQ(s.ring_drops, 0u);
   EXPECT_EQ(s.frames_dropped, 0u);
   EXPECT_GE(s.frames_assembled, min_frames);
@@ -205,8 +207,8 @@ TEST(RtEndToEnd, OusterOs1_128ReplayOverDdsArrivesIntact) {
   const auto meta = ldn::test::shared_data("ouster/pcaps/OS-1-128_v2.3.0_1024x10.json");
   LDN_REQUIRE_SHARED_DATA(pcap);
   LDN_REQUIRE_SHARED_DATA(meta);
-  replay_and_check("sensor: {model: OS-1-128, port: 7502, metadata: " + meta.string() + "}\n",
-                   pcap, "{type: passthrough}", CloudLayout::kOrganized, 2);
+  replay_and_check("sensor: {model: OS-1-128, port: 7502, metadata: " + meta.string() + "}\n", pcap,
+                   "{type: passthrough}", CloudLayout::kOrganized, 2);
 }
 
 // The network end to end: the bundled snowy capture through the 4dn engine (fixed random
@@ -297,12 +299,10 @@ void check_shipped_model(const std::string& model_file, const std::string& preci
   const auto calibration = ldn::test::source_file("config/calibration/hdl64e-ideal.yaml");
   const auto labels = core::dataset::read_label_sidecar(pcap.string() + ".labels");
   EndToEndResult result;
-  replay_and_check("sensor: {model: HDL-64E-S3, port: 2368, calibration: " +
-                       calibration.string() + "}\n",
-                   pcap,
-                   "{type: 4dn, model: " + model.string() + ", precision: " + precision +
-                       ", threads: 2}",
-                   CloudLayout::kOrganized, 6, &result);
+  replay_and_check(
+      "sensor: {model: HDL-64E-S3, port: 2368, calibration: " + calibration.string() + "}\n", pcap,
+      "{type: 4dn, model: " + model.string() + ", precision: " + precision + ", threads: 2}",
+      CloudLayout::kOrganized, 6, &result);
   ASSERT_EQ(result.removed.size(), labels.frames.size());
   std::uint64_t tp = 0, fp = 0, fn = 0, nonsnow = 0;
   for (std::size_t f = 0; f < labels.frames.size(); ++f) {
@@ -353,7 +353,8 @@ TEST(RtEndToEndErrors, UnreadableCaptureIsAClearError) {
     PcapSource source("/nonexistent/capture.pcap", ReplayOptions{});
     FAIL() << "opened a missing capture";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/capture.pcap"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/capture.pcap"), std::string::npos)
+        << e.what();
   }
   const auto not_pcap = ldn::test::source_file("config/vlp16.yaml");
   EXPECT_THROW(PcapSource(not_pcap, ReplayOptions{}), std::runtime_error);
@@ -371,7 +372,8 @@ TEST(RtEndToEndErrors, PortInUseIsAClearError) {
     UdpSource b(second);
     FAIL() << "bound a port that is in use";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find(std::to_string(second.port)), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(std::to_string(second.port)), std::string::npos)
+        << e.what();
   }
 }
 

@@ -89,11 +89,11 @@ TEST(RtClassicalFilter, DrorRemovesAnIsolatedNearPointAndKeepsTheWall) {
   EXPECT_EQ(f->last_status(), cf::FilterStatus::kOk);
   const std::size_t flake = flake_pixel(img);
   EXPECT_EQ(out.keep[flake], 0);
-  EXPECT_FLOAT_EQ(out.snow_prob[flake], 1.0f);       // no neighbour at all
-  EXPECT_EQ(out.keep[img.index(0, 3, 101)], 1);      // the wall next to it
+  EXPECT_FLOAT_EQ(out.snow_prob[flake], 1.0f);   // no neighbour at all
+  EXPECT_EQ(out.keep[img.index(0, 3, 101)], 1);  // the wall next to it
   EXPECT_FLOAT_EQ(out.snow_prob[img.index(0, 3, 101)], 0.0f);
-  EXPECT_EQ(out.keep[img.index(0, 0, 0)], 1);        // image corner, wrap-around column
-  EXPECT_EQ(out.keep[img.index(0, 5, 7)], 0);        // no return: never kept
+  EXPECT_EQ(out.keep[img.index(0, 0, 0)], 1);  // image corner, wrap-around column
+  EXPECT_EQ(out.keep[img.index(0, 5, 7)], 0);  // no return: never kept
   EXPECT_FLOAT_EQ(out.snow_prob[img.index(0, 5, 7)], 0.0f);
 }
 
@@ -266,9 +266,9 @@ TEST(RtClassicalFilter, FactoryBuildsEveryConfiguredType) {
     FilterType type;
     const char* name;
   };
-  for (const Case c : {Case{FilterType::kPassThrough, "passthrough"}, Case{FilterType::kDror, "dror"},
-                       Case{FilterType::kDsor, "dsor"}, Case{FilterType::kLior, "lior"},
-                       Case{FilterType::kFreeSpace, "freespace"},
+  for (const Case c : {Case{FilterType::kPassThrough, "passthrough"},
+                       Case{FilterType::kDror, "dror"}, Case{FilterType::kDsor, "dsor"},
+                       Case{FilterType::kLior, "lior"}, Case{FilterType::kFreeSpace, "freespace"},
                        Case{FilterType::kFreeSpaceDror, "freespace+dror"}}) {
     SCOPED_TRACE(c.name);
     FilterConfig config;
@@ -332,8 +332,7 @@ TEST(RtEngineFilter, PointAtExactlyTheThresholdIsKeptAsTheEngineKeepsIt) {
   core::nn::EngineConfig engine_config;
   engine_config.geometry = scan.geometry();
   engine_config.snow_threshold = static_cast<float>(config.threshold);
-  const auto engine =
-      core::nn::Engine::create(core::nn::load_weights(config.model), engine_config);
+  const auto engine = core::nn::Engine::create(core::nn::load_weights(config.model), engine_config);
   ASSERT_EQ(engine->run(scan), core::nn::RunStatus::kOk);
   core::RangeImage cleaned(scan.geometry());
   ASSERT_TRUE(engine->clean(scan, cleaned));

@@ -171,7 +171,8 @@ TEST(RtEvent, WaitReturnsOnTimeoutAndOnNotify) {
 
 TEST(RtLatencyHistogram, PercentilesWithinBucketResolution) {
   LatencyHistogram h;
-  for (int i = 1; i <= 1000; ++i) h.record(static_cast<std::int64_t>(i) * 10'000);  // 10 µs .. 10 ms
+  for (int i = 1; i <= 1000; ++i)
+    h.record(static_cast<std::int64_t>(i) * 10'000);  // 10 µs .. 10 ms
   const auto s = h.summary();
   EXPECT_EQ(s.samples, 1000u);
   EXPECT_NEAR(s.p50_ms, 5.0, 5.0 * 0.07);

@@ -56,8 +56,8 @@ inline std::shared_ptr<const FlakePool> pool(double rate, double velocity) {
   static std::map<std::pair<double, double>, std::shared_ptr<const FlakePool>> cache;
   auto& slot = cache[{rate, velocity}];
   if (!slot) {
-    slot = std::make_shared<FlakePool>(
-        SnowfallParams{rate, velocity, SizeLaw::kSekhonSrivastava}, 8, 42);
+    slot = std::make_shared<FlakePool>(SnowfallParams{rate, velocity, SizeLaw::kSekhonSrivastava},
+                                       8, 42);
   }
   return slot;
 }

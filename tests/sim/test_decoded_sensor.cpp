@@ -33,9 +33,10 @@ core::RangeImage frame_with(const std::vector<float>& elevations, std::uint32_t 
     for (std::uint32_t c = 0; c < cols; ++c) {
       const double el = elevations[r] + (c % 3 == 0 ? 1e-4 : 0.0);
       const double az = start - 2.0 * kPi * (c + 0.5) / cols;
-      frame.set_pixel(frame.index(0, r, c), 10.0f, static_cast<float>(10 * std::cos(el) * std::cos(az)),
-                      static_cast<float>(10 * std::cos(el) * std::sin(az)), static_cast<float>(10 * std::sin(el)),
-                      1.0f, core::ReturnType::kStrongest, 0);
+      frame.set_pixel(frame.index(0, r, c), 10.0f,
+                      static_cast<float>(10 * std::cos(el) * std::cos(az)),
+                      static_cast<float>(10 * std::cos(el) * std::sin(az)),
+                      static_cast<float>(10 * std::sin(el)), 1.0f, core::ReturnType::kStrongest, 0);
     }
   }
   return frame;
@@ -45,7 +46,8 @@ core::RangeImage frame_with(const std::vector<float>& elevations, std::uint32_t 
 
 TEST(DecodedSensor, RowElevationsAreTheMediansOfEachRowsReturns) {
   const std::vector<float> beams = {0.10f, 0.02f, -0.05f, -0.20f};
-  const auto measured = sim::decoded_row_elevations_rad(frame_with(beams, 90, 0.3), {0.5f, 0.4f, 0.3f, 0.2f});
+  const auto measured =
+      sim::decoded_row_elevations_rad(frame_with(beams, 90, 0.3), {0.5f, 0.4f, 0.3f, 0.2f});
   ASSERT_EQ(measured.size(), beams.size());
   for (std::size_t r = 0; r < beams.size(); ++r) EXPECT_NEAR(measured[r], beams[r], 2e-5) << r;
 }
@@ -73,7 +75,8 @@ TEST(DecodedSensor, FirstColumnAzimuthHoldsAcrossTheWrapBehindTheSensor) {
     const double got = sim::decoded_first_column_azimuth_rad(frame_with({0.0f, -0.1f}, 360, start));
     EXPECT_NEAR(std::remainder(got - start, 2.0 * kPi), 0.0, 1e-5) << start;
   }
-  EXPECT_THROW((void)sim::decoded_first_column_azimuth_rad(frame_with({0.0f}, 8, 0.0, {0})), std::runtime_error);
+  EXPECT_THROW((void)sim::decoded_first_column_azimuth_rad(frame_with({0.0f}, 8, 0.0, {0})),
+               std::runtime_error);
 }
 
 TEST(DecodedSensor, OusterFamilyFromTheProductLine) {
@@ -104,10 +107,12 @@ TEST(DecodedSensor, DecodedVelodyneSensorKeepsTheMeasuredBeamsAndGrid) {
   EXPECT_EQ(sensor.cols, 120u);
   EXPECT_FLOAT_EQ(sensor.rate_hz, 10.0f);
   ASSERT_EQ(sensor.rows(), beams.size());
-  for (std::size_t r = 0; r < beams.size(); ++r) EXPECT_NEAR(sensor.elevation_rad[r], beams[r], 2e-5) << r;
+  for (std::size_t r = 0; r < beams.size(); ++r)
+    EXPECT_NEAR(sensor.elevation_rad[r], beams[r], 2e-5) << r;
   EXPECT_NEAR(sensor.first_column_azimuth_rad, 0.7, 1e-5);
   info.vendor = "hesai";
-  EXPECT_THROW((void)sim::decoded_sensor_model(info, frame_with(beams, 120, 0.7)), std::runtime_error);
+  EXPECT_THROW((void)sim::decoded_sensor_model(info, frame_with(beams, 120, 0.7)),
+               std::runtime_error);
 }
 
 TEST(SimulatedMetadata, StaggeredBeamsDestaggerToOneAzimuthPerColumn) {
@@ -122,7 +127,8 @@ TEST(SimulatedMetadata, StaggeredBeamsDestaggerToOneAzimuthPerColumn) {
     EXPECT_NEAR(m.beam_altitude_angles[b], sensor.elevation_rad[b] * 180.0 / kPi, 1e-9) << b;
   }
   // The metadata is a valid sensor description: it survives the product's own parser.
-  const auto parsed = ldn::drivers::ouster::parse_metadata(ldn::drivers::ouster::write_metadata(m), "simulated");
+  const auto parsed =
+      ldn::drivers::ouster::parse_metadata(ldn::drivers::ouster::write_metadata(m), "simulated");
   EXPECT_EQ(parsed.pixel_shift_by_row, m.pixel_shift_by_row);
   EXPECT_EQ(parsed.udp_profile_lidar, ldn::drivers::ouster::Profile::kLegacy);
 }

@@ -39,7 +39,8 @@ TEST(RaycastSensorModel, BuiltInModelsHaveTheDocumentedGridsAndQuanta) {
   EXPECT_NEAR(vlp32.elevation_rad.back(), -25.0 * kDeg, 1e-3);
   EXPECT_FLOAT_EQ(vlp32.range_quantum_m, 0.004f);
   // Not uniform: dense around the horizon.
-  EXPECT_LT(vlp32.elevation_rad[15] - vlp32.elevation_rad[16], vlp32.elevation_rad[30] - vlp32.elevation_rad[31]);
+  EXPECT_LT(vlp32.elevation_rad[15] - vlp32.elevation_rad[16],
+            vlp32.elevation_rad[30] - vlp32.elevation_rad[31]);
 
   const auto vls = make_sensor_model(SensorKind::kVls128);
   EXPECT_EQ(vls.rows(), 128u);
@@ -57,11 +58,13 @@ TEST(RaycastSensorModel, BuiltInModelsHaveTheDocumentedGridsAndQuanta) {
   EXPECT_EQ(os1.cols, 1024u);
   EXPECT_NEAR(os1.elevation_rad.front(), 22.5 * kDeg, 1e-6);
   EXPECT_FLOAT_EQ(os1.range_quantum_m, 0.001f);
-  EXPECT_FLOAT_EQ(make_ouster_model(OusterFamily::kOs0, 32, 512, 20.0f, true).range_quantum_m, 0.008f);
+  EXPECT_FLOAT_EQ(make_ouster_model(OusterFamily::kOs0, 32, 512, 20.0f, true).range_quantum_m,
+                  0.008f);
   EXPECT_NEAR(make_ouster_model(OusterFamily::kOs2, 64, 2048, 10.0f, false).elevation_rad.back(),
               -11.25 * kDeg, 1e-6);
   EXPECT_THROW(make_ouster_model(OusterFamily::kOs1, 0, 1024, 10.0f, false), std::invalid_argument);
-  EXPECT_THROW(make_ouster_model(OusterFamily::kOs1, 64, 1024, 15.0f, false), std::invalid_argument);
+  EXPECT_THROW(make_ouster_model(OusterFamily::kOs1, 64, 1024, 15.0f, false),
+               std::invalid_argument);
 }
 
 TEST(RaycastSensorModel, GridConventionMatchesTheSnowyKittiProjection) {
@@ -220,8 +223,9 @@ TEST(RaycastFrame, EverySensorModelGivesAPlausibleScan) {
       ASSERT_GE(img.intensity[p], 0.0f);
       ASSERT_LE(img.intensity[p], 255.0f);
       ASSERT_EQ(img.intensity[p], std::round(img.intensity[p]));
-      const double norm = std::sqrt(double(img.x_m[p]) * img.x_m[p] + double(img.y_m[p]) * img.y_m[p] +
-                                    double(img.z_m[p]) * img.z_m[p]);
+      const double norm =
+          std::sqrt(double(img.x_m[p]) * img.x_m[p] + double(img.y_m[p]) * img.y_m[p] +
+                    double(img.z_m[p]) * img.z_m[p]);
       ASSERT_NEAR(norm, r, 1e-3);
       const std::uint32_t row = static_cast<std::uint32_t>(p / m.cols);
       if (row == 0) {
@@ -393,7 +397,8 @@ TEST(RaycastMotion, ScanIsSkewedByEgoMotionWithinARotation) {
   ASSERT_TRUE(caster.render(2, img, {}, instance));
   std::map<std::uint32_t, const Primitive*> poles;
   for (const Primitive& p : scene.static_primitives()) {
-    if (p.semantic == SemanticClass::kPole && p.shape == ShapeKind::kCylinder) poles[p.instance] = &p;
+    if (p.semantic == SemanticClass::kPole && p.shape == ShapeKind::kCylinder)
+      poles[p.instance] = &p;
   }
   const Pose start = scene.sensor_pose(img.info.start_time_ns * 1e-9);
   std::vector<double> err_column, err_start;

@@ -22,11 +22,15 @@ TEST(SceneConfig, ValidateRejectsOutOfRangeValues) {
     edit(c);
     return c;
   };
-  EXPECT_THROW(bad([](SceneConfig& c) { c.ego_speed_m_s = 25.0; }).validate(), std::invalid_argument);
-  EXPECT_THROW(bad([](SceneConfig& c) { c.ego_speed_m_s = -1.0; }).validate(), std::invalid_argument);
+  EXPECT_THROW(bad([](SceneConfig& c) { c.ego_speed_m_s = 25.0; }).validate(),
+               std::invalid_argument);
+  EXPECT_THROW(bad([](SceneConfig& c) { c.ego_speed_m_s = -1.0; }).validate(),
+               std::invalid_argument);
   EXPECT_THROW(bad([](SceneConfig& c) { c.road_slope = 0.3; }).validate(), std::invalid_argument);
-  EXPECT_THROW(bad([](SceneConfig& c) { c.turn_radius_m = 10.0; }).validate(), std::invalid_argument);
-  EXPECT_THROW(bad([](SceneConfig& c) { c.lanes_per_direction = 0; }).validate(), std::invalid_argument);
+  EXPECT_THROW(bad([](SceneConfig& c) { c.turn_radius_m = 10.0; }).validate(),
+               std::invalid_argument);
+  EXPECT_THROW(bad([](SceneConfig& c) { c.lanes_per_direction = 0; }).validate(),
+               std::invalid_argument);
   EXPECT_THROW(bad([](SceneConfig& c) { c.tree_density = 1.5; }).validate(), std::invalid_argument);
   EXPECT_THROW(bad([](SceneConfig& c) { c.duration_s = 0.0; }).validate(), std::invalid_argument);
   EXPECT_THROW(bad([](SceneConfig& c) {
@@ -73,9 +77,9 @@ TEST(SceneGenerator, ContainsEveryKindOfObject) {
   const Scene& scene = test::city_scene();
   std::set<SemanticClass> statics;
   for (const Primitive& p : scene.static_primitives()) statics.insert(p.semantic);
-  for (const SemanticClass c : {SemanticClass::kSidewalk, SemanticClass::kBuilding,
-                                SemanticClass::kCar, SemanticClass::kPole, SemanticClass::kSign,
-                                SemanticClass::kVegetation}) {
+  for (const SemanticClass c :
+       {SemanticClass::kSidewalk, SemanticClass::kBuilding, SemanticClass::kCar,
+        SemanticClass::kPole, SemanticClass::kSign, SemanticClass::kVegetation}) {
     EXPECT_TRUE(statics.count(c)) << static_cast<int>(c);
   }
   std::size_t moving_cars = 0, pedestrians = 0;
@@ -196,7 +200,7 @@ TEST(SceneEgo, SensorRidesAtItsHeightInItsLaneAndTurnsWithTheRoad) {
   }
   EXPECT_NEAR(scene.sensor_pose(0.0).yaw(), 0.0, 1e-9);
   EXPECT_NEAR(scene.sensor_pose(3.0).yaw(), (36.0 - 10.0) / 40.0, 1e-9);  // inside the arc
-  EXPECT_NEAR(scene.sensor_pose(5.0).yaw(), kPi / 3, 1e-9);                // after it
+  EXPECT_NEAR(scene.sensor_pose(5.0).yaw(), kPi / 3, 1e-9);               // after it
   // On a slope the sensor pitches with the road.
   EXPECT_NEAR(scene.sensor_pose(0.0).rotation.ax.z, 0.05 / std::sqrt(1.0 + 0.05 * 0.05), 1e-9);
 }

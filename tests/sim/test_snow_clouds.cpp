@@ -176,8 +176,8 @@ TEST(SnowCloudBeam, HitProbabilityFollowsBeerLambert) {
   const SnowClouds clouds(make_sensor_model(SensorKind::kHdl64e), SnowCloudConfig{});
   auto scratch = std::make_unique<SnowCloudScratch>();
   scratch->puff_count = 1;
-  scratch->puffs[0] = SnowPuff{6.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 0.5f, 0.0f, 1.0f,
-                               CloudSource::kGust};
+  scratch->puffs[0] =
+      SnowPuff{6.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 0.5f, 0.0f, 1.0f, CloudSource::kGust};
   const float ahead[3] = {1.0f, 0.0f, 0.0f};
   Rng rng(3);
   int hits = 0;
@@ -206,10 +206,10 @@ TEST(SnowCloudBeam, OverlappingPuffsAddTheirExtinction) {
   const SnowClouds clouds(make_sensor_model(SensorKind::kHdl64e), SnowCloudConfig{});
   auto scratch = std::make_unique<SnowCloudScratch>();
   scratch->puff_count = 2;
-  scratch->puffs[0] = SnowPuff{6.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 0.5f, 0.0f, 1.0f,
-                               CloudSource::kWake};
-  scratch->puffs[1] = SnowPuff{7.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 1.0f, 0.0f, 1.0f,
-                               CloudSource::kWake};
+  scratch->puffs[0] =
+      SnowPuff{6.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 0.5f, 0.0f, 1.0f, CloudSource::kWake};
+  scratch->puffs[1] =
+      SnowPuff{7.0f, 0.0f, 0.0f, 1.0f, 5.0f, 5.0f, 1.0f, 0.0f, 1.0f, CloudSource::kWake};
   const float ahead[3] = {1.0f, 0.0f, 0.0f};
   bool truncated = false;
   // [5, 7] at 0.5 and [6, 8] at 1.0: tau = 1 + 2 = 3; 0.5 at 6, then 1.5 / m: 1.25 at 6.5.
@@ -339,7 +339,7 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
       EXPECT_EQ(s.image.return_type[p + n],
                 ouster ? core::ReturnType::kSecond : core::ReturnType::kLast);
       EXPECT_EQ(s.image.range_m[p + n], clean.image.range_m[p]);  // the surface, in place
-      EXPECT_LT(s.image.range_m[p], s.image.range_m[p + n]);     // snow is the nearer return
+      EXPECT_LT(s.image.range_m[p], s.image.range_m[p + n]);      // snow is the nearer return
       EXPECT_LE(s.image.intensity[p + n], clean.image.intensity[p]);
     }
     EXPECT_EQ(pairs, s.stats.second_returns);
@@ -487,8 +487,8 @@ TEST(SnowCloudScan, PhysicsFlakesAloneDoNotLookLikeRealSnow) {
   // too near and too sparse.
   SnowStatisticsAccumulator statistics;
   for (const std::uint64_t frame : kFrames) {
-    const test::SnowyFrame s = test::snow(clean_frame(SensorKind::kHdl64e, frame),
-                                          test::pool(1.5, 1.0), frame);
+    const test::SnowyFrame s =
+        test::snow(clean_frame(SensorKind::kHdl64e, frame), test::pool(1.5, 1.0), frame);
     add_to(statistics, s.image, s.label);
   }
   const SnowStatistics s = statistics.result();

@@ -19,8 +19,8 @@ namespace ldn::sim {
 namespace {
 
 using test::clean_frame;
-using test::pool;
 using test::phase_histogram;
+using test::pool;
 using test::snow;
 using test::total_variation;
 
@@ -137,8 +137,8 @@ TEST(SnowfallPool, FlakesAreDisjointDisksInsideTheFieldAwayFromTheSensor) {
     ASSERT_LE(f.range_m, 80.0f);
     ASSERT_GT(f.radius_m, 0.0f);
     ASSERT_LE(f.radius_m, 0.010001f);
-    pts.push_back({f.range_m * std::cos(f.azimuth_rad), f.range_m * std::sin(f.azimuth_rad),
-                   f.radius_m});
+    pts.push_back(
+        {f.range_m * std::cos(f.azimuth_rad), f.range_m * std::sin(f.azimuth_rad), f.radius_m});
   }
   std::sort(pts.begin(), pts.end(), [](const P& a, const P& b) { return a.x < b.x; });
   std::size_t overlaps = 0;
@@ -352,10 +352,12 @@ TEST(SnowfallScan, SnowIsNearTheSensorAndDim) {
   const double med = median(range);
   EXPECT_GT(med, 1.5);
   EXPECT_LT(med, 8.0);
-  const auto within_30 = std::count_if(range.begin(), range.end(), [](double r) { return r < 30.0; });
+  const auto within_30 =
+      std::count_if(range.begin(), range.end(), [](double r) { return r < 30.0; });
   EXPECT_GT(static_cast<double>(within_30) / range.size(), 0.97);
   EXPECT_LE(median(intensity), 5.0);
-  const auto dim = std::count_if(intensity.begin(), intensity.end(), [](double i) { return i <= 10.0; });
+  const auto dim =
+      std::count_if(intensity.begin(), intensity.end(), [](double i) { return i <= 10.0; });
   EXPECT_GT(static_cast<double>(dim) / intensity.size(), 0.75);
   // Not a constant: the intensity follows the echo.
   EXPECT_GT(*std::max_element(intensity.begin(), intensity.end()),
@@ -640,7 +642,7 @@ TEST(SnowfallScan, DualReturnImagesKeepTheSurfaceBehindSnowAsTheLastReturn) {
     EXPECT_EQ(dual.return_type[p], core::ReturnType::kStrongest);
     EXPECT_EQ(dual.return_type[p + n], core::ReturnType::kLast);
     EXPECT_EQ(dual.range_m[p + n], clean.image.range_m[p]);  // the surface, in place
-    EXPECT_LT(dual.range_m[p], dual.range_m[p + n]);          // snow is the nearer return
+    EXPECT_LT(dual.range_m[p], dual.range_m[p + n]);         // snow is the nearer return
     EXPECT_LE(dual.intensity[p + n], clean.image.intensity[p]);
   }
   EXPECT_EQ(pairs, stats.second_returns);
@@ -669,9 +671,9 @@ TEST(SnowfallScan, MalformedPixelsAreHandledWithoutCrashing) {
   const Snowfall snowfall(clean.sensor, test::pool(3.0, 0.5));
   auto scratch = std::make_unique<SnowfallScratch>();
   ASSERT_TRUE(snowfall.apply(image, 1, outcome, label, *scratch));
-  EXPECT_EQ(outcome[7], SnowOutcome::kUnchanged);    // infinite: left alone
-  EXPECT_EQ(outcome[107], SnowOutcome::kEmpty);      // NaN is not a return
-  EXPECT_EQ(outcome[207], SnowOutcome::kEmpty);      // nor is a negative range
+  EXPECT_EQ(outcome[7], SnowOutcome::kUnchanged);  // infinite: left alone
+  EXPECT_EQ(outcome[107], SnowOutcome::kEmpty);    // NaN is not a return
+  EXPECT_EQ(outcome[207], SnowOutcome::kEmpty);    // nor is a negative range
   // Nothing new became NaN: only the pixel that was NaN on input is.
   EXPECT_EQ(std::count_if(image.range_m.begin(), image.range_m.end(),
                           [](float r) { return std::isnan(r); }),

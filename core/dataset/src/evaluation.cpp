@@ -66,7 +66,8 @@ class ClassicalPredictor final : public Predictor {
 
 class NetworkPredictor final : public Predictor {
  public:
-  NetworkPredictor(const EvalOptions& o, const RangeImageGeometry& g) : threshold_(o.snow_threshold) {
+  NetworkPredictor(const EvalOptions& o, const RangeImageGeometry& g)
+      : threshold_(o.snow_threshold) {
     const nn::Weights weights = nn::load_weights(o.model);
     nn::EngineConfig config;
     config.geometry = g;
@@ -186,7 +187,8 @@ auto class_position(Classes& classes, std::uint16_t label) {
 
 ClassRemoval& ClassTally::entry(std::uint16_t label) {
   auto it = class_position(classes_, label);
-  if (it == classes_.end() || it->label != label) it = classes_.insert(it, ClassRemoval{label, 0, 0});
+  if (it == classes_.end() || it->label != label)
+    it = classes_.insert(it, ClassRemoval{label, 0, 0});
   return *it;
 }
 
@@ -263,7 +265,8 @@ bool shows(const RangeImage& image, std::size_t pixel, const Point& p) noexcept 
 std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t px) {
   if (shows(image, static_cast<std::size_t>(px), p)) return px;
   // The product decides a pixel's other returns with the same rule (returns.hpp).
-  return static_cast<std::int32_t>(nn::nearest_neighbour_pixel(image, static_cast<std::size_t>(px), p.x, p.y, p.z));
+  return static_cast<std::int32_t>(
+      nn::nearest_neighbour_pixel(image, static_cast<std::size_t>(px), p.x, p.y, p.z));
 }
 
 /// For every pixel: the point it shows (the one whose coordinates the image holds; of exact
@@ -428,8 +431,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     sr.invalid = cur.scan.invalid_points;
     sr.has_previous = has_previous;
     sr.ms = projection_ms + std::chrono::duration<double, std::milli>(t1 - t0).count();
-    mark_pixel_winners(current, cur.scan.points, cur.pixel_of_point, pixel_winner,
-                       points_in_pixel);
+    mark_pixel_winners(current, cur.scan.points, cur.pixel_of_point, pixel_winner, points_in_pixel);
     for (std::size_t i = 0; i < cur.scan.points.size(); ++i) {
       const std::int32_t own = cur.pixel_of_point[i];
       std::int32_t px = own;
@@ -508,9 +510,8 @@ nlohmann::json to_json(const EvalResult& r) {
   }
   j["range_bins"] = std::move(bins);
   const nn::ProjectionConfig& pc = r.projection;
-  nlohmann::json projection = {{"rows", pc.rows},
-                               {"cols", pc.cols},
-                               {"columns", r.columns_from_data ? "data" : "given"}};
+  nlohmann::json projection = {
+      {"rows", pc.rows}, {"cols", pc.cols}, {"columns", r.columns_from_data ? "data" : "given"}};
   if (pc.ring_elevations_deg.empty()) {
     projection["rings"] = "uniform";
     projection["fov_up_deg"] = pc.fov_up_deg;

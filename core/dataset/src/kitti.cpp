@@ -31,8 +31,8 @@ std::vector<std::byte> read_file(const fs::path& path) {
   const auto size = fs::file_size(path, ec);
   if (ec) throw std::runtime_error(path.string() + ": cannot read size: " + ec.message());
   std::vector<std::byte> bytes(size);
-  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()),
-                           static_cast<std::streamsize>(size)))
+  if (size > 0 &&
+      !in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
     throw std::runtime_error(path.string() + ": read failed");
   return bytes;
 }
@@ -57,7 +57,8 @@ void store_u32(std::byte* p, std::uint32_t v) noexcept {
 void write_file(const fs::path& path, const std::vector<std::byte>& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw std::runtime_error(path.string() + ": cannot create");
-  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
   if (!out) throw std::runtime_error(path.string() + ": write failed");
 }
 
@@ -113,18 +114,42 @@ const char* semantic_class_name(std::uint16_t label, Layout layout) noexcept {
     const char* name;
   };
   static constexpr Named kClasses[] = {
-      {0, "unlabeled"},          {1, "outlier"},          {10, "car"},
-      {11, "bicycle"},           {13, "bus"},             {15, "motorcycle"},
-      {16, "on-rails"},          {18, "truck"},           {20, "other-vehicle"},
-      {30, "person"},            {31, "bicyclist"},       {32, "motorcyclist"},
-      {40, "road"},              {44, "parking"},         {48, "sidewalk"},
-      {49, "other-ground"},      {50, "building"},        {51, "fence"},
-      {52, "other-structure"},   {60, "lane-marking"},    {70, "vegetation"},
-      {71, "trunk"},             {72, "terrain"},         {80, "pole"},
-      {81, "traffic-sign"},      {99, "other-object"},    {110, "falling-snow"},
-      {111, "accumulated-snow"}, {252, "moving-car"},     {253, "moving-bicyclist"},
-      {254, "moving-person"},    {255, "moving-motorcyclist"}, {256, "moving-on-rails"},
-      {257, "moving-bus"},       {258, "moving-truck"},   {259, "moving-other-vehicle"},
+      {0, "unlabeled"},
+      {1, "outlier"},
+      {10, "car"},
+      {11, "bicycle"},
+      {13, "bus"},
+      {15, "motorcycle"},
+      {16, "on-rails"},
+      {18, "truck"},
+      {20, "other-vehicle"},
+      {30, "person"},
+      {31, "bicyclist"},
+      {32, "motorcyclist"},
+      {40, "road"},
+      {44, "parking"},
+      {48, "sidewalk"},
+      {49, "other-ground"},
+      {50, "building"},
+      {51, "fence"},
+      {52, "other-structure"},
+      {60, "lane-marking"},
+      {70, "vegetation"},
+      {71, "trunk"},
+      {72, "terrain"},
+      {80, "pole"},
+      {81, "traffic-sign"},
+      {99, "other-object"},
+      {110, "falling-snow"},
+      {111, "accumulated-snow"},
+      {252, "moving-car"},
+      {253, "moving-bicyclist"},
+      {254, "moving-person"},
+      {255, "moving-motorcyclist"},
+      {256, "moving-on-rails"},
+      {257, "moving-bus"},
+      {258, "moving-truck"},
+      {259, "moving-other-vehicle"},
   };
   for (const Named& c : kClasses)
     if (c.label == label) return c.name;
@@ -178,8 +203,8 @@ Scan read_scan(const fs::path& points, const std::optional<fs::path>& labels, La
 void write_scan(const fs::path& sequence_dir, Layout layout, std::uint32_t frame,
                 std::span<const Point> points, std::span<const std::uint32_t> labels) {
   if (!labels.empty() && labels.size() != points.size())
-    throw std::invalid_argument("write_scan: " + std::to_string(labels.size()) +
-                                " labels for " + std::to_string(points.size()) + " points");
+    throw std::invalid_argument("write_scan: " + std::to_string(labels.size()) + " labels for " +
+                                std::to_string(points.size()) + " points");
   const LayoutDirs d = dirs(layout);
   std::error_code ec;
   fs::create_directories(sequence_dir / d.points, ec);
@@ -187,7 +212,8 @@ void write_scan(const fs::path& sequence_dir, Layout layout, std::uint32_t frame
   std::vector<std::byte> bytes(points.size() * 16);
   for (std::size_t i = 0; i < points.size(); ++i) {
     const float v[4] = {points[i].x, points[i].y, points[i].z, points[i].intensity};
-    for (int k = 0; k < 4; ++k) store_u32(bytes.data() + 16 * i + 4 * k, std::bit_cast<std::uint32_t>(v[k]));
+    for (int k = 0; k < 4; ++k)
+      store_u32(bytes.data() + 16 * i + 4 * k, std::bit_cast<std::uint32_t>(v[k]));
   }
   write_file(sequence_dir / d.points / (frame_stem(frame) + ".bin"), bytes);
   if (labels.empty()) return;
@@ -217,7 +243,8 @@ Dataset Dataset::open(const fs::path& dir, std::optional<Layout> layout) {
     found = l;
     sequences.emplace_back(dir, fs::absolute(dir, ec).lexically_normal().filename().string());
     if (sequences.back().second.empty())
-      sequences.back().second = fs::absolute(dir, ec).lexically_normal().parent_path().filename().string();
+      sequences.back().second =
+          fs::absolute(dir, ec).lexically_normal().parent_path().filename().string();
   } else if (fs::is_directory(dir / "sequences", ec)) {
     for (const auto& entry : fs::directory_iterator(dir / "sequences", ec)) {
       if (!entry.is_directory()) continue;
@@ -231,9 +258,9 @@ Dataset Dataset::open(const fs::path& dir, std::optional<Layout> layout) {
     }
   }
   if (!found)
-    throw std::runtime_error(
-        dir.string() + ": no scans found (expected velodyne/ or snow_velodyne/ here, or "
-                       "sequences/NN/ folders holding them)");
+    throw std::runtime_error(dir.string() +
+                             ": no scans found (expected velodyne/ or snow_velodyne/ here, or "
+                             "sequences/NN/ folders holding them)");
   ds.layout_ = *found;
   for (const auto& [path, name] : sequences) list_sequence(path, name, ds.layout_, ds.frames_);
   std::sort(ds.frames_.begin(), ds.frames_.end(), [](const FrameRef& a, const FrameRef& b) {

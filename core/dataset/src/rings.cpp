@@ -40,7 +40,8 @@ int bin_of(double elevation_deg) {
 // are sharp lines than when they are smeared over several bins).
 double sharpness(std::span<const Ray> rays, double origin_height_m, std::vector<double>& hist) {
   hist.assign(kBins, 0.0);
-  for (const Ray& r : rays) hist[static_cast<std::size_t>(bin_of(elevation_deg(r, origin_height_m)))] += 1.0;
+  for (const Ray& r : rays)
+    hist[static_cast<std::size_t>(bin_of(elevation_deg(r, origin_height_m)))] += 1.0;
   double sum = 0.0;
   for (std::size_t k = 1; k + 1 < hist.size(); ++k) {
     const double c = hist[k - 1] + hist[k] + hist[k + 1];  // robust to a ring on a bin edge
@@ -89,7 +90,7 @@ std::vector<Cluster> clusters_of(const std::vector<double>& hist) {
   std::vector<Cluster> out;
   bool open = false;
   Cluster current{0, 0};
-  double peak = 0.0;   // highest bin of the open cluster
+  double peak = 0.0;    // highest bin of the open cluster
   double valley = 0.0;  // lowest bin since that peak
   int valley_bin = 0;
   for (int k = 0; k < n; ++k) {
@@ -218,13 +219,15 @@ std::uint32_t derive_columns(std::span<const nn::Point> points,
       if (const double step = row[i] - row[i - 1]; step >= 1e-3) steps.push_back(step);
   }
   if (steps.empty())
-    throw std::runtime_error("rings: no two points of one ring at different azimuths: cannot "
-                             "derive the column count");
+    throw std::runtime_error(
+        "rings: no two points of one ring at different azimuths: cannot "
+        "derive the column count");
   std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),
                    steps.end());
   const double step = steps[steps.size() / 2];
   const double cols = 2.0 * std::round(180.0 / step);
-  return static_cast<std::uint32_t>(std::clamp(cols, 2.0, static_cast<double>(nn::kMaxProjectionCols)));
+  return static_cast<std::uint32_t>(
+      std::clamp(cols, 2.0, static_cast<double>(nn::kMaxProjectionCols)));
 }
 
 }  // namespace ldn::core::dataset

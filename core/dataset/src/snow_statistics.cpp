@@ -36,8 +36,8 @@ class VoxelHashGrid {
     for (std::size_t begin = 0; begin < order_.size();) {
       std::size_t end = begin + 1;
       while (end < order_.size() && keys[order_[end]] == keys[order_[begin]]) ++end;
-      cells_.emplace(keys[order_[begin]], Range{static_cast<std::uint32_t>(begin),
-                                                static_cast<std::uint32_t>(end)});
+      cells_.emplace(keys[order_[begin]],
+                     Range{static_cast<std::uint32_t>(begin), static_cast<std::uint32_t>(end)});
       begin = end;
     }
   }
@@ -126,8 +126,7 @@ void SnowStatisticsAccumulator::add_scan(std::span<const Point> points,
   points_ += points.size();
   for (std::size_t i = 0; i < points.size(); ++i) {
     const Point& p = points[i];
-    const double elevation =
-        std::atan2(p.z, std::hypot(p.x, p.y)) * 180.0 / std::numbers::pi;
+    const double elevation = std::atan2(p.z, std::hypot(p.x, p.y)) * 180.0 / std::numbers::pi;
     const std::size_t band = band_of(elevation);
     ++band_points_[band];
     if (is_snow[i] == 0) continue;

@@ -23,8 +23,7 @@ void DrorFilter::prepare(const RangeImageGeometry& geometry) {
 FilterStatus DrorFilter::filter(const RangeImage& current, const RangeImage* /*previous*/,
                                 std::span<float> snow_score,
                                 std::span<std::uint8_t> is_snow) noexcept {
-  const FilterStatus status =
-      detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
+  const FilterStatus status = detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
   if (status != FilterStatus::kOk) return status;
   const float alpha = params_.azimuth_resolution_deg * std::numbers::pi_v<float> / 180.0f;
   const std::uint32_t k_min = params_.min_neighbours;

@@ -23,8 +23,7 @@ void DsorFilter::prepare(const RangeImageGeometry& geometry) {
 FilterStatus DsorFilter::filter(const RangeImage& current, const RangeImage* /*previous*/,
                                 std::span<float> snow_score,
                                 std::span<std::uint8_t> is_snow) noexcept {
-  const FilterStatus status =
-      detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
+  const FilterStatus status = detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
   if (status != FilterStatus::kOk) return status;
   const std::uint32_t k = params_.neighbours;
   // Pass 1: mean distance to the k nearest neighbours in the window, and its scan statistics.
@@ -38,18 +37,17 @@ FilterStatus DsorFilter::filter(const RangeImage& current, const RangeImage* /*p
         mean_distance_[p] = -1.0f;
         if (!(current.range_m[p] > 0.0f)) continue;
         std::uint32_t n = 0;
-        detail::for_each_neighbour(geometry_, params_.window, layer, row, col,
-                                   [&](std::size_t q) {
-                                     if (!(current.range_m[q] > 0.0f)) return;
-                                     const float d2 = detail::squared_distance(current, p, q);
-                                     if (n == k && d2 >= best[k - 1]) return;
-                                     std::uint32_t i = n < k ? n++ : k - 1;
-                                     while (i > 0 && best[i - 1] > d2) {
-                                       best[i] = best[i - 1];
-                                       --i;
-                                     }
-                                     best[i] = d2;
-                                   });
+        detail::for_each_neighbour(geometry_, params_.window, layer, row, col, [&](std::size_t q) {
+          if (!(current.range_m[q] > 0.0f)) return;
+          const float d2 = detail::squared_distance(current, p, q);
+          if (n == k && d2 >= best[k - 1]) return;
+          std::uint32_t i = n < k ? n++ : k - 1;
+          while (i > 0 && best[i - 1] > d2) {
+            best[i] = best[i - 1];
+            --i;
+          }
+          best[i] = d2;
+        });
         if (n < k) continue;
         float mean = 0.0f;
         for (std::uint32_t i = 0; i < k; ++i) mean += std::sqrt(best[i]);
@@ -81,8 +79,8 @@ FilterStatus DsorFilter::filter(const RangeImage& current, const RangeImage* /*p
     }
     const float dynamic_threshold = global_threshold * params_.range_multiplier * range;
     is_snow[p] = mean > dynamic_threshold ? 1 : 0;
-    snow_score[p] =
-        dynamic_threshold > 0.0f ? std::min(1.0f, mean / (2.0f * dynamic_threshold)) : 1.0f;
+    snow_score[p] = dynamic_threshold > 0.0f ? std::min(1.0f, mean / (2.0f * dynamic_threshold))
+                                             : 1.0f;
   }
   return FilterStatus::kOk;
 }

@@ -20,8 +20,7 @@ void FreeSpaceFilter::prepare(const RangeImageGeometry& geometry) {
 FilterStatus FreeSpaceFilter::filter(const RangeImage& current, const RangeImage* previous,
                                      std::span<float> snow_score,
                                      std::span<std::uint8_t> is_snow) noexcept {
-  const FilterStatus status =
-      detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
+  const FilterStatus status = detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
   if (status != FilterStatus::kOk) return status;
   if (previous != nullptr &&
       (previous->geometry() != geometry_ || previous->range_m.size() != geometry_.pixels()))

@@ -19,8 +19,7 @@ void LiorFilter::prepare(const RangeImageGeometry& geometry) {
 FilterStatus LiorFilter::filter(const RangeImage& current, const RangeImage* /*previous*/,
                                 std::span<float> snow_score,
                                 std::span<std::uint8_t> is_snow) noexcept {
-  const FilterStatus status =
-      detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
+  const FilterStatus status = detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
   if (status != FilterStatus::kOk) return status;
   const float radius2 = params_.search_radius_m * params_.search_radius_m;
   const std::uint32_t k_min = params_.min_neighbours;

@@ -29,10 +29,14 @@ float to_float(std::string_view key, double v) {
 }
 
 bool apply_window(Window& w, std::string_view field, std::string_view key, double v) {
-  if (field == "half_rows") w.half_rows = to_count(key, v, 64);
-  else if (field == "half_cols") w.half_cols = to_count(key, v, 256);
-  else if (field == "wrap_columns") w.wrap_columns = to_bool(key, v);
-  else return false;
+  if (field == "half_rows")
+    w.half_rows = to_count(key, v, 64);
+  else if (field == "half_cols")
+    w.half_cols = to_count(key, v, 256);
+  else if (field == "wrap_columns")
+    w.wrap_columns = to_bool(key, v);
+  else
+    return false;
   return true;
 }
 
@@ -53,7 +57,8 @@ void apply_setting(FilterSettings& s, std::string_view key, double v) {
   } else if (filter == "dsor") {
     DsorParams& p = s.dsor;
     ok = apply_window(p.window, field, key, v);
-    if (field == "neighbours") p.neighbours = to_count(key, v, DsorParams::kMaxNeighbours), ok = true;
+    if (field == "neighbours")
+      p.neighbours = to_count(key, v, DsorParams::kMaxNeighbours), ok = true;
     if (field == "std_multiplier") p.std_multiplier = to_float(key, v), ok = true;
     if (field == "range_multiplier") p.range_multiplier = to_float(key, v), ok = true;
   } else if (filter == "lior") {

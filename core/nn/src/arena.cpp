@@ -14,7 +14,8 @@
 
 namespace ldn::core::nn {
 int ArenaPlanner::add(std::string name, std::size_t bytes, int first, int last) {
-  if (first > last) throw std::invalid_argument("arena buffer '" + name + "': first step after last");
+  if (first > last)
+    throw std::invalid_argument("arena buffer '" + name + "': first step after last");
   buffers_.push_back({std::move(name), bytes, first, last, 0});
   return static_cast<int>(buffers_.size()) - 1;
 }
@@ -90,13 +91,14 @@ void check_arena_size(std::size_t bytes) {
   // The arena is pre-faulted, so one that the allocator grants beyond physical memory ends in
   // the OOM killer, and one it refuses in a bare std::bad_alloc: neither names the cause.
   const std::size_t physical = physical_memory_bytes();
-  const std::size_t usable = physical == 0 ? kMaxArenaBytes : std::min(kMaxArenaBytes, physical / 2);
+  const std::size_t usable = physical == 0 ? kMaxArenaBytes
+                                           : std::min(kMaxArenaBytes, physical / 2);
   if (bytes > usable) {
-    throw std::runtime_error(
-        "the inference arena for this input size needs " + std::to_string(bytes) + " bytes (" +
-        gib_text(bytes) + "), more than the " + gib_text(usable) + " allowed (" +
-        gib_text(kMaxArenaBytes) + " at most, half of the " + gib_text(physical) +
-        " of physical memory): use a smaller input size");
+    throw std::runtime_error("the inference arena for this input size needs " +
+                             std::to_string(bytes) + " bytes (" + gib_text(bytes) +
+                             "), more than the " + gib_text(usable) + " allowed (" +
+                             gib_text(kMaxArenaBytes) + " at most, half of the " +
+                             gib_text(physical) + " of physical memory): use a smaller input size");
   }
 }
 

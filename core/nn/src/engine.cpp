@@ -31,12 +31,9 @@ using detail::TensorView;
 
 const char* to_string(Backend b) noexcept {
   switch (b) {
-    case Backend::kPortable:
-      return "portable";
-    case Backend::kOnednn:
-      return "onednn";
-    case Backend::kNative:
-      return "native";
+    case Backend::kPortable: return "portable";
+    case Backend::kOnednn: return "onednn";
+    case Backend::kNative: return "native";
   }
   return "unknown";
 }
@@ -259,7 +256,8 @@ Engine::~Engine() = default;
 
 std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfig& config) {
   const auto& g = config.geometry;
-  if (g.rows < 2 || g.cols < 2 || g.rows % 2 != 0 || g.cols % 2 != 0 || g.rows > 4096 || g.cols > 65536)
+  if (g.rows < 2 || g.cols < 2 || g.rows % 2 != 0 || g.cols % 2 != 0 || g.rows > 4096 ||
+      g.cols > 65536)
     throw std::invalid_argument("engine: geometry " + std::to_string(g.rows) + "x" +
                                 std::to_string(g.cols) +
                                 " not supported (rows and cols must be even, >= 2)");
@@ -345,14 +343,16 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   const int id_cat1 = add_fp32("resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
   const int id_up_cat = add_fp32("upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
   const int id_down = add("resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_cat_pre = add_fp32("resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
-  const int id_skip_pre = add_fp32("resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
+  const int id_cat_pre =
+      add_fp32("resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
+  const int id_skip_pre =
+      add_fp32("resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
   const int id_pre_down = add("resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
   const int id_att = add("attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
   const int id_att_spatial = add("attentionBlock.spatial", half, kStepAttention, kStepAttention);
   const int id_att_channel = add("attentionBlock.channel", 64, 0, forever);
-  const int id_att_partial =
-      P.add("attentionBlock.partial", sizeof(double) * 64 * static_cast<std::size_t>(h), 0, forever);
+  const int id_att_partial = P.add("attentionBlock.partial",
+                                   sizeof(double) * 64 * static_cast<std::size_t>(h), 0, forever);
   const int id_cat7 = add_fp32("resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
   const int id_bottom = add_fp32("resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
   const int id_ucat = add_fp32("upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
@@ -373,7 +373,8 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   const int id_q_knn_s = add_u8("q.knn.spatial", full * 32, kStepKnn, kStepResBlock1);
   const int id_q_knn_t = add_u8("q.knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
   const int id_q_down = add_u8("q.resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_q_pre_down = add_u8("q.resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
+  const int id_q_pre_down =
+      add_u8("q.resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
   const int id_q_att = add_u8("q.attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
   const int id_q_upA = add_u8("q.upBlock6.upA", full * 32, kStepUpBlock6, kStepUpBlock6);
 
@@ -416,7 +417,8 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   auto conv = [&](ConvLayers& block, const std::string& name, ConvSpec spec, int hh, int ww, V src,
                   int src_first, V dst, int dst_first) {
     const int in_c = spec.in_c, out_c = spec.out_c;
-    pending.push_back({&block, name, std::move(spec), hh, ww, src, src_first, in_c, dst, dst_first, out_c});
+    pending.push_back(
+        {&block, name, std::move(spec), hh, ww, src, src_first, in_c, dst, dst_first, out_c});
   };
   auto copy = [&](ConvLayers& block, const std::string& name, int hh, int ww, V src, V dst,
                   int dst_first, int c) {
@@ -424,28 +426,43 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   };
   // resA1..3 go straight into their slice of `cat` (portable), or into dense buffers that are
   // then copied into `cat` (dense-only backends).
-  auto res_block = [&](ConvLayers& block, const std::string& b, int in_c, int out_c, int hh,
-                       int ww, V x, V cat, V out, V r1, V r2, V r3) {
-    conv(block, b + ".conv1", conv_spec(weights, b + ".conv1", in_c, out_c, 1, 1, 0, "", false), hh, ww, x, 0, out, 0);
+  auto res_block = [&](ConvLayers& block, const std::string& b, int in_c, int out_c, int hh, int ww,
+                       V x, V cat, V out, V r1, V r2, V r3) {
+    conv(block, b + ".conv1", conv_spec(weights, b + ".conv1", in_c, out_c, 1, 1, 0, "", false), hh,
+         ww, x, 0, out, 0);
     if (dense) {
-      conv(block, b + ".conv2", conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0, r1, 0);
-      conv(block, b + ".conv3", conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, r1, 0, r2, 0);
-      conv(block, b + ".conv4", conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, r2, 0, r3, 0);
+      conv(block, b + ".conv2",
+           conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0,
+           r1, 0);
+      conv(block, b + ".conv3",
+           conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, r1,
+           0, r2, 0);
+      conv(block, b + ".conv4",
+           conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, r2,
+           0, r3, 0);
       copy(block, b + ".cat.resA1", hh, ww, r1, cat, 0, out_c);
       copy(block, b + ".cat.resA2", hh, ww, r2, cat, out_c, out_c);
       copy(block, b + ".cat.resA3", hh, ww, r3, cat, 2 * out_c, out_c);
     } else {
-      conv(block, b + ".conv2", conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0, cat, 0);
-      conv(block, b + ".conv3", conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, cat, 0, cat, out_c);
-      conv(block, b + ".conv4", conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, cat, out_c, cat, 2 * out_c);
+      conv(block, b + ".conv2",
+           conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0,
+           cat, 0);
+      conv(block, b + ".conv3",
+           conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, cat,
+           0, cat, out_c);
+      conv(block, b + ".conv4",
+           conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, cat,
+           out_c, cat, 2 * out_c);
     }
     // resA = BN4(LReLU(conv5(cat))); skip = shortcut + resA: accumulate onto conv1's output.
-    conv(block, b + ".conv5", conv_spec(weights, b + ".conv5", 3 * out_c, out_c, 1, 1, 0, b + ".bn4", true), hh, ww, cat, 0, out, 0);
+    conv(block, b + ".conv5",
+         conv_spec(weights, b + ".conv5", 3 * out_c, out_c, 1, 1, 0, b + ".bn4", true), hh, ww, cat,
+         0, out, 0);
   };
   res_block(e->resBlock1, "resBlock1", 32, 64, H, W, &Impl::knn_s, &Impl::cat1,
             dense ? &Impl::skip1_dense : &Impl::skip1, &Impl::a1, &Impl::a2, &Impl::a3);
-  res_block(e->resBlock_pre, "resBlock_pre", 32, 64, H, W, &Impl::knn_t, &Impl::cat_pre, &Impl::skip_pre,
-            &Impl::a1, &Impl::a2, &Impl::a3);
+  res_block(e->resBlock_pre, "resBlock_pre", 32, 64, H, W, &Impl::knn_t, &Impl::cat_pre,
+            &Impl::skip_pre, &Impl::a1, &Impl::a2, &Impl::a3);
   res_block(e->resBlock7, "resBlock7", 64, 128, h, w, &Impl::att, &Impl::cat7, &Impl::bottom,
             &Impl::b1, &Impl::b2, &Impl::b3);
   if (dense) copy(e->resBlock1, "resBlock1.skip", H, W, &Impl::skip1_dense, &Impl::up_cat, 32, 64);
@@ -455,15 +472,19 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     const V e1 = dense ? &Impl::u1 : &Impl::ucat, e2 = dense ? &Impl::u2 : &Impl::ucat,
             e3 = dense ? &Impl::u3 : &Impl::ucat;
     const int o1 = dense ? 0 : 0, o2 = dense ? 0 : 32, o3 = dense ? 0 : 64;
-    conv(u, b + ".conv1", conv_spec(weights, b + ".conv1", 96, 32, 3, 1, 1, b + ".bn1", false), H, W, &Impl::up_cat, 0, e1, o1);
-    conv(u, b + ".conv2", conv_spec(weights, b + ".conv2", 32, 32, 3, 2, 2, b + ".bn2", false), H, W, e1, o1, e2, o2);
-    conv(u, b + ".conv3", conv_spec(weights, b + ".conv3", 32, 32, 2, 2, 1, b + ".bn3", false), H, W, e2, o2, e3, o3);
+    conv(u, b + ".conv1", conv_spec(weights, b + ".conv1", 96, 32, 3, 1, 1, b + ".bn1", false), H,
+         W, &Impl::up_cat, 0, e1, o1);
+    conv(u, b + ".conv2", conv_spec(weights, b + ".conv2", 32, 32, 3, 2, 2, b + ".bn2", false), H,
+         W, e1, o1, e2, o2);
+    conv(u, b + ".conv3", conv_spec(weights, b + ".conv3", 32, 32, 2, 2, 1, b + ".bn3", false), H,
+         W, e2, o2, e3, o3);
     if (dense) {
       copy(u, b + ".cat.upE1", H, W, &Impl::u1, &Impl::ucat, 0, 32);
       copy(u, b + ".cat.upE2", H, W, &Impl::u2, &Impl::ucat, 32, 32);
       copy(u, b + ".cat.upE3", H, W, &Impl::u3, &Impl::ucat, 64, 32);
     }
-    conv(u, b + ".conv4", conv_spec(weights, b + ".conv4", 96, 32, 1, 1, 0, b + ".bn4", false), H, W, &Impl::ucat, 0, &Impl::up, 0);
+    conv(u, b + ".conv4", conv_spec(weights, b + ".conv4", 96, 32, 1, 1, 0, b + ".bn4", false), H,
+         W, &Impl::ucat, 0, &Impl::up, 0);
   }
   std::size_t scratch = 0;
   // int8: the same layer list. Each convolution gets a dense u8 tensor of its own (conv5
@@ -503,12 +524,15 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   auto writer_of = [&](TensorView Impl::*v, int channel) -> const Writer& {
     const auto [base, c] = base_of(v, channel);
     const auto it = writer.find({base, c});
-    if (it == writer.end()) throw std::logic_error("engine: an int8 layer reads a channel nobody wrote");
+    if (it == writer.end())
+      throw std::logic_error("engine: an int8 layer reads a channel nobody wrote");
     return it->second;
   };
   auto block_step = [&](const ConvLayers* block) {
-    return block == &e->resBlock1 ? kStepResBlock1 : block == &e->resBlock_pre ? kStepResBlockPre
-           : block == &e->resBlock7 ? kStepResBlock7 : kStepUpBlock6;
+    return block == &e->resBlock1      ? kStepResBlock1
+           : block == &e->resBlock_pre ? kStepResBlockPre
+           : block == &e->resBlock7    ? kStepResBlock7
+                                       : kStepUpBlock6;
   };
   if (int8) {
     set_writer(&Impl::knn_s, 0, 32, {"knn.spatial", qt_knn_s});
@@ -582,7 +606,8 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     for (int k = 0; k < 3; ++k) {
       double folded = e->logits_b[k];
       for (int c = 0; c < 32; ++c) {
-        folded -= static_cast<double>(e->aq_up.scale) * e->aq_up.zero_point * e->logits_w[k * 32 + c];
+        folded -=
+            static_cast<double>(e->aq_up.scale) * e->aq_up.zero_point * e->logits_w[k * 32 + c];
         e->q_logits_w[k * 32 + c] = e->logits_w[k * 32 + c] * e->aq_up.scale;
       }
       e->q_logits_b[k] = static_cast<float>(folded);
@@ -605,7 +630,9 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
   e->arena_no_reuse = P.requested_bytes();
   e->arena = Arena(total);
   std::byte* base = e->arena.data();
-  auto fptr = [&](int id) { return id < 0 ? nullptr : reinterpret_cast<float*>(base + P.offset(id)); };
+  auto fptr = [&](int id) {
+    return id < 0 ? nullptr : reinterpret_cast<float*>(base + P.offset(id));
+  };
   auto bptr = [&](int id) {
     return id < 0 ? nullptr : reinterpret_cast<std::uint8_t*>(base + P.offset(id));
   };
@@ -683,7 +710,8 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   const float* zs = image.z_m.data();
   const std::size_t plane = image.geometry().pixels_per_layer();
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-    for (std::size_t p = static_cast<std::size_t>(begin) * W; p < static_cast<std::size_t>(end) * W; ++p) {
+    for (std::size_t p = static_cast<std::size_t>(begin) * W; p < static_cast<std::size_t>(end) * W;
+         ++p) {
       float* d = dst.data + p * 4;
       // The network sees each pixel's nearest return (returns.hpp). Non-finite coordinates
       // count as "no return": the kNN selection needs finite keys.
@@ -770,7 +798,8 @@ void Engine::Impl::attention_block() noexcept {
 }
 
 template <class T>
-void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up, const std::vector<float>& weight,
+void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up,
+                                  const std::vector<float>& weight,
                                   const std::vector<float>& bias) noexcept {
   const std::size_t plane = static_cast<std::size_t>(H) * W;
   float wt[3][32], b[3];
@@ -840,7 +869,8 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   current_slot = 1 - current_slot;
 }
 
-void Engine::Impl::network_fp32(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept {
+void Engine::Impl::network_fp32(const TensorView& cur, const TensorView& prev,
+                                Clock::time_point& t) noexcept {
   knn_block(cur, prev);  // S, T = KNNBlock(cur, pre)
   if (observer) {
     observer("knn.spatial", knn_s.data, knn_s.h, knn_s.w, knn_s.c, knn_s.ld);
@@ -877,7 +907,8 @@ void Engine::Impl::network_fp32(const TensorView& cur, const TensorView& prev, C
 
 // The same graph on u8 activations. Float islands: kNN (then quantized), the attention
 // (on dequantized inputs, its output quantized) and the head (reads u8).
-void Engine::Impl::network_int8(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept {
+void Engine::Impl::network_int8(const TensorView& cur, const TensorView& prev,
+                                Clock::time_point& t) noexcept {
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     detail::knn_block_rows(knn_weights, cur, prev, knn_s, knn_t, begin, end);
     detail::quantize_rows(knn_s, q_knn_s, aq_knn_s, begin, end);
@@ -919,7 +950,8 @@ void Engine::Impl::network_int8(const TensorView& cur, const TensorView& prev, C
 }
 
 void Engine::set_activation_observer(ActivationObserver observer) {
-  if (impl_->int8) throw std::logic_error("engine: an int8 engine has no float activations to observe");
+  if (impl_->int8)
+    throw std::logic_error("engine: an int8 engine has no float activations to observe");
   impl_->observer = std::move(observer);
 }
 
@@ -952,7 +984,8 @@ std::span<const std::uint8_t> Engine::labels() const noexcept {
 bool Engine::clean(const RangeImage& in, RangeImage& out) const noexcept {
   const auto& g = impl_->config.geometry;
   if (in.rows() != g.rows || in.cols() != g.cols || !(out.geometry() == in.geometry()) ||
-      out.range_m.size() != in.range_m.size() || out.column_time_ns.size() != in.column_time_ns.size())
+      out.range_m.size() != in.range_m.size() ||
+      out.column_time_ns.size() != in.column_time_ns.size())
     return false;
   // Element-wise copies into existing storage: no allocation.
   std::copy(in.range_m.begin(), in.range_m.end(), out.range_m.begin());
@@ -1007,18 +1040,24 @@ std::vector<float> Engine::intermediate(std::string_view name) const {
   if (name == "attentionBlock.spatial")
     return {e.att_spatial, e.att_spatial + static_cast<std::size_t>(e.h) * e.w};
   const std::map<std::string_view, const TensorView*> views = {
-      {"knn.spatial", &e.knn_s},           {"knn.temporal", &e.knn_t},
-      {"resBlock1.skip", &e.skip1},        {"resBlock1.out", &e.down},
-      {"resBlock_pre.skip", &e.skip_pre},  {"resBlock_pre.out", &e.pre_down},
-      {"attentionBlock.out", &e.att},      {"resBlock7.out", &e.bottom},
+      {"knn.spatial", &e.knn_s},
+      {"knn.temporal", &e.knn_t},
+      {"resBlock1.skip", &e.skip1},
+      {"resBlock1.out", &e.down},
+      {"resBlock_pre.skip", &e.skip_pre},
+      {"resBlock_pre.out", &e.pre_down},
+      {"attentionBlock.out", &e.att},
+      {"resBlock7.out", &e.bottom},
       {"upBlock6.out", &e.up},
   };
   const auto it = views.find(name);
-  if (it == views.end()) throw std::invalid_argument("engine: unknown tensor '" + std::string(name) + "'");
+  if (it == views.end())
+    throw std::invalid_argument("engine: unknown tensor '" + std::string(name) + "'");
   return to_chw(*it->second);
 }
 
-void Engine::knn_indices(std::vector<std::uint8_t>& spatial, std::vector<std::uint8_t>& temporal) const {
+void Engine::knn_indices(std::vector<std::uint8_t>& spatial,
+                         std::vector<std::uint8_t>& temporal) const {
   const Impl& e = *impl_;
   const std::size_t plane = static_cast<std::size_t>(e.H) * e.W;
   spatial.assign(9 * plane, 0);
@@ -1033,12 +1072,14 @@ void Engine::knn_indices(std::vector<std::uint8_t>& spatial, std::vector<std::ui
 
 std::vector<std::string> Engine::conv_implementations() const {
   std::vector<std::string> out;
-  for (const ConvLayers* block : {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
+  for (const ConvLayers* block :
+       {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
     for (const auto& step : block->steps)
       if (step.conv) out.push_back(step.name + ": " + step.conv->implementation());
   for (const QConvLayers* block :
        {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
-    for (const auto& step : block->steps) out.push_back(step.name + ": " + step.conv->implementation());
+    for (const auto& step : block->steps)
+      out.push_back(step.name + ": " + step.conv->implementation());
   return out;
 }
 
@@ -1050,7 +1091,8 @@ Isa Engine::kernel_isa() const noexcept {
   auto raise = [&best](Isa isa) {
     if (static_cast<std::uint8_t>(isa) > static_cast<std::uint8_t>(best)) best = isa;
   };
-  for (const ConvLayers* block : {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
+  for (const ConvLayers* block :
+       {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
     for (const auto& step : block->steps)
       if (step.conv) raise(step.conv->isa());
   for (const QConvLayers* block :

@@ -23,17 +23,15 @@ std::string degrees(float v) {
 void validate_projection(const ProjectionConfig& config) {
   // Checked here, not at the cast: a NaN or infinite row is undefined behaviour in the
   // float-to-integer conversion of project().
-  for (const auto& [name, value] :
-       {std::pair{"fov_up_deg (--fov-up)", config.fov_up_deg},
-        std::pair{"fov_down_deg (--fov-down)", config.fov_down_deg}})
+  for (const auto& [name, value] : {std::pair{"fov_up_deg (--fov-up)", config.fov_up_deg},
+                                    std::pair{"fov_down_deg (--fov-down)", config.fov_down_deg}})
     if (!std::isfinite(value) || std::fabs(value) > 90.0f)
       throw std::invalid_argument(std::string("projection: ") + name + " = " + degrees(value) +
                                   ": expected a finite elevation within [-90, 90] degrees");
   if (!(config.fov_up_deg > config.fov_down_deg))
-    throw std::invalid_argument("projection: fov_up_deg (--fov-up) = " +
-                                degrees(config.fov_up_deg) +
-                                " must be above fov_down_deg (--fov-down) = " +
-                                degrees(config.fov_down_deg));
+    throw std::invalid_argument(
+        "projection: fov_up_deg (--fov-up) = " + degrees(config.fov_up_deg) +
+        " must be above fov_down_deg (--fov-down) = " + degrees(config.fov_down_deg));
   if (config.rows == 0 || config.rows > kMaxProjectionRows)
     throw std::invalid_argument("projection: rows (--height) = " + std::to_string(config.rows) +
                                 ": expected 1.." + std::to_string(kMaxProjectionRows));
@@ -57,7 +55,8 @@ void validate_projection(const ProjectionConfig& config) {
                                     std::to_string(i - 1) + "'s " + degrees(rings[i - 1]) +
                                     " (rings are listed top first, each elevation once)");
     }
-    if (!std::isfinite(config.ring_origin_height_m) || std::fabs(config.ring_origin_height_m) > 10.0f)
+    if (!std::isfinite(config.ring_origin_height_m) ||
+        std::fabs(config.ring_origin_height_m) > 10.0f)
       throw std::invalid_argument("projection: ring origin height " +
                                   degrees(config.ring_origin_height_m) +
                                   " m: expected a finite height within 10 m");
@@ -76,7 +75,8 @@ SphericalProjector::SphericalProjector(const ProjectionConfig& config, std::size
   fov_ = fov_up_ - fov_down_;
   const auto& rings = config.ring_elevations_deg;
   for (std::size_t i = 1; i < rings.size(); ++i)
-    ring_boundaries_.push_back(0.5f * (rings[i - 1] + rings[i]) / 180.0f * std::numbers::pi_v<float>);
+    ring_boundaries_.push_back(0.5f * (rings[i - 1] + rings[i]) / 180.0f *
+                               std::numbers::pi_v<float>);
   order_.reserve(max_points);
   depth_.resize(max_points);
 }

@@ -106,8 +106,9 @@ std::map<std::string, ActivationQuant> Calibrator::result() const {
       {"upBlock6.conv1", "upBlock6.conv2", "upBlock6.conv3"},
   };
   for (const auto& group : concatenations) {
-    const bool signed_group = std::any_of(group.begin(), group.end(),
-                                          [&](const std::string& n) { return out[n].zero_point != 0; });
+    const bool signed_group = std::any_of(group.begin(), group.end(), [&](const std::string& n) {
+      return out[n].zero_point != 0;
+    });
     if (signed_group)
       for (const auto& n : group) out[n].zero_point = 128;
   }

@@ -7,8 +7,8 @@ namespace ldn::core::nn {
 namespace {
 
 bool usable(const RangeImage& image, std::size_t i) noexcept {
-  return image.range_m[i] > 0.0f && std::isfinite(image.range_m[i]) && std::isfinite(image.x_m[i]) &&
-         std::isfinite(image.y_m[i]) && std::isfinite(image.z_m[i]);
+  return image.range_m[i] > 0.0f && std::isfinite(image.range_m[i]) &&
+         std::isfinite(image.x_m[i]) && std::isfinite(image.y_m[i]) && std::isfinite(image.z_m[i]);
 }
 
 }  // namespace
@@ -40,7 +40,8 @@ std::size_t nearest_neighbour_pixel(const RangeImage& image, std::size_t pixel, 
     if (r < 0 || r >= rows) continue;
     for (int dc = -1; dc <= 1; ++dc) {
       const int c = (c0 + dc + cols) % cols;
-      const std::size_t q = static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c);
+      const std::size_t q = static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) +
+                            static_cast<std::size_t>(c);
       const int layer = nearest_return_layer(image, q);
       if (layer < 0) continue;
       const std::size_t i = static_cast<std::size_t>(layer) * plane + q;
@@ -61,7 +62,8 @@ float return_snow_probability(const RangeImage& image, std::span<const float> pi
   if (!usable(image, i)) return 0.0f;
   if (image.layers() == 1 || static_cast<int>(layer) == nearest_return_layer(image, pixel))
     return pixel_probability[pixel];
-  return pixel_probability[nearest_neighbour_pixel(image, pixel, image.x_m[i], image.y_m[i], image.z_m[i])];
+  return pixel_probability[nearest_neighbour_pixel(image, pixel, image.x_m[i], image.y_m[i],
+                                                   image.z_m[i])];
 }
 
 bool per_return_snow_probability(const RangeImage& image, std::span<const float> pixel_probability,

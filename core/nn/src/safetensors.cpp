@@ -160,8 +160,9 @@ std::vector<std::byte> write_safetensors(const std::map<std::string, SafeTensor>
   for (const auto& [name, t] : tensors) {
     const std::size_t bytes = byte_size(t);
     if (bytes > 0)
-      std::memcpy(out.data() + pos, t.dtype == DType::kF32 ? static_cast<const void*>(t.data.data())
-                                                           : static_cast<const void*>(t.bytes.data()),
+      std::memcpy(out.data() + pos,
+                  t.dtype == DType::kF32 ? static_cast<const void*>(t.data.data())
+                                         : static_cast<const void*>(t.bytes.data()),
                   bytes);
     pos += bytes;
   }

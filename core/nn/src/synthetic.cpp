@@ -29,7 +29,8 @@ void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) no
   constexpr float kSensorHeight = 1.73f;
   Rng rng{seed * 2654435761u + 1u};
   for (std::uint32_t r = 0; r < rows; ++r) {
-    const float elev_deg = 3.0f - 28.0f * static_cast<float>(r) / static_cast<float>(rows > 1 ? rows - 1 : 1);
+    const float elev_deg =
+        3.0f - 28.0f * static_cast<float>(r) / static_cast<float>(rows > 1 ? rows - 1 : 1);
     const float elev = elev_deg * kPi / 180.0f;
     for (std::uint32_t c = 0; c < cols; ++c) {
       const float az = kPi - 2.0f * kPi * (static_cast<float>(c) + 0.5f) / static_cast<float>(cols);
@@ -50,21 +51,21 @@ void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) no
   }
 }
 
-Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry geometry, int scans) {
+Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry geometry,
+                                     int scans) {
   EngineConfig cfg;
   cfg.geometry = geometry;
   auto engine = Engine::create(weights, cfg);
   Calibrator calibrator;
-  engine->set_activation_observer([&](std::string_view name, const float* d, int h, int w, int c, int ld) {
-    calibrator.observe(name, d, h, w, c, ld);
-  });
+  engine->set_activation_observer([&](std::string_view name, const float* d, int h, int w, int c,
+                                      int ld) { calibrator.observe(name, d, h, w, c, ld); });
   RangeImage image(geometry);
   for (int i = 0; i < scans; ++i) {
     synthetic_scan(image, 0.3f * static_cast<float>(i), static_cast<std::uint32_t>(101 + i));
     (void)engine->run(image);
   }
-  return weights.with_quantization(calibrator.result(), {{"precision", "int8"},
-                                                         {"calibration", "synthetic scans"}});
+  return weights.with_quantization(calibrator.result(),
+                                   {{"precision", "int8"}, {"calibration", "synthetic scans"}});
 }
 
 }  // namespace ldn::core::nn

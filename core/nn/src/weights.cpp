@@ -80,14 +80,21 @@ Normalisation parse_normalisation(const std::string& text, std::string_view sour
     fail(source, "metadata 'normalisation' is not valid JSON");
   }
   auto number = [&](const nlohmann::json& v, const char* what) {
-    if (!v.is_number()) fail(source, std::string("metadata 'normalisation': ") + what + " is not a number");
+    if (!v.is_number())
+      fail(source, std::string("metadata 'normalisation': ") + what + " is not a number");
     const float f = v.get<float>();
     if (!std::isfinite(f)) fail(source, "metadata 'normalisation' has a non-finite value");
     return f;
   };
   const char* channels[4] = {"range", "x", "y", "z"};
-  const auto mean_key = j.is_object() ? (j.contains("mean") ? "mean" : j.contains("means") ? "means" : "") : "";
-  const auto std_key = j.is_object() ? (j.contains("std") ? "std" : j.contains("stds") ? "stds" : "") : "";
+  const auto mean_key = j.is_object() ? (j.contains("mean")    ? "mean"
+                                         : j.contains("means") ? "means"
+                                                               : "")
+                                      : "";
+  const auto std_key = j.is_object() ? (j.contains("std")    ? "std"
+                                        : j.contains("stds") ? "stds"
+                                                             : "")
+                                     : "";
   if (*mean_key && *std_key) {
     const auto& m = j[mean_key];
     const auto& s = j[std_key];
@@ -142,7 +149,8 @@ std::map<std::string, ActivationQuant, std::less<>> take_activation_quant(
     q.scale = scalar(quant_scale_tensor(name));
     const float zp = scalar(quant_zero_point_tensor(name));
     if (!(zp >= 0.0f && zp <= 255.0f) || zp != std::floor(zp))
-      fail(source, "tensor '" + quant_zero_point_tensor(name) + "' is not a whole number in 0..255");
+      fail(source,
+           "tensor '" + quant_zero_point_tensor(name) + "' is not a whole number in 0..255");
     q.zero_point = static_cast<int>(zp);
     if (const auto problem = quant_problem(q); !problem.empty())
       fail(source, "activation '" + name + "': " + problem);
@@ -178,7 +186,8 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
   const auto& md = file.metadata;
   if (const auto* arch = find_meta(md, {"architecture", "architecture_name", "arch"})) {
     if (*arch != kArchitectureName)
-      fail(source, "architecture is '" + *arch + "', expected '" + std::string(kArchitectureName) + "'");
+      fail(source,
+           "architecture is '" + *arch + "', expected '" + std::string(kArchitectureName) + "'");
   } else {
     fail(source, "metadata lacks 'architecture'");
   }
@@ -198,7 +207,8 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     for (auto& c : expected) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     const std::string actual = sha256_hex(file.data_section);
     if (expected != actual)
-      fail(source, "checksum mismatch: metadata says " + expected + ", data section hashes to " + actual);
+      fail(source,
+           "checksum mismatch: metadata says " + expected + ", data section hashes to " + actual);
   } else {
     fail(source, "metadata lacks 'checksum' (sha256 of the data section)");
   }
@@ -212,7 +222,8 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     } else if (*key == "previous_x") {
       w.temporal_key_ = TemporalKnnKey::kPreviousX;
     } else {
-      fail(source, "metadata 'temporal_knn_key' is '" + *key + "', expected 'range' or 'previous_x'");
+      fail(source,
+           "metadata 'temporal_knn_key' is '" + *key + "', expected 'range' or 'previous_x'");
     }
   }
   std::string missing;
@@ -285,7 +296,8 @@ bool Weights::has(std::string_view name) const { return tensors_.find(name) != t
 ActivationQuant Weights::activation_quant(std::string_view activation) const {
   const auto it = activation_quant_.find(activation);
   if (it == activation_quant_.end())
-    throw std::out_of_range("no int8 quantization for activation '" + std::string(activation) + "'");
+    throw std::out_of_range("no int8 quantization for activation '" + std::string(activation) +
+                            "'");
   return it->second;
 }
 

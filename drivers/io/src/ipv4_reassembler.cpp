@@ -8,18 +8,12 @@ namespace ldn::drivers::io {
 
 const char* to_string(ReassemblyStatus status) noexcept {
   switch (status) {
-    case ReassemblyStatus::kComplete:
-      return "complete";
-    case ReassemblyStatus::kPending:
-      return "pending";
-    case ReassemblyStatus::kDuplicate:
-      return "duplicate";
-    case ReassemblyStatus::kOverlap:
-      return "overlap";
-    case ReassemblyStatus::kOversize:
-      return "oversize";
-    case ReassemblyStatus::kInvalid:
-      return "invalid";
+    case ReassemblyStatus::kComplete: return "complete";
+    case ReassemblyStatus::kPending: return "pending";
+    case ReassemblyStatus::kDuplicate: return "duplicate";
+    case ReassemblyStatus::kOverlap: return "overlap";
+    case ReassemblyStatus::kOversize: return "oversize";
+    case ReassemblyStatus::kInvalid: return "invalid";
   }
   return "unknown";
 }

@@ -32,22 +32,14 @@ constexpr int kMaxVlanTags = 4;
 // types (DLT_RAW is 12 or 14 depending on the platform); map back to the file's value.
 std::uint32_t link_type_of(int dlt) noexcept {
   switch (dlt) {
-    case DLT_NULL:
-      return kLinkTypeNull;
-    case DLT_EN10MB:
-      return kLinkTypeEthernet;
-    case DLT_RAW:
-      return kLinkTypeRaw;
-    case DLT_LOOP:
-      return kLinkTypeLoop;
-    case DLT_LINUX_SLL:
-      return kLinkTypeLinuxSll;
-    case DLT_IPV4:
-      return kLinkTypeIpv4;
-    case DLT_LINUX_SLL2:
-      return kLinkTypeLinuxSll2;
-    default:
-      return 0xFFFFFFFFU;
+    case DLT_NULL: return kLinkTypeNull;
+    case DLT_EN10MB: return kLinkTypeEthernet;
+    case DLT_RAW: return kLinkTypeRaw;
+    case DLT_LOOP: return kLinkTypeLoop;
+    case DLT_LINUX_SLL: return kLinkTypeLinuxSll;
+    case DLT_IPV4: return kLinkTypeIpv4;
+    case DLT_LINUX_SLL2: return kLinkTypeLinuxSll2;
+    default: return 0xFFFFFFFFU;
   }
 }
 
@@ -181,8 +173,7 @@ struct PcapReader::Impl {
         offset = 0;
         // Raw IP may carry IPv6 too.
         return (data[0] >> 4) == 4 ? Parse::kIpv4 : Parse::kOther;
-      default:
-        return Parse::kOther;
+      default: return Parse::kOther;
     }
   }
 

@@ -38,10 +38,8 @@ bool supported_link_type(std::uint32_t link_type) {
     case kLinkTypeLoop:
     case kLinkTypeLinuxSll:
     case kLinkTypeIpv4:
-    case kLinkTypeLinuxSll2:
-      return true;
-    default:
-      return false;
+    case kLinkTypeLinuxSll2: return true;
+    default: return false;
   }
 }
 
@@ -74,11 +72,8 @@ std::size_t link_header(std::uint32_t link_type, std::uint8_t* out) {
     case kLinkTypeNull:
       store_le32(out, 2);  // AF_INET, in the (little-endian) byte order of this writer
       return 4;
-    case kLinkTypeLoop:
-      store_be32(out, 2);
-      return 4;
-    default:
-      return 0;  // raw IPv4
+    case kLinkTypeLoop: store_be32(out, 2); return 4;
+    default: return 0;  // raw IPv4
   }
 }
 

@@ -129,8 +129,8 @@ std::int64_t OusterDecoder::frame_id_difference(std::uint32_t a, std::uint32_t b
   return static_cast<std::int32_t>(a - b);
 }
 
-PacketStatus OusterDecoder::feed(std::span<const std::uint8_t> payload, std::int64_t receive_time_ns,
-                                 FrameSink& sink) noexcept {
+PacketStatus OusterDecoder::feed(std::span<const std::uint8_t> payload,
+                                 std::int64_t receive_time_ns, FrameSink& sink) noexcept {
   PacketStatus status = PacketStatus::kWrongSize;
   if (format_.packet_size != 0 && payload.size() == format_.packet_size) {
     status = process(payload.data(), receive_time_ns, sink);
@@ -152,8 +152,8 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
     return PacketStatus::kForeign;
   }
   // Column 0 decides which slot of the rotation this packet fills.
-  const auto m0 = static_cast<std::uint32_t>(
-      format_.col_measurement_id.get(format_.column(packet, 0)));
+  const auto m0 =
+      static_cast<std::uint32_t>(format_.col_measurement_id.get(format_.column(packet, 0)));
   if (m0 >= width_) {
     ++bad_columns_;
     return PacketStatus::kMalformed;
@@ -170,8 +170,8 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
   have_init_id_ = true;
 
   const bool behind_open = open_ && frame_id_difference(fid, frame_id_) < 0;
-  const bool behind_released =
-      !open_ && have_last_released_ && frame_id_difference(fid, last_released_) <= 0;
+  const bool behind_released = !open_ && have_last_released_ &&
+                               frame_id_difference(fid, last_released_) <= 0;
   if (behind_open || behind_released) return behind(packet, fid, t, sink);
   if (!replaying_restart_) {
     restart_.reset();
@@ -229,10 +229,11 @@ PacketStatus OusterDecoder::behind(const std::uint8_t* packet, std::uint32_t fid
   // back. A late packet fills a slot its frame missed, and was fired after the last frame
   // released began; a stream that started over repeats what was decoded, or fires before it.
   const std::int64_t fired = earliest_column_time(packet);
-  const std::uint32_t slot = static_cast<std::uint32_t>(format_.col_measurement_id.get(
-                                 format_.column(packet, 0))) / format_.columns_per_packet;
-  const bool repeats_released =
-      have_last_released_ && fid == last_released_ && released_seen_[slot] != 0;
+  const std::uint32_t slot =
+      static_cast<std::uint32_t>(format_.col_measurement_id.get(format_.column(packet, 0))) /
+      format_.columns_per_packet;
+  const bool repeats_released = have_last_released_ && fid == last_released_ &&
+                                released_seen_[slot] != 0;
   const bool fired_before = have_last_start_ && fired >= 0 && fired < last_start_ns_;
   if (!repeats_released && !fired_before) return PacketStatus::kStale;
   if (!restart_.continues(fid, 1)) restart_candidates_.clear();
@@ -245,10 +246,9 @@ PacketStatus OusterDecoder::behind(const std::uint8_t* packet, std::uint32_t fid
   replaying_restart_ = true;
   PacketStatus own = PacketStatus::kOk;
   while (!restart_candidates_.empty()) {
-    const std::uint32_t slot = restart_candidates_.oldest(
-        [this](std::int64_t a, std::int64_t b) {
-          return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
-        });
+    const std::uint32_t slot = restart_candidates_.oldest([this](std::int64_t a, std::int64_t b) {
+      return frame_id_difference(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+    });
     const std::int64_t received = restart_candidates_.receive_ns(slot);
     std::memcpy(replay_packet_.data(), restart_candidates_.bytes(slot), format_.packet_size);
     restart_candidates_.erase(slot);
@@ -331,9 +331,9 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
     for (std::uint32_t l = 0; l < layers_; ++l) {
       const FieldInfo& rf = format_.range[l];
       const FieldInfo& ff = format_.reflectivity[l];
-      const core::ReturnType type = single ? core::ReturnType::kSingle
-                                           : (l == 0 ? core::ReturnType::kFirst
-                                                     : core::ReturnType::kSecond);
+      const core::ReturnType type =
+          single ? core::ReturnType::kSingle
+                 : (l == 0 ? core::ReturnType::kFirst : core::ReturnType::kSecond);
       const std::size_t row_base = frame_.index(l, row_of_beam_[b], 0);
       for (std::uint32_t k = 0; k < n; ++k) {
         const std::uint8_t* px = col_ptr_[k] + pixel_offset;
@@ -346,16 +346,16 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
         if (dst >= width_) dst -= width_;
         const XyzEntry& e = lut_row[mid];
         const auto refl = static_cast<float>(kWide ? ff.get_wide(px) : ff.get(px));
-        frame_.set_pixel(row_base + dst, r, raw * e.dx + e.ox, raw * e.dy + e.oy,
-                         raw * e.dz + e.oz, refl, type, 0);
+        frame_.set_pixel(row_base + dst, r, raw * e.dx + e.ox, raw * e.dy + e.oy, raw * e.dz + e.oz,
+                         refl, type, 0);
       }
     }
   }
 }
 
 PacketStatus OusterDecoder::decode_into_frame(const std::uint8_t* packet) noexcept {
-  const auto m0 = static_cast<std::uint32_t>(
-      format_.col_measurement_id.get(format_.column(packet, 0)));
+  const auto m0 =
+      static_cast<std::uint32_t>(format_.col_measurement_id.get(format_.column(packet, 0)));
   const std::uint32_t slot = m0 / format_.columns_per_packet;
   if (packet_seen_[slot] != 0) return PacketStatus::kDuplicate;
   packet_seen_[slot] = 1;

@@ -69,10 +69,9 @@ bool Encoder::encode(const core::RangeImage& image, const EncodeHeader& header,
       // Past the end of the rotation (W not a multiple of cpp): an invalid filler column.
       const std::uint32_t id = std::min(mid, w - 1);
       const bool valid = mid < w && metadata_.in_window(mid) && image.column_valid[mid] != 0;
-      const std::int64_t ts =
-          (mid < w && image.column_valid[mid] != 0)
-              ? image.column_time_ns[mid]
-              : t0 + static_cast<std::int64_t>(std::llround(column_ns * id));
+      const std::int64_t ts = (mid < w && image.column_valid[mid] != 0)
+                                  ? image.column_time_ns[mid]
+                                  : t0 + static_cast<std::int64_t>(std::llround(column_ns * id));
       format_.col_timestamp.set(col, static_cast<std::uint64_t>(ts));
       format_.col_measurement_id.set(col, id);
       if (format_.legacy) {
@@ -93,7 +92,8 @@ bool Encoder::encode(const core::RangeImage& image, const EncodeHeader& header,
           if (!(r > 0.0f)) continue;
           const FieldInfo& rf = format_.range[l];
           const double unit_mm = static_cast<double>(std::uint64_t{1} << rf.upshift);
-          auto raw = static_cast<std::uint64_t>(std::llround(static_cast<double>(r) * 1000.0 / unit_mm));
+          auto raw =
+              static_cast<std::uint64_t>(std::llround(static_cast<double>(r) * 1000.0 / unit_mm));
           raw = std::clamp<std::uint64_t>(raw, 1, rf.max_value() >> rf.upshift);
           rf.set(px, raw << rf.upshift);
           const float refl = std::clamp(std::round(image.intensity[idx]), 0.0f, 255.0f);

@@ -45,8 +45,8 @@ constexpr double kMaxRotationEntry = 1.001;
 // Sections whose joint presence marks the current (non-legacy) layout. A file with some but not
 // all of them is neither layout, and the vendor rejects it as such.
 constexpr std::array<const char*, 7> kCurrentSections{
-    "sensor_info",      "beam_intrinsics", "imu_intrinsics",    "lidar_intrinsics",
-    "config_params",    "lidar_data_format", "calibration_status"};
+    "sensor_info",   "beam_intrinsics",   "imu_intrinsics",    "lidar_intrinsics",
+    "config_params", "lidar_data_format", "calibration_status"};
 
 struct ProfileName {
   const char* name;
@@ -213,8 +213,7 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     }
   }
   if (present > 0 && present < kCurrentSections.size()) {
-    p.fail("mixes the legacy and the current layout: current-layout sections missing: " +
-           missing);
+    p.fail("mixes the legacy and the current layout: current-layout sections missing: " + missing);
   }
 
   SensorMetadata m;
@@ -236,7 +235,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
   m.firmware = p.get_string(Parser::find(sensor, "build_rev"));
   m.image_rev = p.get_string(Parser::find(sensor, "image_rev"));
   const json* sn_value = Parser::find(sensor, "prod_sn");
-  if (sn_value != nullptr && sn_value->is_number_unsigned()) m.serial = sn_value->get<std::uint64_t>();
+  if (sn_value != nullptr && sn_value->is_number_unsigned())
+    m.serial = sn_value->get<std::uint64_t>();
   const std::string sn = p.get_string(sn_value);
   if (!sn.empty()) {
     std::uint64_t value = 0;
@@ -281,7 +281,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     }
   } else {
     if (m.lidar_mode.empty()) {
-      p.fail("missing key " + cfg + "lidar_mode (needed when there is no " + fmt.substr(0, fmt.size() - 1) + ")");
+      p.fail("missing key " + cfg + "lidar_mode (needed when there is no " +
+             fmt.substr(0, fmt.size() - 1) + ")");
     }
     m.columns_per_frame = mode_columns;
     m.pixels_per_column = kDefaultPixelsPerColumn;
@@ -302,8 +303,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     const auto width = static_cast<double>(m.columns_per_frame);
     for (std::size_t i = 0; i < shifts.size(); ++i) {
       const std::string entry = fmt + "pixel_shift_by_row[" + std::to_string(i) + "]";
-      if (shifts[i] != std::floor(shifts[i])) p.fail(entry + " = " + number_text(shifts[i]) +
-                                                     " is not an integer");
+      if (shifts[i] != std::floor(shifts[i]))
+        p.fail(entry + " = " + number_text(shifts[i]) + " is not an integer");
       p.check_range(shifts[i], entry, -width, width);
       m.pixel_shift_by_row.push_back(static_cast<int>(shifts[i]));
     }
@@ -329,9 +330,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
   if (profile != nullptr) {
     if (!profile->is_string()) p.fail(fmt + "udp_profile_lidar must be a string");
     m.udp_profile_lidar_name = profile->get<std::string>();
-    const auto it = std::find_if(kProfileNames.begin(), kProfileNames.end(), [&](const auto& e) {
-      return m.udp_profile_lidar_name == e.name;
-    });
+    const auto it = std::find_if(kProfileNames.begin(), kProfileNames.end(),
+                                 [&](const auto& e) { return m.udp_profile_lidar_name == e.name; });
     if (it == kProfileNames.end()) {
       p.fail(fmt + "udp_profile_lidar \"" + m.udp_profile_lidar_name + "\" is not a known profile");
     }
@@ -378,8 +378,7 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
     if (!v->is_number()) p.fail(fmt + "fps must be a number");
     m.fps = v->get<double>();
     if (!(m.fps > 0.0 && m.fps <= kMaxFps)) {
-      p.fail(fmt + "fps = " + number_text(m.fps) + " is outside (0, " + number_text(kMaxFps) +
-             "]");
+      p.fail(fmt + "fps = " + number_text(m.fps) + " is outside (0, " + number_text(kMaxFps) + "]");
     }
   } else {
     m.fps = mode_fps;
@@ -387,8 +386,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
 
   const std::string zm_dest = p.get_string(Parser::find(config, "udp_dest_zm"));
   const json* zm_port = Parser::find(config, "udp_port_zm");
-  m.zone_monitoring_enabled = !zm_dest.empty() && zm_port != nullptr &&
-                              zm_port->is_number() && zm_port->get<double>() != 0;
+  m.zone_monitoring_enabled = !zm_dest.empty() && zm_port != nullptr && zm_port->is_number() &&
+                              zm_port->get<double>() != 0;
 
   // The vendor reads a zero lidar port or an empty destination as "lidar data disabled".
   const json* port = Parser::find(config, "udp_port_lidar");
@@ -423,7 +422,8 @@ SensorMetadata parse_root(const json& root, const Parser& p) {
       m.beam_azimuth_angles = std::move(angles);
     }
   }
-  if (const json* v = Parser::find(beam, "lidar_origin_to_beam_origin_mm"); v != nullptr && v->is_number()) {
+  if (const json* v = Parser::find(beam, "lidar_origin_to_beam_origin_mm");
+      v != nullptr && v->is_number()) {
     m.lidar_origin_to_beam_origin_mm = v->get<double>();
     p.check_range(m.lidar_origin_to_beam_origin_mm, bi + "lidar_origin_to_beam_origin_mm",
                   -kMaxTranslationMm, kMaxTranslationMm);
@@ -473,7 +473,8 @@ std::uint32_t SensorMetadata::packets_per_frame() const noexcept {
   if (udp_profile_lidar == Profile::kOff || columns_per_packet == 0) return 0;
   const std::uint32_t first_packet = column_window[0] / columns_per_packet;
   const std::uint32_t last_packet = column_window[1] / columns_per_packet;
-  const std::uint32_t max_packets = (columns_per_frame + columns_per_packet - 1) / columns_per_packet;
+  const std::uint32_t max_packets =
+      (columns_per_frame + columns_per_packet - 1) / columns_per_packet;
   if (column_window[1] < column_window[0]) {
     // The window wraps through 0: packets [first, max) and [0, last].
     if (first_packet == last_packet) return max_packets;
@@ -525,9 +526,10 @@ std::string write_metadata(const SensorMetadata& m) {
   if (!m.lidar_mode.empty()) config["lidar_mode"] = m.lidar_mode;
   if (m.udp_profile_lidar == Profile::kOff) config["udp_dest"] = "";
 
-  const char* imu_profile = m.udp_profile_imu == ImuProfile::kAccel32Gyro32Nmea ? "ACCEL32_GYRO32_NMEA"
-                            : m.udp_profile_imu == ImuProfile::kOff             ? "OFF"
-                                                                                : "LEGACY";
+  const char* imu_profile = m.udp_profile_imu == ImuProfile::kAccel32Gyro32Nmea
+                                ? "ACCEL32_GYRO32_NMEA"
+                            : m.udp_profile_imu == ImuProfile::kOff ? "OFF"
+                                                                    : "LEGACY";
   json format = {{"columns_per_frame", m.columns_per_frame},
                  {"pixels_per_column", m.pixels_per_column},
                  {"columns_per_packet", m.columns_per_packet},
@@ -538,19 +540,18 @@ std::string write_metadata(const SensorMetadata& m) {
                  {"header_type", m.header_type == HeaderType::kFusa ? "FUSA" : "STANDARD"},
                  {"fps", m.fps}};
 
-  json root = {
-      {"sensor_info", sensor_info},
-      {"config_params", config},
-      {"lidar_data_format", format},
-      {"beam_intrinsics",
-       {{"beam_altitude_angles", m.beam_altitude_angles},
-        {"beam_azimuth_angles", m.beam_azimuth_angles},
-        {"lidar_origin_to_beam_origin_mm", m.lidar_origin_to_beam_origin_mm},
-        {"beam_to_lidar_transform", m.beam_to_lidar_transform}}},
-      {"lidar_intrinsics", {{"lidar_to_sensor_transform", m.lidar_to_sensor_transform}}},
-      {"imu_intrinsics", {{"imu_to_sensor_transform", m.imu_to_sensor_transform}}},
-      {"calibration_status", json::object()},
-      {"ouster-sdk", {{"extrinsic", m.extrinsic}}}};
+  json root = {{"sensor_info", sensor_info},
+               {"config_params", config},
+               {"lidar_data_format", format},
+               {"beam_intrinsics",
+                {{"beam_altitude_angles", m.beam_altitude_angles},
+                 {"beam_azimuth_angles", m.beam_azimuth_angles},
+                 {"lidar_origin_to_beam_origin_mm", m.lidar_origin_to_beam_origin_mm},
+                 {"beam_to_lidar_transform", m.beam_to_lidar_transform}}},
+               {"lidar_intrinsics", {{"lidar_to_sensor_transform", m.lidar_to_sensor_transform}}},
+               {"imu_intrinsics", {{"imu_to_sensor_transform", m.imu_to_sensor_transform}}},
+               {"calibration_status", json::object()},
+               {"ouster-sdk", {{"extrinsic", m.extrinsic}}}};
   if (m.imu_measurements_per_packet != 0) {
     root["imu_data_format"] = {{"imu_measurements_per_packet", m.imu_measurements_per_packet}};
   }

@@ -50,19 +50,18 @@ constexpr Field kFields[] = {
      kDegToRad, -std::numbers::pi / 2, std::numbers::pi / 2},
     {"dist_correction", "distCorrection_", nullptr, false, &LaserCorrection::dist_correction_m,
      kCmToM, -5.0, 5.0},
-    {"dist_correction_x", "distCorrectionX_", nullptr, false,
-     &LaserCorrection::dist_correction_x_m, kCmToM, -5.0, 5.0},
-    {"dist_correction_y", "distCorrectionY_", nullptr, false,
-     &LaserCorrection::dist_correction_y_m, kCmToM, -5.0, 5.0},
+    {"dist_correction_x", "distCorrectionX_", nullptr, false, &LaserCorrection::dist_correction_x_m,
+     kCmToM, -5.0, 5.0},
+    {"dist_correction_y", "distCorrectionY_", nullptr, false, &LaserCorrection::dist_correction_y_m,
+     kCmToM, -5.0, 5.0},
     {"vert_offset_correction", "vertOffsetCorrection_", nullptr, false,
      &LaserCorrection::vert_offset_m, kCmToM, -1.0, 1.0},
     // VeloView's VLS-128.xml spells "horizOffsetCorection_".
     {"horiz_offset_correction", "horizOffsetCorrection_", "horizOffsetCorection_", false,
      &LaserCorrection::horiz_offset_m, kCmToM, -1.0, 1.0},
-    {"focal_distance", "focalDistance_", nullptr, false, &LaserCorrection::focal_distance_m,
-     kCmToM, -200.0, 200.0},
-    {"focal_slope", "focalSlope_", nullptr, false, &LaserCorrection::focal_slope, 1.0, -20.0,
-     20.0},
+    {"focal_distance", "focalDistance_", nullptr, false, &LaserCorrection::focal_distance_m, kCmToM,
+     -200.0, 200.0},
+    {"focal_slope", "focalSlope_", nullptr, false, &LaserCorrection::focal_slope, 1.0, -20.0, 20.0},
     {"min_intensity", nullptr, nullptr, false, &LaserCorrection::min_intensity, 1.0, 0.0, 255.0},
     {"max_intensity", nullptr, nullptr, false, &LaserCorrection::max_intensity, 1.0, 0.0, 255.0},
 };
@@ -80,8 +79,8 @@ std::optional<double> parse_decimal(std::string_view text) {
   text = text.substr(first, text.find_last_not_of(kSpace) - first + 1);
   if (text.front() == '+') text.remove_prefix(1);
   double value = 0.0;
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value,
-                                         std::chars_format::general);
+  const auto [end, ec] =
+      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
   if (ec != std::errc{} || end != text.data() + text.size() || !std::isfinite(value)) {
     return std::nullopt;
   }
@@ -118,8 +117,8 @@ std::string read_text(const std::filesystem::path& file) {
 void place(Calibration& cal, std::vector<bool>& seen, std::int64_t id, const LaserCorrection& l,
            const std::filesystem::path& file, std::size_t max_lasers) {
   if (id < 0 || static_cast<std::size_t>(id) >= max_lasers) {
-    fail(file, "laser_id " + std::to_string(id) + " out of range 0.." +
-                   std::to_string(max_lasers - 1));
+    fail(file,
+         "laser_id " + std::to_string(id) + " out of range 0.." + std::to_string(max_lasers - 1));
   }
   if (seen[static_cast<std::size_t>(id)]) fail(file, "duplicate laser_id " + std::to_string(id));
   seen[static_cast<std::size_t>(id)] = true;
@@ -394,8 +393,8 @@ void validate_calibration(const Calibration& cal, Model model) {
       const double v = l.*f.member;
       if (!(v >= f.min_si && v <= f.max_si)) {
         throw std::runtime_error("velodyne calibration '" + cal.source + "': laser " +
-                                 std::to_string(i) + ": '" + f.yaml_key + "' = " +
-                                 number_text(v) + " is outside [" + number_text(f.min_si) + ", " +
+                                 std::to_string(i) + ": '" + f.yaml_key + "' = " + number_text(v) +
+                                 " is outside [" + number_text(f.min_si) + ", " +
                                  number_text(f.max_si) + "] (radians and metres expected)");
       }
     }

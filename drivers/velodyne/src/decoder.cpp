@@ -29,7 +29,7 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 struct Frame {
   RangeImage image;
   std::vector<std::uint8_t> displaced;  ///< per pixel: the return sits one column late
-  std::int64_t base_time_ns = 0;  ///< time offsets are relative to this until release
+  std::int64_t base_time_ns = 0;        ///< time offsets are relative to this until release
   bool has_base = false;
   bool any_column = false;
   bool lossy = false;
@@ -89,7 +89,7 @@ struct VelodyneDecoder::Impl {
   std::int64_t last_packet_ns = 0;   ///< sensor time of the last packet decoded
   std::int64_t last_arrival_ns = 0;  ///< receive time of the last packet decoded or held
   std::uint64_t packet_seq = 0;
-  double first_v_hi = 0.0;  ///< highest firing azimuth of the stream's first packet start
+  double first_v_hi = 0.0;    ///< highest firing azimuth of the stream's first packet start
   std::int64_t rotation = 0;  ///< rotation index of frames[cur]
   std::array<Frame, 2> frames;
   int cur = 0;
@@ -104,7 +104,7 @@ struct VelodyneDecoder::Impl {
   // overtook, or until the window is full, when the gap is loss. Block azimuths advance with the
   // time within a rotation, so this is also their order.
   HeldPackets early;
-  std::int64_t successor_ns = 0;   ///< at most this after the last packet: no packet between
+  std::int64_t successor_ns = 0;    ///< at most this after the last packet: no packet between
   std::int64_t window_span_ns = 0;  ///< how far apart reordering within the window puts packets
   /// Packets far behind the stream, held until kRestartPackets of them say it started over.
   HeldPackets restart_candidates;
@@ -182,8 +182,8 @@ struct VelodyneDecoder::Impl {
     switch (model) {
       case Model::kVlp16:
       case Model::kVlp16HiRes:
-        frac = (2.304 * static_cast<double>(c % 16) + 55.296 * static_cast<double>(c / 16)) /
-               110.592;
+        frac =
+            (2.304 * static_cast<double>(c % 16) + 55.296 * static_cast<double>(c / 16)) / 110.592;
         break;
       case Model::kVlp32c:
       case Model::kHdl32e:
@@ -196,8 +196,7 @@ struct VelodyneDecoder::Impl {
         break;
       }
       case Model::kHdl64eS2:
-      case Model::kHdl64eS3:
-        return static_cast<double>(layout.dt_us[b][c]) * nominal_rate;
+      case Model::kHdl64eS3: return static_cast<double>(layout.dt_us[b][c]) * nominal_rate;
     }
     return 0.01 * std::round(base_cdeg + step_cdeg * frac - rot_deg * 100.0) + rot_deg;
   }
@@ -401,9 +400,8 @@ PacketStatus VelodyneDecoder::Impl::behind(Packet p, std::int64_t packet_ns,
   while (!restart_candidates.empty()) {
     const std::uint32_t slot = restart_candidates.oldest();
     const bool is_own = restart_candidates.key(slot) == packet_ns;
-    const PacketStatus status =
-        accept(Packet(restart_candidates.bytes(slot), kDataPacketSize),
-               restart_candidates.receive_ns(slot), sink);
+    const PacketStatus status = accept(Packet(restart_candidates.bytes(slot), kDataPacketSize),
+                                       restart_candidates.receive_ns(slot), sink);
     restart_candidates.erase(slot);
     if (is_own) {
       own = status;
@@ -449,8 +447,8 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
     const std::int64_t d = detail::forward_cdeg(prev_az0, az0);
     // Whole rotations hidden in a long gap come from the timestamps.
     const double expected_cdeg = nominal_rate * dt_us * 100.0;
-    std::int64_t extra = static_cast<std::int64_t>(
-        std::llround((expected_cdeg - static_cast<double>(d)) / 36000.0));
+    std::int64_t extra =
+        static_cast<std::int64_t>(std::llround((expected_cdeg - static_cast<double>(d)) / 36000.0));
     if (extra < 0) extra = 0;
     u0 = prev_u0 + d + 36000 * extra;
     if (dt_us > 1.5 * layout.packet_us) {
@@ -502,9 +500,9 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
     const std::size_t step = dual ? 2 : 1;
     const bool vls = model == Model::kVls128;
     const std::size_t blocks = (vls && dual) ? 8 : kBlocksPerPacket;
-    const std::size_t last =
-        (model == Model::kVlp16 || model == Model::kVlp16HiRes) ? kBlocksPerPacket - step
-                                                                 : blocks - 1;
+    const std::size_t last = (model == Model::kVlp16 || model == Model::kVlp16HiRes)
+                                 ? kBlocksPerPacket - step
+                                 : blocks - 1;
     std::uint16_t next_az = 0;
     double previous = 0.0;
     for (std::size_t b = 0; b < blocks; ++b) {
@@ -621,8 +619,9 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
         if (dual && bl.partner >= 0 && b % 2 == 1 && std::memcmp(ch, partner + c * 3, 2) == 0) {
           ref_b = static_cast<std::size_t>(bl.partner);
         }
-        advance_deg = reference_advance_deg(ref_base[ref_b], ref_step[ref_b], ref_b, c, g.rot_deg) +
-                      0.01 * static_cast<double>(detail::forward_cdeg(az_b, block_azimuth(p, ref_b)));
+        advance_deg =
+            reference_advance_deg(ref_base[ref_b], ref_step[ref_b], ref_b, c, g.rot_deg) +
+            0.01 * static_cast<double>(detail::forward_cdeg(az_b, block_azimuth(p, ref_b)));
       }
       // alpha = az_b - rot + e, with e = rate·dt below 0.01 rad: a short series is exact to
       // double precision there.
@@ -646,8 +645,8 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
         const float xx = std::abs(xy * sin_a - g.horiz_offset_m * cos_a);
         const float yy = std::abs(xy * cos_a + g.horiz_offset_m * sin_a);
         const float dc = static_cast<float>(g.dist_correction_m);
-        const float corr_x =
-            (dc - g.dist_correction_x_m) * (xx - 2.4f) / (25.04f - 2.4f) + g.dist_correction_x_m - dc;
+        const float corr_x = (dc - g.dist_correction_x_m) * (xx - 2.4f) / (25.04f - 2.4f) +
+                             g.dist_correction_x_m - dc;
         const float corr_y = (dc - g.dist_correction_y_m) * (yy - 1.93f) / (25.04f - 1.93f) +
                              g.dist_correction_y_m - dc;
         const float dist_x = range + corr_x;
@@ -687,10 +686,9 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
       RangeImage& img = f->image;
       const std::size_t px = img.index(layer, g.row, col);
       const std::int64_t off = fire_ns - f->base_time_ns;
-      const std::uint32_t off32 =
-          off <= 0 ? 0u
-                   : static_cast<std::uint32_t>(
-                         std::min<std::int64_t>(off, std::numeric_limits<std::uint32_t>::max()));
+      const std::uint32_t off32 = off <= 0 ? 0u
+                                           : static_cast<std::uint32_t>(std::min<std::int64_t>(
+                                                 off, std::numeric_limits<std::uint32_t>::max()));
       // Velodyne frame (x right, y forward) to ROS (x forward, y left).
       img.set_pixel(px, range, y_v, -x_v, z, intensity, type, off32);
     }
@@ -875,8 +873,9 @@ std::optional<StreamEstimate> estimate_stream(
     return p.size() == kDataPacketSize && detect_return_mode(p, model) == mode;
   };
   auto dt_of = [](std::span<const std::uint8_t> a, std::span<const std::uint8_t> b) {
-    std::int64_t dt = static_cast<std::int64_t>(packet_timestamp_us(Packet(b.data(), kDataPacketSize))) -
-                      static_cast<std::int64_t>(packet_timestamp_us(Packet(a.data(), kDataPacketSize)));
+    std::int64_t dt =
+        static_cast<std::int64_t>(packet_timestamp_us(Packet(b.data(), kDataPacketSize))) -
+        static_cast<std::int64_t>(packet_timestamp_us(Packet(a.data(), kDataPacketSize)));
     if (dt < -1'800'000'000LL) dt += static_cast<std::int64_t>(kHourUs);  // hour rollover
     if (dt > 1'800'000'000LL) dt -= static_cast<std::int64_t>(kHourUs);
     return dt;
@@ -893,7 +892,9 @@ std::optional<StreamEstimate> estimate_stream(
   if (n < 2) return std::nullopt;
   const std::span<const std::uint8_t> origin = *sorted[0];
   std::stable_sort(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(n),
-                   [&](const auto* a, const auto* b) { return dt_of(origin, *a) < dt_of(origin, *b); });
+                   [&](const auto* a, const auto* b) {
+                     return dt_of(origin, *a) < dt_of(origin, *b);
+                   });
   // Smallest spacing first, to recognise gaps.
   double min_dt = std::numeric_limits<double>::max();
   for (std::size_t i = 1; i < n; ++i) {
@@ -925,7 +926,8 @@ std::optional<StreamEstimate> estimate_stream(
 }
 
 std::unique_ptr<VelodyneDecoder> make_decoder(
-    const DecoderConfig& config, std::span<const std::span<const std::uint8_t>> first_data_packets) {
+    const DecoderConfig& config,
+    std::span<const std::span<const std::uint8_t>> first_data_packets) {
   const std::span<const std::uint8_t>* first = nullptr;
   for (const auto& p : first_data_packets) {
     if (p.size() == kDataPacketSize) {
@@ -968,14 +970,11 @@ std::unique_ptr<VelodyneDecoder> make_decoder(const DecoderConfig& config,
   }
   const std::optional<Model> detected = detect_model(first_data_packet);
   if (!config.model && !detected) {
-    throw std::runtime_error(
-        "velodyne: unknown model (product byte 0x" +
-        [&] {
-          const char* hex = "0123456789abcdef";
-          const std::uint8_t b = first_data_packet[kProductOffset];
-          return std::string{hex[b >> 4], hex[b & 15]};
-        }() +
-        ", block flags not a known pattern); set DecoderConfig::model");
+    throw std::runtime_error("velodyne: unknown model (product byte 0x" + [&] {
+      const char* hex = "0123456789abcdef";
+      const std::uint8_t b = first_data_packet[kProductOffset];
+      return std::string{hex[b >> 4], hex[b & 15]};
+    }() + ", block flags not a known pattern); set DecoderConfig::model");
   }
   const Model model = config.model.value_or(*detected);
   std::vector<std::string> warnings;

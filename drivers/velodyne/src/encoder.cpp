@@ -125,12 +125,12 @@ Encoder::Encoder(const EncoderConfig& config) : impl_(std::make_unique<Impl>()) 
     throw std::runtime_error("velodyne encoder: rpm " + std::to_string(config.rpm) +
                              " out of range (0, 1500]");
   }
-  e.calibration =
-      config.calibration.lasers.empty() ? default_calibration(config.model) : config.calibration;
+  e.calibration = config.calibration.lasers.empty() ? default_calibration(config.model)
+                                                    : config.calibration;
   validate_calibration(e.calibration, config.model);
   e.lasers = detail::make_laser_geometry(e.calibration);
-  e.layout = detail::make_layout(config.model, config.return_mode,
-                                 config.firing_cycle_us.value_or(0.0));
+  e.layout =
+      detail::make_layout(config.model, config.return_mode, config.firing_cycle_us.value_or(0.0));
   e.unit_m = distance_resolution_m(config.model);
   e.nominal_rate = detail::deg_per_us(config.rpm);
   e.cols = config.columns.value_or(detail::columns_for(e.layout.cycle_us, config.rpm));

@@ -125,9 +125,8 @@ PacketLayout make_layout(Model model, ReturnMode mode, double cycle_us) noexcept
       break;
     }
   }
-  L.rate_dt_us = L.rate_last == 0
-                     ? 0.0
-                     : L.cycle_us * (L.blocks[L.rate_last].cycle - L.blocks[0].cycle);
+  L.rate_dt_us = L.rate_last == 0 ? 0.0
+                                  : L.cycle_us * (L.blocks[L.rate_last].cycle - L.blocks[0].cycle);
   return L;
 }
 

@@ -14,11 +14,11 @@ namespace ldn::drivers::velodyne::detail {
 
 /// What one block of a packet holds in a given model/return mode. Built once at configure time.
 struct BlockLayout {
-  bool used = false;          ///< VLS-128 dual leaves blocks 8-11 empty
-  std::uint16_t flag = 0;     ///< expected block flag
-  std::uint8_t cycle = 0;     ///< firing cycle (within the packet) of channel 0's column
-  std::uint8_t ret = 0;       ///< 0 = strongest (or the single return), 1 = last
-  std::int8_t partner = -1;   ///< dual mode: the block with the other echo of the same firings
+  bool used = false;         ///< VLS-128 dual leaves blocks 8-11 empty
+  std::uint16_t flag = 0;    ///< expected block flag
+  std::uint8_t cycle = 0;    ///< firing cycle (within the packet) of channel 0's column
+  std::uint8_t ret = 0;      ///< 0 = strongest (or the single return), 1 = last
+  std::int8_t partner = -1;  ///< dual mode: the block with the other echo of the same firings
 };
 
 struct PacketLayout {
@@ -26,7 +26,7 @@ struct PacketLayout {
   ReturnMode mode = ReturnMode::kStrongest;
   std::uint32_t cycles = 0;  ///< firing cycles per packet
   double cycle_us = 0.0;
-  double packet_us = 0.0;    ///< nominal packet spacing
+  double packet_us = 0.0;  ///< nominal packet spacing
   std::array<BlockLayout, kBlocksPerPacket> blocks{};
   /// Laser id of (block, channel).
   std::array<std::array<std::uint16_t, kChannelsPerBlock>, kBlocksPerPacket> laser{};
@@ -45,7 +45,8 @@ struct PacketLayout {
 
 /// `cycle_us` > 0 overrides the model's firing cycle (firmware variants, e.g. VLS-128 at
 /// 55.2 µs instead of 53.3 µs); the in-cycle firing times are scaled with it.
-[[nodiscard]] PacketLayout make_layout(Model model, ReturnMode mode, double cycle_us = 0.0) noexcept;
+[[nodiscard]] PacketLayout make_layout(Model model, ReturnMode mode,
+                                       double cycle_us = 0.0) noexcept;
 
 /// Rotation rate in degrees per µs at `rpm`.
 [[nodiscard]] inline double deg_per_us(double rpm) noexcept { return rpm * 360.0 / 60.0 * 1e-6; }

@@ -122,7 +122,7 @@ std::uint32_t cycles_per_packet(Model model, ReturnMode mode) noexcept {
     case Model::kHdl32e: return dual ? 6 : 12;
     case Model::kHdl64eS2:
     case Model::kHdl64eS3: return dual ? 3 : 6;  // upper + lower block per column
-    case Model::kVls128: return dual ? 1 : 3;     // four banks per column
+    case Model::kVls128: return dual ? 1 : 3;    // four banks per column
   }
   return 0;
 }

@@ -12,6 +12,7 @@ MODELS = [('kVlp16', 'VLP16db.yaml'), ('kVlp16HiRes', 'VLP16_hires_db.yaml'),
 
 
 def main(base):
+    print('// clang-format off: one laser per line, as generated')
     for name, fname in MODELS:
         with open(f'{base}/{fname}') as f:
             lasers = sorted(yaml.safe_load(f)['lasers'], key=lambda l: l['laser_id'])
@@ -22,6 +23,7 @@ def main(base):
         for l in lasers:
             print('    {' + ', '.join(repr(float(l.get(k, 0.0))) for k in keys) + '},')
         print('};')
+    print('// clang-format on')
 
 
 if __name__ == '__main__':

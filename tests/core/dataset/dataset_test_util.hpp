@@ -59,8 +59,8 @@ inline core::dataset::Point pixel_point(const core::nn::ProjectionConfig& config
 inline std::vector<float> nonuniform_rings() {
   std::vector<float> rings = {15.0f, 11.0f, 8.0f, 5.0f};
   for (int k = 0; k < 48; ++k) rings.push_back(1.8f - 0.17f * static_cast<float>(k));
-  for (const float e : {-7.3f, -8.2f, -9.1f, -10.1f, -11.1f, -12.0f, -13.0f, -14.0f, -16.0f,
-                        -19.0f, -22.0f, -25.0f})
+  for (const float e : {-7.3f, -8.2f, -9.1f, -10.1f, -11.1f, -12.0f, -13.0f, -14.0f, -16.0f, -19.0f,
+                        -22.0f, -25.0f})
     rings.push_back(e);
   return rings;
 }

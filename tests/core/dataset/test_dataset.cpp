@@ -68,7 +68,8 @@ TEST(DatasetSemanticKitti, SequenceDirectoryOpensDirectlyAndFramesAreSorted) {
   TempDir tmp;
   const std::vector<Point> one = {{1, 2, 3, 0}};
   const std::vector<std::uint32_t> lab = {0};
-  for (std::uint32_t f : {5u, 1u, 3u}) ds::write_scan(tmp.path() / "22", ds::Layout::kSemanticKitti, f, one, lab);
+  for (std::uint32_t f : {5u, 1u, 3u})
+    ds::write_scan(tmp.path() / "22", ds::Layout::kSemanticKitti, f, one, lab);
   const ds::Dataset dataset = ds::Dataset::open(tmp.path() / "22");
   ASSERT_EQ(dataset.frames().size(), 3u);
   EXPECT_EQ(dataset.frames()[0].index, 1u);
@@ -138,8 +139,8 @@ TEST(DatasetSnowyKitti, PaddingSlotsAreIgnoredAndLabelsStayAligned) {
   EXPECT_EQ(scan.labels, (std::vector<std::uint32_t>{1, 0, 1}));
   EXPECT_EQ(scan.points[2].intensity, 7.0f);  // -1 in x, y, z alone is a real point
   // The SemanticKITTI layout has no padding convention: the same bytes are all points.
-  const ds::Scan as_semantic = ds::read_scan(seq / "snow_velodyne" / "000003.bin", std::nullopt,
-                                             ds::Layout::kSemanticKitti);
+  const ds::Scan as_semantic =
+      ds::read_scan(seq / "snow_velodyne" / "000003.bin", std::nullopt, ds::Layout::kSemanticKitti);
   EXPECT_EQ(as_semantic.points.size(), 6u);
 }
 
@@ -299,7 +300,8 @@ TEST(DatasetRings, ScansWithoutRingStructureAreClearErrors) {
   EXPECT_THROW((void)ds::derive_ring_table(std::vector<Point>(10, Point{1, 2, 3, 0})),
                std::runtime_error);
   std::vector<Point> one_ring;
-  for (int i = 0; i < 5000; ++i) one_ring.push_back({10.0f * std::cos(0.001f * i), 10.0f * std::sin(0.001f * i), 0.0f, 0.0f});
+  for (int i = 0; i < 5000; ++i)
+    one_ring.push_back({10.0f * std::cos(0.001f * i), 10.0f * std::sin(0.001f * i), 0.0f, 0.0f});
   try {
     (void)ds::derive_ring_table(one_ring);
     ADD_FAILURE() << "one ring accepted";
@@ -336,12 +338,16 @@ TEST(DatasetRingsRealSnow, SixtyFourRingsAndFewCollisionsAcrossRings) {
     const auto px = static_cast<std::size_t>(pixel[i]);
     if (image.x_m[px] == p.x && image.y_m[px] == p.y && image.z_m[px] == p.z) continue;
     ++shared;
-    if (std::fabs(elevation(p.x, p.y, p.z) - elevation(image.x_m[px], image.y_m[px], image.z_m[px])) > 0.06f)
+    if (std::fabs(elevation(p.x, p.y, p.z) -
+                  elevation(image.x_m[px], image.y_m[px], image.z_m[px])) > 0.06f)
       ++across;
   }
-  const double share = 100.0 * static_cast<double>(across) / static_cast<double>(scan.points.size());
-  std::printf("%zu points, %zu share a pixel with a nearer one, %zu of another ring (%.3f %%); "
-              "apex %.3f m\n", scan.points.size(), shared, across, share, table.origin_height_m);
+  const double share =
+      100.0 * static_cast<double>(across) / static_cast<double>(scan.points.size());
+  std::printf(
+      "%zu points, %zu share a pixel with a nearer one, %zu of another ring (%.3f %%); "
+      "apex %.3f m\n",
+      scan.points.size(), shared, across, share, table.origin_height_m);
   RecordProperty("cross_ring_collision_percent", std::to_string(share));
   EXPECT_LE(share, 1.0);
 }

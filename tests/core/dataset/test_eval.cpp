@@ -5,9 +5,9 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
-#include <numbers>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 
 #include "common/test_data.hpp"
@@ -294,7 +294,8 @@ TEST(EvalDualReturn, SecondReturnsAreScoredAsTheFartherReturnOfTheirRingPixel) {
   EXPECT_EQ(nearest.fn, 0u);
   EXPECT_EQ(farther.fp, 40u + nearest.fp);
   EXPECT_EQ(farther.fp + farther.tn, 60u);
-  const auto& farther_classes = r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)];
+  const auto& farther_classes =
+      r.classes_by_return[static_cast<std::size_t>(ds::ReturnGroup::kFarther)];
   ASSERT_NE(farther_classes.find(50), nullptr);
   EXPECT_EQ(farther_classes.find(50)->removed, farther.fp);
   const ds::Confusion single = group(ds::ReturnGroup::kSingle);
@@ -350,8 +351,8 @@ TEST(EvalPerClass, IsOffByDefaultForSnowyKittiAndNamesItsTwoClassesWhenAsked) {
 TEST(EvalJitter, ChangesRangeOnlyAlongTheRayWithinTheAmplitude) {
   std::vector<Point> points;
   for (int i = 0; i < 1000; ++i)
-    points.push_back({1.0f + 0.01f * i, -0.5f * std::sin(0.1f * i), 0.2f + 0.001f * i,
-                      static_cast<float>(i)});
+    points.push_back(
+        {1.0f + 0.01f * i, -0.5f * std::sin(0.1f * i), 0.2f + 0.001f * i, static_cast<float>(i)});
   std::vector<Point> jittered = points;
   ds::apply_range_jitter(jittered, 0.01f, 42);
   double max_change = 0.0;
@@ -453,13 +454,12 @@ TEST(EvalCli, JsonHasTheDocumentedKeys) {
   TempDir tmp;
   const Labelled s = wall_scan(30, 10);
   ds::write_scan(tmp.path() / "sequences" / "00", ds::Layout::kSnowyKitti, 7, s.points, s.labels);
-  const std::string out = run_eval_command(
-      {"--dataset", tmp.path().string(), "--filter", "dror", "--fov-up", "2", "--fov-down",
-       "-4.4", "--height", "16", "--width", "2048", "--frames", "7-7", "--json"});
+  const std::string out = run_eval_command({"--dataset", tmp.path().string(), "--filter", "dror",
+                                            "--fov-up", "2", "--fov-down", "-4.4", "--height", "16",
+                                            "--width", "2048", "--frames", "7-7", "--json"});
   const auto j = nlohmann::json::parse(out);
   for (const char* key : {"snow_iou", "precision", "recall", "nonsnow_removed", "scans",
-                          "ms_per_scan", "scan_iou_min", "scan_iou_mean", "range_bins",
-                          "per_scan"})
+                          "ms_per_scan", "scan_iou_min", "scan_iou_mean", "range_bins", "per_scan"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j["scans"], 1);
   EXPECT_NEAR(j["snow_iou"].get<double>(), 0.25, 1e-12);  // 10 / (10 + 30)
@@ -474,8 +474,8 @@ TEST(EvalCli, PerClassTableInJsonAndTextSortedByRemovedPoints) {
   TempDir tmp;
   const Labelled s = street_scan();
   ds::write_scan(tmp.path(), ds::Layout::kSemanticKitti, 0, s.points, s.labels);
-  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--height", "16",
-                                         "--fov-up", "2", "--fov-down", "-4.4"};
+  const std::vector<std::string> base = {
+      "--dataset", tmp.path().string(), "--height", "16", "--fov-up", "2", "--fov-down", "-4.4"};
   auto with = [&](std::vector<std::string> extra) {
     std::vector<std::string> a = base;
     a.insert(a.end(), extra.begin(), extra.end());
@@ -529,15 +529,18 @@ TEST(EvalCli, RingsAutoProjectsOneRingPerRowWithTheSensorsColumns) {
   EXPECT_EQ(j["projection"]["ring_elevations_deg"].size(), 64u);
   EXPECT_EQ(j["collisions"], 0);
   EXPECT_EQ(j["points"], scan.size());
-  const auto wide = nlohmann::json::parse(run_eval_command(with({"--rings", "auto", "--width", "2048"})));
+  const auto wide =
+      nlohmann::json::parse(run_eval_command(with({"--rings", "auto", "--width", "2048"})));
   EXPECT_EQ(wide["projection"]["cols"], 2048);
   EXPECT_EQ(wide["projection"]["columns"], "given");
   const auto vlp16 = nlohmann::json::parse(run_eval_command(with({"--rings", "VLP-16"})));
   EXPECT_EQ(vlp16["projection"]["rings"], "table");
   EXPECT_EQ(vlp16["projection"]["rows"], 16);
-  const auto calibration = ldn::test::shared_data("velodyne/calibration/ros-drivers-velodyne/32db.yaml");
+  const auto calibration =
+      ldn::test::shared_data("velodyne/calibration/ros-drivers-velodyne/32db.yaml");
   if (std::filesystem::exists(calibration)) {
-    const auto hdl32 = nlohmann::json::parse(run_eval_command(with({"--rings", calibration.string()})));
+    const auto hdl32 =
+        nlohmann::json::parse(run_eval_command(with({"--rings", calibration.string()})));
     EXPECT_EQ(hdl32["projection"]["rows"], 32);
   }
   try {
@@ -555,8 +558,8 @@ TEST(EvalCli, TextOutputAndOptionErrors) {
   TempDir tmp;
   const Labelled s = wall_scan(0, 3);
   ds::write_scan(tmp.path(), ds::Layout::kSnowyKitti, 0, s.points, s.labels);
-  const std::vector<std::string> base = {"--dataset", tmp.path().string(), "--height", "16",
-                                         "--fov-up", "2", "--fov-down", "-4.4"};
+  const std::vector<std::string> base = {
+      "--dataset", tmp.path().string(), "--height", "16", "--fov-up", "2", "--fov-down", "-4.4"};
   const std::string text = run_eval_command(base);
   EXPECT_NE(text.find("snow IoU"), std::string::npos) << text;
   auto with = [&](std::vector<std::string> extra) {
@@ -566,9 +569,9 @@ TEST(EvalCli, TextOutputAndOptionErrors) {
   };
   // --set reaches the filter (k_min = 1 still removes the lone flakes); k_min = 0 is rejected
   // by the filter's prepare(), an unknown key by the parser.
-  const auto tuned = nlohmann::json::parse(run_eval_command(
-      with({"--filter", "dror", "--set", "dror.min_neighbours=1", "--set",
-            "dror.azimuth_resolution_deg=0.5", "--json"})));
+  const auto tuned = nlohmann::json::parse(
+      run_eval_command(with({"--filter", "dror", "--set", "dror.min_neighbours=1", "--set",
+                             "dror.azimuth_resolution_deg=0.5", "--json"})));
   EXPECT_EQ(tuned["filter_settings"].size(), 2u);
   EXPECT_EQ(tuned["tp"], 3);
   EXPECT_THROW(run_eval_command(with({"--set", "dror.min_neighbours=0"})), std::invalid_argument);
@@ -579,6 +582,5 @@ TEST(EvalCli, TextOutputAndOptionErrors) {
   EXPECT_THROW(run_eval_command(with({"--frames", "x"})), std::invalid_argument);
   EXPECT_THROW(run_eval_command(with({"--jitter", "-1"})), CLI::ValidationError);
   EXPECT_THROW(run_eval_command({"--filter", "dror"}), CLI::RequiredError);
-  EXPECT_THROW(run_eval_command({"--dataset", (tmp.path() / "none").string()}),
-               std::runtime_error);
+  EXPECT_THROW(run_eval_command({"--dataset", (tmp.path() / "none").string()}), std::runtime_error);
 }

@@ -43,9 +43,7 @@ TEST(DatasetLabelSidecar, RoundTrip) {
 TEST(DatasetLabelSidecar, MalformedFilesAreNamedErrors) {
   expect_read_error(temp_file("missing.labels"), "cannot open");
   const auto path = temp_file("bad.labels");
-  {
-    std::ofstream(path, std::ios::binary) << "NOTLABELS and more bytes than a header";
-  }
+  { std::ofstream(path, std::ios::binary) << "NOTLABELS and more bytes than a header"; }
   expect_read_error(path, "LDNLABEL");
   ds::write_label_sidecar(path, {1, 2, {{1, 2}}});
   std::filesystem::resize_file(path, 25);

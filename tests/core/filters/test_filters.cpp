@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <stdexcept>
-#include <string>
 #include <cstdint>
 #include <numbers>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "common/alloc_counter.hpp"
@@ -262,7 +262,7 @@ TEST(FreeSpaceDror, KeepsAnObjectThatMovedInAndRemovesTheFlake) {
   RangeImage current = wall(10.0f);
   for (std::uint32_t r = 4; r < 10; ++r)
     for (std::uint32_t c = 200; c < 230; ++c) put(current, r, c, 4.0f);  // a car pulled in
-  put(current, 8, 900, 3.0f);                                              // a flake
+  put(current, 8, 900, 3.0f);                                            // a flake
   FreeSpaceFilter fs_only;
   fs_only.prepare(kGeometry);
   EXPECT_GT(run(fs_only, current, &previous).flagged(), 100u);  // free space alone eats the car
@@ -372,9 +372,9 @@ TEST(FreeSpaceAndSpatialFilters, SettingsByKeyReachTheFilters) {
   auto dror = make_filter("dror", s);
   dror->prepare(kGeometry);
   EXPECT_EQ(run(*dror, img).snow[img.index(0, 5, 100)], 0);
-  for (const char* bad : {"dror.nope=1", "median.k=3", "dror", "dror.min_neighbours=x",
-                          "dror.min_neighbours=1.5", "dsor.neighbours=99",
-                          "freespace.empty_previous=3", "dror.radius_multiplier=inf"}) {
+  for (const char* bad :
+       {"dror.nope=1", "median.k=3", "dror", "dror.min_neighbours=x", "dror.min_neighbours=1.5",
+        "dsor.neighbours=99", "freespace.empty_previous=3", "dror.radius_multiplier=inf"}) {
     try {
       apply_setting(s, std::string_view(bad));
       ADD_FAILURE() << bad << " accepted";

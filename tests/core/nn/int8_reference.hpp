@@ -30,18 +30,18 @@ inline void naive_qconv(const core::nn::detail::QConvSpec& s, const QTensorView&
               const int iy = y - s.pad + ky * s.dilation;
               const int ix = x - s.pad + kx * s.dilation;
               // Zero padding: the tap's q equals the zero point.
-              const int q = (iy < 0 || iy >= h || ix < 0 || ix >= w)
-                                ? s.input_zero_point[i]
-                                : src.at(iy, ix)[i];
-              const int wt = s.weight[((static_cast<std::size_t>(o) * s.in_c + i) * s.kh + ky) * s.kw + kx];
+              const int q = (iy < 0 || iy >= h || ix < 0 || ix >= w) ? s.input_zero_point[i]
+                                                                     : src.at(iy, ix)[i];
+              const int wt =
+                  s.weight[((static_cast<std::size_t>(o) * s.in_c + i) * s.kh + ky) * s.kw + kx];
               acc += wt * (q - s.input_zero_point[i]);
             }
         float v = std::fma(static_cast<float>(acc), s.weight_scale[o], s.bias[o]);
         if (s.leaky) v = std::max(v, core::nn::detail::kLeakySlope * v);
         if (!s.bn_scale.empty()) v = std::fma(v, s.bn_scale[o], s.bn_shift[o]);
         if (s.accumulate)
-          v += s.residual.scale * static_cast<float>(static_cast<int>(dst.at(y, x)[o]) -
-                                                     s.residual.zero_point);
+          v += s.residual.scale *
+               static_cast<float>(static_cast<int>(dst.at(y, x)[o]) - s.residual.zero_point);
         const float q = std::nearbyint(v * inv) + static_cast<float>(s.output.zero_point);
         out[(static_cast<std::size_t>(y) * w + x) * s.out_c + o] =
             static_cast<std::uint8_t>(std::clamp(q, 0.0f, 255.0f));

@@ -93,7 +93,8 @@ TEST(NnThreadPool, EveryIndexRunsExactlyOnce) {
           EXPECT_LT(t, threads);
           for (int i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
         });
-      for (int i = 0; i < n; ++i) EXPECT_EQ(hits[static_cast<std::size_t>(i)], 3) << threads << " " << n;
+      for (int i = 0; i < n; ++i)
+        EXPECT_EQ(hits[static_cast<std::size_t>(i)], 3) << threads << " " << n;
     }
   }
   EXPECT_THROW(nn::ThreadPool(0), std::invalid_argument);

@@ -24,8 +24,7 @@ inline void image_from_golden(const core::nn::SafeTensorsFile& g, const std::str
   const auto& z = g.tensors.at("input." + which + ".z").data;
   image.clear();
   for (std::size_t p = 0; p < r.size(); ++p) {
-    if (r[p] > 0.0f)
-      image.set_pixel(p, r[p], x[p], y[p], z[p], 0.0f, core::ReturnType::kSingle, 0);
+    if (r[p] > 0.0f) image.set_pixel(p, r[p], x[p], y[p], z[p], 0.0f, core::ReturnType::kSingle, 0);
   }
 }
 

@@ -73,7 +73,8 @@ TEST(NnEngine, FirstFrameUsesItselfAsPrevious) {
   // b after a differs (temporal branch sees a), b after reset equals b alone.
   ASSERT_EQ(engine->run(a), nn::RunStatus::kOk);
   ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
-  const std::vector<float> b_after_a(engine->probabilities().begin(), engine->probabilities().end());
+  const std::vector<float> b_after_a(engine->probabilities().begin(),
+                                     engine->probabilities().end());
   engine->reset();
   ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
   const std::vector<float> b_reset(engine->probabilities().begin(), engine->probabilities().end());
@@ -91,7 +92,8 @@ TEST(NnEngine, ProbabilitiesSumToOneAndLabelsAreArgmax) {
   const std::size_t n = labels.size();
   for (std::size_t i = 0; i < n; ++i) {
     EXPECT_NEAR(p[i] + p[n + i] + p[2 * n + i], 1.0f, 1e-5f);
-    const int best = p[i] >= p[n + i] && p[i] >= p[2 * n + i] ? 0 : (p[n + i] >= p[2 * n + i] ? 1 : 2);
+    const int best = p[i] >= p[n + i] && p[i] >= p[2 * n + i] ? 0
+                                                              : (p[n + i] >= p[2 * n + i] ? 1 : 2);
     EXPECT_EQ(labels[i], best) << i;
   }
   EXPECT_EQ(engine->snow_probability().data(), p.data() + 2 * n);
@@ -158,7 +160,8 @@ TEST(NnEngine, EveryBackendAgreesOnASyntheticScan) {
   RangeImage a({32, 128, 1}), b({32, 128, 1});
   nn::synthetic_scan(a, 0.0f, 5);
   nn::synthetic_scan(b, 0.4f, 6);
-  const nn::Backend backends[] = {nn::Backend::kPortable, nn::Backend::kOnednn, nn::Backend::kNative};
+  const nn::Backend backends[] = {nn::Backend::kPortable, nn::Backend::kOnednn,
+                                  nn::Backend::kNative};
   std::vector<float> out[3];
   for (int k = 0; k < 3; ++k) {
     auto c = config(32, 128);
@@ -171,7 +174,8 @@ TEST(NnEngine, EveryBackendAgreesOnASyntheticScan) {
   }
   float worst = 0;
   for (int k = 1; k < 3; ++k)
-    for (std::size_t i = 0; i < out[0].size(); ++i) worst = std::max(worst, std::fabs(out[0][i] - out[k][i]));
+    for (std::size_t i = 0; i < out[0].size(); ++i)
+      worst = std::max(worst, std::fabs(out[0][i] - out[k][i]));
   EXPECT_LT(worst, 1e-4f);
 }
 
@@ -284,7 +288,8 @@ TEST(NnProjection, NearestPointWinsAndAnglesMapToPixels) {
   nn::SphericalProjector proj(pc, 16);
   RangeImage img({64, 2048, 1});
   // Straight ahead (yaw 0) at elevation 0: column W/2, row (1 - 25/28) * 64 = 6.857 -> 6.
-  const nn::Point pts[] = {{10, 0, 0, 1}, {5, 0, 0, 2}, {20, 0, 0, 3}, {0, 0, 0, 4}, {NAN, 0, 0, 5}};
+  const nn::Point pts[] = {
+      {10, 0, 0, 1}, {5, 0, 0, 2}, {20, 0, 0, 3}, {0, 0, 0, 4}, {NAN, 0, 0, 5}};
   ASSERT_TRUE(proj.project(pts, img));
   const auto p = img.index(0, 6, 1024);
   EXPECT_FLOAT_EQ(img.range_m[p], 5.0f);

@@ -34,14 +34,14 @@ struct QShape {
 
 // Every layer shape of the network (training/NETWORK.md) on small odd images, plus odd tiles.
 const QShape kQShapes[] = {
-    {6, 20, 32, 64, 1, 1, 0, false, false, true, 0, 32, 0},     // resBlock.conv1 -> skip slice
-    {9, 33, 32, 64, 3, 1, 1, true, false, true, 0, 128, 0},     // conv2 -> cat slice
-    {7, 21, 64, 64, 3, 2, 2, true, false, true, 128, 128, 128}, // conv3, slice -> slice
-    {5, 17, 64, 64, 2, 2, 1, true, false, true, 128, 128, 128}, // conv4
-    {6, 19, 192, 64, 1, 1, 0, true, true, true, 0, 32, 128},    // conv5 + shortcut
-    {4, 13, 64, 128, 3, 1, 1, true, false, true, 0, 256, 128},  // resBlock7
+    {6, 20, 32, 64, 1, 1, 0, false, false, true, 0, 32, 0},      // resBlock.conv1 -> skip slice
+    {9, 33, 32, 64, 3, 1, 1, true, false, true, 0, 128, 0},      // conv2 -> cat slice
+    {7, 21, 64, 64, 3, 2, 2, true, false, true, 128, 128, 128},  // conv3, slice -> slice
+    {5, 17, 64, 64, 2, 2, 1, true, false, true, 128, 128, 128},  // conv4
+    {6, 19, 192, 64, 1, 1, 0, true, true, true, 0, 32, 128},     // conv5 + shortcut
+    {4, 13, 64, 128, 3, 1, 1, true, false, true, 0, 256, 128},   // resBlock7
     {3, 11, 384, 128, 1, 1, 0, true, true, true, 0, 0, 128},
-    {8, 25, 96, 32, 3, 1, 1, true, false, true, 0, 64, 128},    // upBlock6.conv1
+    {8, 25, 96, 32, 3, 1, 1, true, false, true, 0, 64, 128},  // upBlock6.conv1
     {8, 25, 32, 32, 3, 2, 2, true, false, true, 64, 64, 128},
     {8, 25, 32, 32, 2, 2, 1, true, false, false, 64, 64, 128},
     {1, 3, 96, 32, 1, 1, 0, false, false, true, 0, 0, 128},
@@ -108,7 +108,8 @@ QCase make_case(const QShape& s) {
 }
 
 // `native` picks which of the project's own kernels the native backend means.
-void check_qconv(const QShape& s, nn::Backend backend, int threads, nn::Isa native = nn::Isa::kAvx512Vnni) {
+void check_qconv(const QShape& s, nn::Backend backend, int threads,
+                 nn::Isa native = nn::Isa::kAvx512Vnni) {
   QCase c = make_case(s);
   auto want = c.dst, got = c.dst;
   const int doff = s.dst_extra > 0 ? 1 : 0;
@@ -118,9 +119,9 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads, nn::Isa nati
   nn::ThreadPool pool(threads);
   // kNative: this machine's per-ISA kernel (SDOT on ARM64, VNNI or, with `native`, AVX2 on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_qconv(c.spec, s.h, s.w, pool)
-                 : native == nn::Isa::kAvx2        ? d::make_avx2_qconv(c.spec, s.h, s.w, pool)
-                 : d::neon_dot_available()         ? d::make_neon_dot_qconv(c.spec, s.h, s.w, pool)
-                                                   : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
+                : native == nn::Isa::kAvx2        ? d::make_avx2_qconv(c.spec, s.h, s.w, pool)
+                : d::neon_dot_available()         ? d::make_neon_dot_qconv(c.spec, s.h, s.w, pool)
+                                                  : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got_v, scratch.data());
   kernel->run();
@@ -134,28 +135,32 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads, nn::Isa nati
 }  // namespace
 
 TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) {
-  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+  for (const auto& shapes :
+       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
     for (const auto& s : shapes)
       for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
 }
 
 TEST(NnInt8Kernels, NeonDotMatchesNaiveBitForBit) {
   if (!d::neon_dot_available()) GTEST_SKIP() << "this CPU has no ARM64 dot-product extension";
-  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+  for (const auto& shapes :
+       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
     for (const auto& s : shapes)
       for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
 }
 
 TEST(NnInt8Kernels, VnniMatchesNaiveBitForBit) {
   if (!d::vnni_available()) GTEST_SKIP() << "this CPU has no AVX-512 VNNI";
-  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+  for (const auto& shapes :
+       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
     for (const auto& s : shapes)
       for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
 }
 
 TEST(NnInt8Kernels, Avx2MatchesNaiveBitForBit) {
   if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
-  for (const auto& shapes : {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+  for (const auto& shapes :
+       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
     for (const auto& s : shapes)
       for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
 }
@@ -182,7 +187,8 @@ TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {
   kernel->run();
   ldn::test::naive_qconv(c.spec, src, {want.data(), s.h, s.w, s.out_c, c.dst_ld});
   EXPECT_EQ(got, want);
-  EXPECT_GT(*std::max_element(want.begin(), want.begin() + s.h * s.w * c.dst_ld), 200);  // all 9 taps
+  EXPECT_GT(*std::max_element(want.begin(), want.begin() + s.h * s.w * c.dst_ld),
+            200);  // all 9 taps
 }
 
 TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
@@ -204,7 +210,8 @@ TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
   const auto q = d::quantize_conv(f, inputs, {0.02f, 128});
   nn::ThreadPool pool(1);
   std::vector<float> src_f(c.src.size()), dst_f(static_cast<std::size_t>(6) * 20 * 64);
-  for (std::size_t i = 0; i < c.src.size(); ++i) src_f[i] = 0.05f * (static_cast<int>(c.src[i]) - 128);
+  for (std::size_t i = 0; i < c.src.size(); ++i)
+    src_f[i] = 0.05f * (static_cast<int>(c.src[i]) - 128);
   std::vector<std::uint8_t> dst_q(dst_f.size());
   auto fk = d::make_ref_conv(f, 6, 20, pool);
   nn::Arena scratch(fk->scratch_bytes() + 64);
@@ -229,14 +236,17 @@ TEST(NnInt8Kernels, PoolingAndShuffleKeepTheQuantization) {
   // 3 x 3 average with count_include_pad on u8: padded taps are real zeros (q = zero point).
   std::vector<std::uint8_t> src(4 * 4, 0), dst(2 * 2, 0);
   for (int i = 0; i < 16; ++i) src[i] = static_cast<std::uint8_t>(100 + i);
-  d::avg_pool_rows(d::QTensorView{src.data(), 4, 4, 1, 1}, d::QTensorView{dst.data(), 2, 2, 1, 1}, 128, 0, 2);
+  d::avg_pool_rows(d::QTensorView{src.data(), 4, 4, 1, 1}, d::QTensorView{dst.data(), 2, 2, 1, 1},
+                   128, 0, 2);
   // Output (0, 0): taps (0..1, 0..1) = 100, 101, 104, 105 plus 5 padded taps of 128 -> 1050 / 9.
   EXPECT_EQ(dst[0], static_cast<std::uint8_t>(std::lround(1050.0 / 9.0)));
   std::vector<float> back(4);
-  d::dequantize_rows(d::QTensorView{dst.data(), 2, 2, 1, 1}, d::TensorView{back.data(), 2, 2, 1, 1}, {0.5f, 128}, 0, 2);
+  d::dequantize_rows(d::QTensorView{dst.data(), 2, 2, 1, 1}, d::TensorView{back.data(), 2, 2, 1, 1},
+                     {0.5f, 128}, 0, 2);
   EXPECT_FLOAT_EQ(back[0], 0.5f * (static_cast<int>(dst[0]) - 128));
   std::vector<std::uint8_t> q(4);
-  d::quantize_rows(d::TensorView{back.data(), 2, 2, 1, 1}, d::QTensorView{q.data(), 2, 2, 1, 1}, {0.5f, 128}, 0, 2);
+  d::quantize_rows(d::TensorView{back.data(), 2, 2, 1, 1}, d::QTensorView{q.data(), 2, 2, 1, 1},
+                   {0.5f, 128}, 0, 2);
   EXPECT_EQ(q, dst);
 }
 
@@ -244,8 +254,7 @@ TEST(NnInt8Calibration, ZeroPointZeroOnlyForNonNegativeTensorsAndSharedInConcate
   nn::Calibrator cal(nn::CalibrationMethod::kMinMax);
   const float nonneg[4] = {0.0f, 1.0f, 2.0f, 5.1f};
   const float signed_values[4] = {-0.5f, 1.0f, 2.0f, 1.27f};
-  for (const auto& name : nn::quantized_activations())
-    cal.observe(name, nonneg, 1, 4, 1, 1);
+  for (const auto& name : nn::quantized_activations()) cal.observe(name, nonneg, 1, 4, 1, 1);
   cal.observe("resBlock1.conv3", signed_values, 1, 4, 1, 1);  // one signed slice of resBlock1.cat
   const auto q = cal.result();
   EXPECT_EQ(q.at("knn.spatial").zero_point, 0);
@@ -286,9 +295,8 @@ TEST(NnInt8Calibration, ObserverSeesEveryQuantizedActivationOncePerFrame) {
   cfg.geometry = {16, 64, 1};
   auto engine = nn::Engine::create(nn::Weights::random(2), cfg);
   std::map<std::string, int> seen;
-  engine->set_activation_observer([&](std::string_view name, const float*, int, int, int, int) {
-    ++seen[std::string(name)];
-  });
+  engine->set_activation_observer(
+      [&](std::string_view name, const float*, int, int, int, int) { ++seen[std::string(name)]; });
   ldn::core::RangeImage image(cfg.geometry);
   nn::synthetic_scan(image, 0.0f, 1);
   ASSERT_EQ(engine->run(image), nn::RunStatus::kOk);
@@ -344,7 +352,8 @@ TEST(NnInt8Engine, NativeAndPortableGiveTheSameProbabilitiesOnASmallGrid) {
     ASSERT_EQ(engine->run(b), nn::RunStatus::kOk);
     const auto p = engine->probabilities();
     probs.emplace_back(p.begin(), p.end());
-    RecordProperty(std::string("isa_") + nn::to_string(backend), nn::to_string(engine->kernel_isa()));
+    RecordProperty(std::string("isa_") + nn::to_string(backend),
+                   nn::to_string(engine->kernel_isa()));
   }
   EXPECT_EQ(probs[0], probs[1]);
 }
@@ -369,7 +378,8 @@ TEST(NnInt8Engine, TracksTheFloatEngine) {
     labels[i].assign(l.begin(), l.end());
   }
   double err = 0;
-  for (std::size_t k = 0; k < p[0].size(); ++k) err = std::max(err, static_cast<double>(std::fabs(p[0][k] - p[1][k])));
+  for (std::size_t k = 0; k < p[0].size(); ++k)
+    err = std::max(err, static_cast<double>(std::fabs(p[0][k] - p[1][k])));
   std::size_t agree = 0;
   for (std::size_t k = 0; k < labels[0].size(); ++k) agree += labels[0][k] == labels[1][k];
   // Random weights are harsher than trained ones (no BN-calibrated ranges); still close.
@@ -392,7 +402,8 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
     views[k] = {parts[k].data(), s.h, s.w, 64, 64};
   }
   auto want = c.dst;
-  ldn::test::naive_qconv(c.spec, {c.src.data(), s.h, s.w, 192, c.src_ld}, {want.data(), s.h, s.w, 64, 64});
+  ldn::test::naive_qconv(c.spec, {c.src.data(), s.h, s.w, 192, c.src_ld},
+                         {want.data(), s.h, s.w, 64, 64});
   nn::ThreadPool pool(2);
   std::vector<std::unique_ptr<d::QConvKernel>> kernels;
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
@@ -400,14 +411,16 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   if (d::avx2_available()) kernels.push_back(d::make_avx2_qconv(c.spec, s.h, s.w, pool));
   if (d::neon_dot_available()) kernels.push_back(d::make_neon_dot_qconv(c.spec, s.h, s.w, pool));
   // oneDNN without VNNI saturates its AVX2 pair sums (see test_nn_int8_onednn.cpp).
-  if (nn::cpu_isa() == nn::Isa::kAvx512Vnni) kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
+  if (nn::cpu_isa() == nn::Isa::kAvx512Vnni)
+    kernels.push_back(d::make_onednn_qconv(c.spec, s.h, s.w, 64, 2));
   for (auto& kernel : kernels) {
     auto got = c.dst;
     nn::Arena scratch(kernel->scratch_bytes() + 64);
     kernel->bind(views, {got.data(), s.h, s.w, 64, 64}, scratch.data());
     kernel->run();
     int worst = 0;
-    for (std::size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::abs(got[i] - want[i]));
+    for (std::size_t i = 0; i < got.size(); ++i)
+      worst = std::max(worst, std::abs(got[i] - want[i]));
     // oneDNN rounds its epilogue differently: within one step; ours are bit-exact.
     EXPECT_LE(worst, std::string(kernel->implementation()).rfind("ref", 0) == 0 ||
                              std::string(kernel->implementation()).rfind("avx512", 0) == 0 ||
@@ -419,6 +432,7 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   }
   auto kernel = d::make_ref_qconv(c.spec, s.h, s.w, pool);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
-  EXPECT_THROW(kernel->bind(std::span<const d::QTensorView>(views, 2), {c.dst.data(), s.h, s.w, 64, 64}, scratch.data()),
+  EXPECT_THROW(kernel->bind(std::span<const d::QTensorView>(views, 2),
+                            {c.dst.data(), s.h, s.w, 64, 64}, scratch.data()),
                std::invalid_argument);  // 128 of 192 channels
 }

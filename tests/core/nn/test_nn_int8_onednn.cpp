@@ -38,9 +38,9 @@ struct Shape {
 // Every convolution of the network (training/NETWORK.md): resBlock1 / resBlock_pre (32 -> 64),
 // resBlock7 (64 -> 128), upBlock6 (96 -> 32).
 const Shape kNetworkShapes[] = {
-    {32, 64, 1, 1, 0},   {32, 64, 3, 1, 1},   {64, 64, 3, 2, 2},    {64, 64, 2, 2, 1},
-    {192, 64, 1, 1, 0},  {64, 128, 1, 1, 0},  {64, 128, 3, 1, 1},   {128, 128, 3, 2, 2},
-    {128, 128, 2, 2, 1}, {384, 128, 1, 1, 0}, {96, 32, 3, 1, 1},    {32, 32, 3, 2, 2},
+    {32, 64, 1, 1, 0},   {32, 64, 3, 1, 1},   {64, 64, 3, 2, 2},  {64, 64, 2, 2, 1},
+    {192, 64, 1, 1, 0},  {64, 128, 1, 1, 0},  {64, 128, 3, 1, 1}, {128, 128, 3, 2, 2},
+    {128, 128, 2, 2, 1}, {384, 128, 1, 1, 0}, {96, 32, 3, 1, 1},  {32, 32, 3, 2, 2},
     {32, 32, 2, 2, 1},   {96, 32, 1, 1, 0},
 };
 
@@ -107,9 +107,12 @@ void check(const Shape& sh, const Variant& v, int h, int w, int threads, std::ui
   for (auto& x : src) x = static_cast<std::uint8_t>(byte(rng));
   for (auto& x : dst_init) x = static_cast<std::uint8_t>(byte(rng));
   std::vector<std::uint8_t> got = dst_init, want = dst_init;
-  const QTensorView src_view = QTensorView{src.data(), h, w, src_ld, src_ld}.channels(src_first, sh.in_c);
-  const QTensorView got_view = QTensorView{got.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
-  const QTensorView want_view = QTensorView{want.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
+  const QTensorView src_view =
+      QTensorView{src.data(), h, w, src_ld, src_ld}.channels(src_first, sh.in_c);
+  const QTensorView got_view =
+      QTensorView{got.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
+  const QTensorView want_view =
+      QTensorView{want.data(), h, w, dst_ld, dst_ld}.channels(dst_first, sh.out_c);
 
   auto kernel = make_onednn_qconv(spec, h, w, dst_ld, threads);
   std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
@@ -141,7 +144,8 @@ void check(const Shape& sh, const Variant& v, int h, int w, int threads, std::ui
 
 void report(const char* what, const Stats& s) {
   std::printf("[ %s ] %lld elements, %lld off by one (%.4f %%), max diff %d\n", what, s.elements,
-              s.mismatches, 100.0 * static_cast<double>(s.mismatches) / static_cast<double>(s.elements),
+              s.mismatches,
+              100.0 * static_cast<double>(s.mismatches) / static_cast<double>(s.elements),
               s.max_diff);
 }
 
@@ -220,7 +224,8 @@ TEST(NnInt8Onednn, PaddingIsRealZero) {
     std::vector<std::uint8_t> want(got.size());
     auto kernel = make_onednn_qconv(s, h, w, s.out_c, 1);
     std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
-    kernel->bind({src.data(), h, w, s.in_c, s.in_c}, {got.data(), h, w, s.out_c, s.out_c}, scratch.data());
+    kernel->bind({src.data(), h, w, s.in_c, s.in_c}, {got.data(), h, w, s.out_c, s.out_c},
+                 scratch.data());
     kernel->run();
     naive_qconv(s, {src.data(), h, w, s.in_c, s.in_c}, {want.data(), h, w, s.out_c, s.out_c});
     EXPECT_EQ(got, want) << "kernel " << sh.k << " dilation " << sh.dilation;
@@ -267,16 +272,22 @@ TEST(NnInt8Onednn, MismatchedViewsAreRejectedAtBind) {
   auto kernel = make_onednn_qconv(s, 6, 20, 64, 1);
   std::vector<std::uint8_t> src(6 * 20 * 48), dst(6 * 20 * 64);
   std::vector<std::byte> scratch(kernel->scratch_bytes() + 64);
-  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 16, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()),
+  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 16, 48}, {dst.data(), 6, 20, 64, 64},
+                            scratch.data()),
                std::invalid_argument);  // too few channels
-  EXPECT_THROW(kernel->bind({src.data(), 6, 21, 32, 32}, {dst.data(), 6, 20, 64, 64}, scratch.data()),
+  EXPECT_THROW(kernel->bind({src.data(), 6, 21, 32, 32}, {dst.data(), 6, 20, 64, 64},
+                            scratch.data()),
                std::invalid_argument);
-  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 80}, scratch.data()),
+  EXPECT_THROW(kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 80},
+                            scratch.data()),
                std::invalid_argument);  // not the destination stride it was built for
-  EXPECT_NO_THROW(kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
+  EXPECT_NO_THROW(
+      kernel->bind({src.data(), 6, 20, 32, 32}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
   // A channel slice, or two sources, are copied into the dense buffer first.
-  EXPECT_NO_THROW(kernel->bind({src.data(), 6, 20, 32, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
-  const QTensorView halves[2] = {{src.data(), 6, 20, 16, 16}, {src.data() + 6 * 20 * 16, 6, 20, 16, 16}};
+  EXPECT_NO_THROW(
+      kernel->bind({src.data(), 6, 20, 32, 48}, {dst.data(), 6, 20, 64, 64}, scratch.data()));
+  const QTensorView halves[2] = {{src.data(), 6, 20, 16, 16},
+                                 {src.data() + 6 * 20 * 16, 6, 20, 16, 16}};
   EXPECT_NO_THROW(kernel->bind(halves, {dst.data(), 6, 20, 64, 64}, scratch.data()));
 }
 

@@ -25,7 +25,7 @@ class NnIsa : public testing::Test {
   nn::Isa saved_ = nn::Isa::kPortable;
 };
 
-constexpr nn::Isa kEveryIsa[] = {nn::Isa::kPortable, nn::Isa::kAvx2, nn::Isa::kAvx512,
+constexpr nn::Isa kEveryIsa[] = {nn::Isa::kPortable,   nn::Isa::kAvx2, nn::Isa::kAvx512,
                                  nn::Isa::kAvx512Vnni, nn::Isa::kNeon, nn::Isa::kNeonDot};
 
 bool is_arm(nn::Isa isa) { return isa == nn::Isa::kNeon || isa == nn::Isa::kNeonDot; }
@@ -128,12 +128,14 @@ TEST_F(NnIsa, EveryLimitComputesTheSameNetwork) {
     const auto int8 = probabilities_of(nn::Precision::kInt8, int8_weights);
     ASSERT_EQ(fp32.size(), fp32_reference.size());
     float worst = 0;
-    for (std::size_t i = 0; i < fp32.size(); ++i) worst = std::max(worst, std::fabs(fp32[i] - fp32_reference[i]));
+    for (std::size_t i = 0; i < fp32.size(); ++i)
+      worst = std::max(worst, std::fabs(fp32[i] - fp32_reference[i]));
     EXPECT_LT(worst, 1e-4f) << "fp32 under limit " << nn::to_string(limit);
     // int8 kernels are bit-exact with the portable oracle; the float tail (kNN) may differ
     // by rounding only.
     worst = 0;
-    for (std::size_t i = 0; i < int8.size(); ++i) worst = std::max(worst, std::fabs(int8[i] - int8_reference[i]));
+    for (std::size_t i = 0; i < int8.size(); ++i)
+      worst = std::max(worst, std::fabs(int8[i] - int8_reference[i]));
     EXPECT_LT(worst, 1e-3f) << "int8 under limit " << nn::to_string(limit);
   }
 }
@@ -158,7 +160,8 @@ TEST_F(NnIsa, ArmEngineRunsNeonFloatAndDotProductInt8Kernels) {
   nn::set_isa_limit(nn::Isa::kNeonDot);
   auto fp32 = kernels_of(nn::Precision::kFp32);
   EXPECT_EQ(fp32->kernel_isa(), nn::Isa::kNeon);
-  for (const auto& impl : fp32->conv_implementations()) EXPECT_NE(impl.find("neon:"), std::string::npos) << impl;
+  for (const auto& impl : fp32->conv_implementations())
+    EXPECT_NE(impl.find("neon:"), std::string::npos) << impl;
   auto int8 = kernels_of(nn::Precision::kInt8);
   const bool dot = nn::cpu_isa() == nn::Isa::kNeonDot;
   EXPECT_EQ(int8->kernel_isa(), dot ? nn::Isa::kNeonDot : nn::Isa::kPortable);

@@ -11,8 +11,8 @@
 
 #include "kernels/kernels.hpp"
 #include "kernels/knn.hpp"
-#include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/arena.hpp"
+#include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
 namespace nn = ldn::core::nn;
@@ -35,8 +35,8 @@ std::vector<float> random_vec(std::size_t n, std::mt19937& rng, float lo = -1, f
 
 // dst[y][x][o] (+)= bn(leaky(bias + sum w[o][i][ky][kx] * src[y - pad + ky*dil][x - pad + kx*dil][i]))
 void naive_conv(const Shape& s, const std::vector<float>& w, const std::vector<float>& b,
-                const std::vector<float>& sc, const std::vector<float>& sh, const d::TensorView& src,
-                const d::TensorView& dst) {
+                const std::vector<float>& sc, const std::vector<float>& sh,
+                const d::TensorView& src, const d::TensorView& dst) {
   for (int y = 0; y < s.h; ++y)
     for (int x = 0; x < s.w; ++x)
       for (int o = 0; o < s.out_c; ++o) {
@@ -46,7 +46,8 @@ void naive_conv(const Shape& s, const std::vector<float>& w, const std::vector<f
             for (int kx = 0; kx < s.k; ++kx) {
               const int iy = y - s.pad + ky * s.dil, ix = x - s.pad + kx * s.dil;
               if (iy < 0 || iy >= s.h || ix < 0 || ix >= s.w) continue;
-              acc += static_cast<double>(w[((o * s.in_c + i) * s.k + ky) * s.k + kx]) * src.at(iy, ix)[i];
+              acc += static_cast<double>(w[((o * s.in_c + i) * s.k + ky) * s.k + kx]) *
+                     src.at(iy, ix)[i];
             }
         float v = static_cast<float>(acc);
         if (s.leaky) v = v > 0 ? v : 0.01f * v;
@@ -57,7 +58,8 @@ void naive_conv(const Shape& s, const std::vector<float>& w, const std::vector<f
 }
 
 // `native` picks which of the project's own kernels the native backend means.
-void check_conv(const Shape& s, nn::Backend backend, int threads, nn::Isa native = nn::Isa::kAvx512) {
+void check_conv(const Shape& s, nn::Backend backend, int threads,
+                nn::Isa native = nn::Isa::kAvx512) {
   std::mt19937 rng(static_cast<unsigned>(s.h * 131 + s.w * 7 + s.k));
   const auto weight = random_vec(static_cast<std::size_t>(s.out_c) * s.in_c * s.k * s.k, rng);
   const auto bias = random_vec(s.out_c, rng);
@@ -69,7 +71,8 @@ void check_conv(const Shape& s, nn::Backend backend, int threads, nn::Isa native
   auto expect_buf = init, got_buf = init;
   const int off = s.src_extra > 0 ? 1 : 0;  // the view starts one channel in
   const d::TensorView src{src_buf.data() + off, s.h, s.w, s.in_c, src_ld};
-  const d::TensorView want{expect_buf.data() + (s.dst_extra > 0 ? 1 : 0), s.h, s.w, s.out_c, dst_ld};
+  const d::TensorView want{expect_buf.data() + (s.dst_extra > 0 ? 1 : 0), s.h, s.w, s.out_c,
+                           dst_ld};
   const d::TensorView got{got_buf.data() + (s.dst_extra > 0 ? 1 : 0), s.h, s.w, s.out_c, dst_ld};
 
   d::ConvSpec spec;
@@ -89,19 +92,20 @@ void check_conv(const Shape& s, nn::Backend backend, int threads, nn::Isa native
   nn::ThreadPool pool(threads);
   // kNative: this machine's per-ISA kernel (NEON on ARM64, AVX-512 or, with `native`, AVX2 on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_conv(spec, s.h, s.w, pool)
-                 : backend == nn::Backend::kNative
-                     ? (native == nn::Isa::kAvx2 ? d::make_avx2_conv(spec, s.h, s.w, pool)
-                        : d::neon_available()    ? d::make_neon_conv(spec, s.h, s.w, pool)
-                                                 : d::make_avx512_conv(spec, s.h, s.w, pool))
-                                                   : d::make_onednn_conv(spec, s.h, s.w, src_ld, dst_ld, threads);
+                : backend == nn::Backend::kNative
+                    ? (native == nn::Isa::kAvx2 ? d::make_avx2_conv(spec, s.h, s.w, pool)
+                       : d::neon_available()    ? d::make_neon_conv(spec, s.h, s.w, pool)
+                                                : d::make_avx512_conv(spec, s.h, s.w, pool))
+                    : d::make_onednn_conv(spec, s.h, s.w, src_ld, dst_ld, threads);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
   kernel->bind(src, got, scratch.data());
   kernel->run();
   naive_conv(s, weight, bias, scale, shift, src, want);
   float worst = 0;
-  for (std::size_t i = 0; i < got_buf.size(); ++i) worst = std::max(worst, std::fabs(got_buf[i] - expect_buf[i]));
-  EXPECT_LT(worst, 2e-4f) << nn::to_string(backend) << " " << kernel->implementation() << " h=" << s.h
-                          << " w=" << s.w << " k=" << s.k << " dil=" << s.dil;
+  for (std::size_t i = 0; i < got_buf.size(); ++i)
+    worst = std::max(worst, std::fabs(got_buf[i] - expect_buf[i]));
+  EXPECT_LT(worst, 2e-4f) << nn::to_string(backend) << " " << kernel->implementation()
+                          << " h=" << s.h << " w=" << s.w << " k=" << s.k << " dil=" << s.dil;
 }
 
 const Shape kShapes[] = {
@@ -224,9 +228,10 @@ TEST(NnKernels, TopNineIsAStableSelection) {
 namespace {
 
 // Naive KNNBlock straight from NETWORK.md section 2 (CHW, full stable sort, std::atan2).
-void naive_knn(const std::vector<float>& cur, const std::vector<float>& pre, int H, int W, int key_ch,
-               const std::vector<float>& Ws, const std::vector<float>& Wt, std::vector<float>& S,
-               std::vector<float>& T, std::vector<int>& s_idx, std::vector<int>& t_idx) {
+void naive_knn(const std::vector<float>& cur, const std::vector<float>& pre, int H, int W,
+               int key_ch, const std::vector<float>& Ws, const std::vector<float>& Wt,
+               std::vector<float>& S, std::vector<float>& T, std::vector<int>& s_idx,
+               std::vector<int>& t_idx) {
   const int HW = H * W;
   auto at = [&](const std::vector<float>& v, int ch, int r, int c) {
     return (r < 0 || r >= H || c < 0 || c >= W) ? 0.0f : v[ch * HW + r * W + c];
@@ -243,7 +248,8 @@ void naive_knn(const std::vector<float>& cur, const std::vector<float>& pre, int
         const float q = at(cur, 0, r + j / 5 - 2, c + j % 5 - 2);
         dist.push_back({j == 12 ? -1.0f : std::fabs(q - rc), j});
       }
-      std::stable_sort(dist.begin(), dist.end(), [](auto& a, auto& b) { return a.first < b.first; });
+      std::stable_sort(dist.begin(), dist.end(),
+                       [](auto& a, auto& b) { return a.first < b.first; });
       float v[36];
       for (int k = 0; k < 9; ++k) {
         const int j = dist[k].second;
@@ -294,7 +300,8 @@ TEST(NnKernels, FusedKnnBlockMatchesNaiveIncludingTiesAndBorders) {
     for (int p = 0; p < HW; ++p) {
       const bool empty = q(rng) == 0;
       for (int ch = 0; ch < 4; ++ch)
-        (*img)[ch * HW + p] = empty ? 0.0f : (ch == 0 ? 0.25f * q(rng) : (q(rng) - 3) * 0.3f + 0.01f * ch);
+        (*img)[ch * HW + p] = empty ? 0.0f
+                                    : (ch == 0 ? 0.25f * q(rng) : (q(rng) - 3) * 0.3f + 0.01f * ch);
     }
   const auto Ws = random_vec(1152, rng), Wt = random_vec(864, rng);
   for (int key_ch : {0, 1}) {
@@ -386,7 +393,7 @@ std::vector<float> tie_heavy_image(int H, int W, int ld, std::mt19937& rng) {
 }
 
 using KnnBlockRows = void (*)(const d::KnnWeights&, const d::TensorView&, const d::TensorView&,
-                             const d::TensorView&, const d::TensorView&, int, int) noexcept;
+                              const d::TensorView&, const d::TensorView&, int, int) noexcept;
 using KnnIndicesRows = void (*)(const d::TensorView&, const d::TensorView&, int, std::uint8_t*,
                                 std::uint8_t*, int, int) noexcept;
 
@@ -398,8 +405,8 @@ void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
   struct Case {
     int h, w, ld, row_begin, row_end;
   };
-  const Case cases[] = {{1, 1, 4, 0, 1},   {1, 37, 4, 0, 1},    {2, 1, 4, 0, 2},   {3, 17, 4, 0, 3},
-                        {9, 13, 4, 0, 9},  {7, 33, 6, 2, 6},    {5, 130, 4, 0, 5}, {6, 257, 5, 1, 6},
+  const Case cases[] = {{1, 1, 4, 0, 1},   {1, 37, 4, 0, 1}, {2, 1, 4, 0, 2},   {3, 17, 4, 0, 3},
+                        {9, 13, 4, 0, 9},  {7, 33, 6, 2, 6}, {5, 130, 4, 0, 5}, {6, 257, 5, 1, 6},
                         {4, 144, 4, 0, 4}, {8, 16, 4, 3, 8}};
   std::mt19937 rng(2024);
   const auto Ws = random_vec(1152, rng), Wt = random_vec(864, rng);
@@ -409,7 +416,8 @@ void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
     auto cur = tie_heavy_image(H, W, cs.ld, rng);
     auto pre = tie_heavy_image(H, W, cs.ld, rng);
     // Some previous pixels equal to the current ones: exact temporal ties against rc.
-    for (int p = 0; p < HW; p += 3) pre[static_cast<std::size_t>(p) * cs.ld] = cur[static_cast<std::size_t>(p) * cs.ld];
+    for (int p = 0; p < HW; p += 3)
+      pre[static_cast<std::size_t>(p) * cs.ld] = cur[static_cast<std::size_t>(p) * cs.ld];
     const d::TensorView cv{cur.data(), H, W, 4, cs.ld}, pv{pre.data(), H, W, 4, cs.ld};
     for (int key_ch : {0, 1}) {
       d::KnnWeights kw{};
@@ -422,14 +430,16 @@ void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
       std::vector<float> s_ref(HW * out_ld, -7.0f), t_ref = s_ref, s_vec = s_ref, t_vec = s_ref;
       d::knn_block_rows_ref(kw, cv, pv, {s_ref.data() + 1, H, W, 32, out_ld},
                             {t_ref.data() + 1, H, W, 32, out_ld}, cs.row_begin, cs.row_end);
-      block_rows(kw, cv, pv, {s_vec.data() + 1, H, W, 32, out_ld}, {t_vec.data() + 1, H, W, 32, out_ld},
-                 cs.row_begin, cs.row_end);
-      std::vector<std::uint8_t> si_ref(9 * HW, 255), ti_ref = si_ref, si_vec = si_ref, ti_vec = si_ref;
+      block_rows(kw, cv, pv, {s_vec.data() + 1, H, W, 32, out_ld},
+                 {t_vec.data() + 1, H, W, 32, out_ld}, cs.row_begin, cs.row_end);
+      std::vector<std::uint8_t> si_ref(9 * HW, 255), ti_ref = si_ref, si_vec = si_ref,
+                                                     ti_vec = si_ref;
       d::knn_indices_rows(cv, pv, key_ch, si_ref.data(), ti_ref.data(), cs.row_begin, cs.row_end);
       indices_rows(cv, pv, key_ch, si_vec.data(), ti_vec.data(), cs.row_begin, cs.row_end);
       for (int i = 0; i < 9 * HW; ++i) {
         ASSERT_EQ(si_vec[i], si_ref[i]) << H << "x" << W << " spatial index entry " << i;
-        ASSERT_EQ(ti_vec[i], ti_ref[i]) << H << "x" << W << " temporal index entry " << i << " key " << key_ch;
+        ASSERT_EQ(ti_vec[i], ti_ref[i])
+            << H << "x" << W << " temporal index entry " << i << " key " << key_ch;
       }
       // The scalar kernel is compiled for the baseline ISA, without FMA: the vector kernels'
       // fused products round up to a few ulps of the 27- and 36-term sums differently.
@@ -448,7 +458,8 @@ void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
       }
     }
   }
-  ::testing::Test::RecordProperty("bit_exact_fraction", std::to_string(static_cast<double>(exact) / compared));
+  ::testing::Test::RecordProperty("bit_exact_fraction",
+                                  std::to_string(static_cast<double>(exact) / compared));
   EXPECT_GT(exact, compared / 2);  // same summation order: nearly all outputs bit-identical
 }
 

@@ -65,7 +65,8 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
   auto weights = nn::load_weights(weights_path);
   const auto golden = nn::read_safetensors(golden_path);
   const auto& md = golden.metadata;
-  if (md.at("temporal_knn_key") == "previous_x") weights.set_temporal_knn_key(nn::TemporalKnnKey::kPreviousX);
+  if (md.at("temporal_knn_key") == "previous_x")
+    weights.set_temporal_knn_key(nn::TemporalKnnKey::kPreviousX);
   const auto H = static_cast<std::uint32_t>(std::stoul(md.at("height")));
   const auto W = static_cast<std::uint32_t>(std::stoul(md.at("width")));
 
@@ -92,7 +93,8 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
     const auto it = md.find(key);
     return it == md.end() ? 0 : std::stoi(it->second);
   };
-  auto count_index_mismatch = [](const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
+  auto count_index_mismatch = [](const std::vector<std::uint8_t>& a,
+                                 const std::vector<std::uint8_t>& b) {
     std::size_t n = 0;
     for (std::size_t i = 0; i < a.size(); ++i) n += a[i] != b[i];
     return n;
@@ -106,10 +108,10 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
       << "knn.temporal.index";
 
   int compared = 0;
-  for (const char* name : {"knn.spatial", "knn.temporal", "resBlock1.skip", "resBlock1.out",
-                           "resBlock_pre.skip", "resBlock_pre.out", "attentionBlock.spatial",
-                           "attentionBlock.channel", "attentionBlock.out", "resBlock7.out",
-                           "upBlock6.out", "logits", "probabilities"}) {
+  for (const char* name :
+       {"knn.spatial", "knn.temporal", "resBlock1.skip", "resBlock1.out", "resBlock_pre.skip",
+        "resBlock_pre.out", "attentionBlock.spatial", "attentionBlock.channel",
+        "attentionBlock.out", "resBlock7.out", "upBlock6.out", "logits", "probabilities"}) {
     const auto it = golden.tensors.find(name);
     if (it == golden.tensors.end()) continue;
     expect_close(name, engine->intermediate(name), it->second.data, 1e-4f);
@@ -121,7 +123,8 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
   // The public outputs agree with the compared tensor.
   const auto& probs = golden.tensors.at("probabilities").data;
   const auto snow = engine->snow_probability();
-  for (std::size_t p = 0; p < snow.size(); ++p) ASSERT_NEAR(snow[p], probs[2 * snow.size() + p], 1e-4f);
+  for (std::size_t p = 0; p < snow.size(); ++p)
+    ASSERT_NEAR(snow[p], probs[2 * snow.size() + p], 1e-4f);
 }
 
 INSTANTIATE_TEST_SUITE_P(

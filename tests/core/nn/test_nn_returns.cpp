@@ -21,7 +21,8 @@ namespace {
 
 // A return straight ahead along the pixel's ray, at `range` metres (row = elevation, col =
 // azimuth, 1 degree apart: geometry only needs to be plausible here).
-void put(RangeImage& image, std::uint32_t layer, std::uint32_t row, std::uint32_t col, float range) {
+void put(RangeImage& image, std::uint32_t layer, std::uint32_t row, std::uint32_t col,
+         float range) {
   const float az = static_cast<float>(col) * 0.0174533f, el = -static_cast<float>(row) * 0.0174533f;
   image.set_pixel(image.index(layer, row, col), range, range * std::cos(el) * std::cos(az),
                   range * std::cos(el) * std::sin(az), range * std::sin(el), 0.0f,
@@ -88,19 +89,21 @@ TEST(NnReturns, EngineSeesTheNearestReturnOfADualReturnImage) {
     dual.set_pixel(near_slot, single.range_m[p], single.x_m[p], single.y_m[p], single.z_m[p], 0.0f,
                    ReturnType::kStrongest, 0);
     if (p % 2 == 0)
-      dual.set_pixel(far_slot, far, single.x_m[p] * 1.5f, single.y_m[p] * 1.5f, single.z_m[p] * 1.5f,
-                     0.0f, ReturnType::kLast, 0);
+      dual.set_pixel(far_slot, far, single.x_m[p] * 1.5f, single.y_m[p] * 1.5f,
+                     single.z_m[p] * 1.5f, 0.0f, ReturnType::kLast, 0);
   }
   nn::EngineConfig c;
   c.geometry = {16, 64, 1};
   auto engine = nn::Engine::create(nn::Weights::random(4), c);
   ASSERT_EQ(engine->run(previous), nn::RunStatus::kOk);
   ASSERT_EQ(engine->run(single), nn::RunStatus::kOk);
-  const std::vector<float> want(engine->snow_probability().begin(), engine->snow_probability().end());
+  const std::vector<float> want(engine->snow_probability().begin(),
+                                engine->snow_probability().end());
   engine->reset();
   ASSERT_EQ(engine->run(previous), nn::RunStatus::kOk);
   ASSERT_EQ(engine->run(dual), nn::RunStatus::kOk);
-  const std::vector<float> got(engine->snow_probability().begin(), engine->snow_probability().end());
+  const std::vector<float> got(engine->snow_probability().begin(),
+                               engine->snow_probability().end());
   EXPECT_EQ(got, want);
 }
 

@@ -31,7 +31,8 @@ std::vector<std::byte> with_header(const std::string& json, std::size_t data_byt
 
 std::string error_of(const std::vector<std::byte>& bytes) {
   try {
-    (void)nn::Weights::from_file(nn::parse_safetensors(bytes, "test.safetensors"), "test.safetensors");
+    (void)nn::Weights::from_file(nn::parse_safetensors(bytes, "test.safetensors"),
+                                 "test.safetensors");
   } catch (const std::runtime_error& e) {
     return e.what();
   }
@@ -56,13 +57,15 @@ std::vector<std::byte> edited(const std::function<void(nn::SafeTensorsFile&)>& e
                               const std::vector<std::byte>& original = valid_file()) {
   auto file = nn::parse_safetensors(original);
   edit(file);
-  auto bytes = nn::write_safetensors(
-      std::map<std::string, nn::SafeTensor>(file.tensors.begin(), file.tensors.end()), file.metadata);
+  auto bytes = nn::write_safetensors(std::map<std::string, nn::SafeTensor>(file.tensors.begin(),
+                                                                           file.tensors.end()),
+                                     file.metadata);
   if (fix_checksum) {
     auto reparsed = nn::parse_safetensors(bytes);
     file.metadata["checksum"] = nn::sha256_hex(reparsed.data_section);
-    bytes = nn::write_safetensors(
-        std::map<std::string, nn::SafeTensor>(file.tensors.begin(), file.tensors.end()), file.metadata);
+    bytes = nn::write_safetensors(std::map<std::string, nn::SafeTensor>(file.tensors.begin(),
+                                                                        file.tensors.end()),
+                                  file.metadata);
   }
   return bytes;
 }
@@ -125,9 +128,9 @@ TEST(NnWeights, MissingFileNamesThePath) {
 TEST(NnWeights, RejectsTruncatedFiles) {
   const auto& full = valid_file();
   const std::size_t header_end = 8 + header_length(full);
-  for (std::size_t cut : {std::size_t{0}, std::size_t{3}, std::size_t{8}, std::size_t{9},
-                          header_end / 2, header_end - 1, header_end, header_end + 5,
-                          full.size() - 4, full.size() - 1}) {
+  for (std::size_t cut :
+       {std::size_t{0}, std::size_t{3}, std::size_t{8}, std::size_t{9}, header_end / 2,
+        header_end - 1, header_end, header_end + 5, full.size() - 4, full.size() - 1}) {
     std::vector<std::byte> part(full.begin(), full.begin() + static_cast<std::ptrdiff_t>(cut));
     EXPECT_THROW((void)nn::Weights::from_file(nn::parse_safetensors(part, "cut"), "cut"),
                  std::runtime_error)
@@ -137,9 +140,9 @@ TEST(NnWeights, RejectsTruncatedFiles) {
 
 TEST(NnWeights, RejectsLyingHeaderLengths) {
   auto bytes = valid_file();
-  for (std::uint64_t lie : {std::uint64_t{0}, std::uint64_t{1}, std::uint64_t{bytes.size()},
-                            std::uint64_t{bytes.size() - 7}, std::uint64_t{1} << 40,
-                            ~std::uint64_t{0}}) {
+  for (std::uint64_t lie :
+       {std::uint64_t{0}, std::uint64_t{1}, std::uint64_t{bytes.size()},
+        std::uint64_t{bytes.size() - 7}, std::uint64_t{1} << 40, ~std::uint64_t{0}}) {
     for (int i = 0; i < 8; ++i) bytes[i] = static_cast<std::byte>((lie >> (8 * i)) & 0xff);
     EXPECT_THROW((void)nn::parse_safetensors(bytes, "lie"), std::runtime_error) << lie;
   }
@@ -168,7 +171,9 @@ TEST(NnWeights, RejectsGarbageJsonAndBadEntries) {
 }
 
 TEST(NnWeights, ParsesAMinimalValidFile) {
-  auto bytes = with_header(R"({"a": {"dtype": "F32", "shape": [2], "data_offsets": [0, 8]}, "i": {"dtype": "U8", "shape": [3], "data_offsets": [8, 11]}})", 11);
+  auto bytes = with_header(
+      R"({"a": {"dtype": "F32", "shape": [2], "data_offsets": [0, 8]}, "i": {"dtype": "U8", "shape": [3], "data_offsets": [8, 11]}})",
+      11);
   const float v[2] = {1.5f, -2.0f};
   std::memcpy(bytes.data() + bytes.size() - 11, v, 8);
   bytes[bytes.size() - 1] = std::byte{7};
@@ -220,16 +225,20 @@ TEST(NnWeights, ChecksumMismatchIsNamed) {
 }
 
 TEST(NnWeights, MissingExtraAndMisshapenTensorsAreNamed) {
-  const auto missing = edited([](nn::SafeTensorsFile& f) { f.tensors.erase("resBlock7.bn2.shift"); });
+  const auto missing =
+      edited([](nn::SafeTensorsFile& f) { f.tensors.erase("resBlock7.bn2.shift"); });
   EXPECT_NE(error_of(missing).find("missing tensors: resBlock7.bn2.shift"), std::string::npos)
       << error_of(missing);
   const auto extra = edited([](nn::SafeTensorsFile& f) {
-    f.tensors["resBlock7.bn2.running_mean"] = nn::SafeTensor{nn::DType::kF32, {128}, std::vector<float>(128), {}};
+    f.tensors["resBlock7.bn2.running_mean"] =
+        nn::SafeTensor{nn::DType::kF32, {128}, std::vector<float>(128), {}};
   });
-  EXPECT_NE(error_of(extra).find("unexpected tensors: resBlock7.bn2.running_mean"), std::string::npos)
+  EXPECT_NE(error_of(extra).find("unexpected tensors: resBlock7.bn2.running_mean"),
+            std::string::npos)
       << error_of(extra);
   const auto shape = edited([](nn::SafeTensorsFile& f) {
-    f.tensors["logits.weight"] = nn::SafeTensor{nn::DType::kF32, {3, 32}, std::vector<float>(96), {}};
+    f.tensors["logits.weight"] =
+        nn::SafeTensor{nn::DType::kF32, {3, 32}, std::vector<float>(96), {}};
   });
   EXPECT_NE(error_of(shape).find("'logits.weight' has shape [3, 32], expected [3, 32, 1, 1]"),
             std::string::npos)
@@ -240,13 +249,13 @@ TEST(NnWeights, MissingExtraAndMisshapenTensorsAreNamed) {
 
 TEST(NnWeights, AbsurdButFiniteWeightsAreRefusedNamingTheTensor) {
   // Finite, so no non-finite check catches them, yet the first convolution overflows to inf.
-  const auto huge = edited([](nn::SafeTensorsFile& f) {
-    f.tensors["resBlock7.conv3.weight"].data[42] = -1e38f;
-  });
+  const auto huge =
+      edited([](nn::SafeTensorsFile& f) { f.tensors["resBlock7.conv3.weight"].data[42] = -1e38f; });
   EXPECT_NE(error_of(huge).find("tensor 'resBlock7.conv3.weight' holds -1e+38 at index 42"),
             std::string::npos)
       << error_of(huge);
-  const auto large_bias = edited([](nn::SafeTensorsFile& f) { f.tensors["logits.bias"].data[0] = 2e5f; });
+  const auto large_bias =
+      edited([](nn::SafeTensorsFile& f) { f.tensors["logits.bias"].data[0] = 2e5f; });
   EXPECT_NE(error_of(large_bias).find("tensor 'logits.bias' holds 200000 at index 0"),
             std::string::npos)
       << error_of(large_bias);
@@ -255,15 +264,18 @@ TEST(NnWeights, AbsurdButFiniteWeightsAreRefusedNamingTheTensor) {
 TEST(NnWeights, WrongArchitectureVersionOrKeyIsRefused) {
   const auto version = edited([](nn::SafeTensorsFile& f) { f.metadata["version"] = "2"; });
   EXPECT_NE(error_of(version).find("version is '2'"), std::string::npos) << error_of(version);
-  const auto arch = edited([](nn::SafeTensorsFile& f) { f.metadata["architecture"] = "WeatherNet"; });
+  const auto arch =
+      edited([](nn::SafeTensorsFile& f) { f.metadata["architecture"] = "WeatherNet"; });
   EXPECT_NE(error_of(arch).find("WeatherNet"), std::string::npos) << error_of(arch);
   const auto key = edited([](nn::SafeTensorsFile& f) { f.metadata["temporal_knn_key"] = "y"; });
   EXPECT_NE(error_of(key).find("temporal_knn_key"), std::string::npos) << error_of(key);
   const auto no_sum = edited([](nn::SafeTensorsFile& f) { f.metadata.erase("checksum"); }, false);
   EXPECT_NE(error_of(no_sum).find("checksum"), std::string::npos) << error_of(no_sum);
-  const auto norm = edited([](nn::SafeTensorsFile& f) { f.metadata["normalisation"] = R"({"mean": [1]})"; });
+  const auto norm =
+      edited([](nn::SafeTensorsFile& f) { f.metadata["normalisation"] = R"({"mean": [1]})"; });
   EXPECT_NE(error_of(norm).find("normalisation"), std::string::npos) << error_of(norm);
-  const auto px = edited([](nn::SafeTensorsFile& f) { f.metadata["temporal_knn_key"] = "previous_x"; });
+  const auto px =
+      edited([](nn::SafeTensorsFile& f) { f.metadata["temporal_knn_key"] = "previous_x"; });
   EXPECT_EQ(nn::Weights::from_file(nn::parse_safetensors(px), "px").temporal_knn_key(),
             nn::TemporalKnnKey::kPreviousX);
 }
@@ -273,14 +285,17 @@ namespace {
 // `edited` on a quantized file instead of the float one.
 std::vector<std::byte> edited_quantized(const std::function<void(nn::SafeTensorsFile&)>& edit) {
   static const std::vector<std::byte> bytes =
-      nn::Weights::random(7).with_quantization(
-          [] {
-            std::map<std::string, nn::ActivationQuant> q;
-            int i = 0;
-            for (const auto& name : nn::quantized_activations()) q[name] = {0.01f * ++i, i % 2 ? 0 : 128};
-            return q;
-          }(),
-          {{"precision", "int8"}}).to_safetensors();
+      nn::Weights::random(7)
+          .with_quantization(
+              [] {
+                std::map<std::string, nn::ActivationQuant> q;
+                int i = 0;
+                for (const auto& name : nn::quantized_activations())
+                  q[name] = {0.01f * ++i, i % 2 ? 0 : 128};
+                return q;
+              }(),
+              {{"precision", "int8"}})
+          .to_safetensors();
   return edited(edit, true, bytes);
 }
 
@@ -300,17 +315,26 @@ TEST(NnWeights, QuantizedWeightsRoundTripWithTheirScales) {
 }
 
 TEST(NnWeights, BadActivationScalesAreNamed) {
-  const auto missing = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors.erase("quant.upBlock6.conv2.scale"); });
-  EXPECT_NE(error_of(missing).find("quant.upBlock6.conv2.scale"), std::string::npos) << error_of(missing);
-  const auto zero = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = 0.0f; });
+  const auto missing = edited_quantized(
+      [](nn::SafeTensorsFile& f) { f.tensors.erase("quant.upBlock6.conv2.scale"); });
+  EXPECT_NE(error_of(missing).find("quant.upBlock6.conv2.scale"), std::string::npos)
+      << error_of(missing);
+  const auto zero = edited_quantized(
+      [](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = 0.0f; });
   EXPECT_NE(error_of(zero).find("resBlock1.conv1"), std::string::npos) << error_of(zero);
-  const auto nan = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = NAN; });
+  const auto nan = edited_quantized(
+      [](nn::SafeTensorsFile& f) { f.tensors["quant.resBlock1.conv1.scale"].data[0] = NAN; });
   EXPECT_NE(error_of(nan).find("finite"), std::string::npos) << error_of(nan);
-  const auto big = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 300.0f; });
+  const auto big = edited_quantized(
+      [](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 300.0f; });
   EXPECT_NE(error_of(big).find("quant.knn.spatial.zero_point"), std::string::npos) << error_of(big);
-  const auto frac = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 1.5f; });
+  const auto frac = edited_quantized(
+      [](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.zero_point"].data[0] = 1.5f; });
   EXPECT_NE(error_of(frac).find("whole number"), std::string::npos) << error_of(frac);
-  const auto shape = edited_quantized([](nn::SafeTensorsFile& f) { f.tensors["quant.knn.spatial.scale"].data = {1.0f, 2.0f}; f.tensors["quant.knn.spatial.scale"].shape = {2}; });
+  const auto shape = edited_quantized([](nn::SafeTensorsFile& f) {
+    f.tensors["quant.knn.spatial.scale"].data = {1.0f, 2.0f};
+    f.tensors["quant.knn.spatial.scale"].shape = {2};
+  });
   EXPECT_NE(error_of(shape).find("one F32 value"), std::string::npos) << error_of(shape);
   const auto stray = edited_quantized([](nn::SafeTensorsFile& f) {
     nn::SafeTensor t;
@@ -318,7 +342,8 @@ TEST(NnWeights, BadActivationScalesAreNamed) {
     t.data = {1.0f};
     f.tensors["quant.resBlock9.conv1.scale"] = t;
   });
-  EXPECT_NE(error_of(stray).find("quant.resBlock9.conv1.scale"), std::string::npos) << error_of(stray);
+  EXPECT_NE(error_of(stray).find("quant.resBlock9.conv1.scale"), std::string::npos)
+      << error_of(stray);
   std::map<std::string, nn::ActivationQuant> partial = {{"knn.spatial", {0.1f, 0}}};
   EXPECT_THROW((void)nn::Weights::random(1).with_quantization(partial, {}), std::invalid_argument);
 }

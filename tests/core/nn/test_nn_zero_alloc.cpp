@@ -13,9 +13,9 @@
 
 #include "common/alloc_counter.hpp"
 #include "kernels/kernels.hpp"
-#include "ldn/core/nn/thread_pool.hpp"
 #include "ldn/core/nn/engine.hpp"
 #include "ldn/core/nn/synthetic.hpp"
+#include "ldn/core/nn/thread_pool.hpp"
 #include "ldn/core/nn/weights.hpp"
 #include "test_nn_common.hpp"
 
@@ -36,9 +36,8 @@ class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
 TEST_P(NnZeroAlloc, SteadyStateForwardPassAllocations) {
   const auto [backend, threads, precision] = GetParam();
   if (!nn::backend_available(backend)) GTEST_SKIP() << "backend not in this build";
-  const auto weights = precision == nn::Precision::kInt8
-                           ? ldn::test::quantized_random_weights(5)
-                           : nn::Weights::random(5);
+  const auto weights = precision == nn::Precision::kInt8 ? ldn::test::quantized_random_weights(5)
+                                                         : nn::Weights::random(5);
   nn::EngineConfig cfg;
   cfg.backend = backend;
   cfg.threads = threads;
@@ -90,8 +89,9 @@ TEST(NnZeroAllocKernels, OnlyOnednnExecuteAllocates) {
   nn::ThreadPool pool(1);
   for (auto backend : {nn::Backend::kPortable, nn::Backend::kOnednn}) {
     if (!nn::backend_available(backend)) continue;
-    auto k = backend == nn::Backend::kPortable ? ldn::core::nn::detail::make_ref_conv(spec, 6, 10, pool)
-                                               : ldn::core::nn::detail::make_onednn_conv(spec, 6, 10, 4, 8, 1);
+    auto k = backend == nn::Backend::kPortable
+                 ? ldn::core::nn::detail::make_ref_conv(spec, 6, 10, pool)
+                 : ldn::core::nn::detail::make_onednn_conv(spec, 6, 10, 4, 8, 1);
     std::vector<std::byte> scratch(k->scratch_bytes() + 64);
     k->bind({src.data(), 6, 10, 4, 4}, {dst.data(), 6, 10, 8, 8}, scratch.data());
     k->run();
@@ -102,7 +102,8 @@ TEST(NnZeroAllocKernels, OnlyOnednnExecuteAllocates) {
       EXPECT_EQ(n, 0u);
     } else {
       RecordProperty("onednn_allocations_per_execute", static_cast<int>(n));
-      std::printf("oneDNN allocations per primitive execution: %llu\n", static_cast<unsigned long long>(n));
+      std::printf("oneDNN allocations per primitive execution: %llu\n",
+                  static_cast<unsigned long long>(n));
       EXPECT_LE(n, 24u);
     }
   }
@@ -155,19 +156,16 @@ TEST(NnZeroAllocKernels, PerIsaKernelsRunWithoutAllocating) {
   if (checked == 0) GTEST_SKIP() << "no per-ISA kernel on this CPU";
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, NnZeroAlloc,
-                         testing::Values(AllocCase{nn::Backend::kPortable, 1},
-                                         AllocCase{nn::Backend::kPortable, 2},
-                                         AllocCase{nn::Backend::kNative, 1},
-                                         AllocCase{nn::Backend::kNative, 2},
-                                         AllocCase{nn::Backend::kOnednn, 1},
-                                         AllocCase{nn::Backend::kOnednn, 2},
-                                         AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8},
-                                         AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8},
-                                         AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8},
-                                         AllocCase{nn::Backend::kOnednn, 2, nn::Precision::kInt8}),
-                         [](const testing::TestParamInfo<AllocCase>& i) {
-                           return std::string(nn::to_string(i.param.backend)) + "_t" +
-                                  std::to_string(i.param.threads) +
-                                  (i.param.precision == nn::Precision::kInt8 ? "_int8" : "");
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Backends, NnZeroAlloc,
+    testing::Values(AllocCase{nn::Backend::kPortable, 1}, AllocCase{nn::Backend::kPortable, 2},
+                    AllocCase{nn::Backend::kNative, 1}, AllocCase{nn::Backend::kNative, 2},
+                    AllocCase{nn::Backend::kOnednn, 1}, AllocCase{nn::Backend::kOnednn, 2},
+                    AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8},
+                    AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8},
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8},
+                    AllocCase{nn::Backend::kOnednn, 2, nn::Precision::kInt8}),
+    [](const testing::TestParamInfo<AllocCase>& i) {
+      return std::string(nn::to_string(i.param.backend)) + "_t" + std::to_string(i.param.threads) +
+             (i.param.precision == nn::Precision::kInt8 ? "_int8" : "");
+    });

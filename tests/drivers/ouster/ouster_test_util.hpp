@@ -39,7 +39,8 @@ inline os::SensorMetadata synthetic_metadata(os::Profile profile, std::uint32_t 
   for (std::uint32_t b = 0; b < rows; ++b) {
     const std::uint32_t k = (b % 2 == 0) ? b + 1 : b - 1;  // swapped pairs
     m.beam_altitude_angles.push_back(15.0 - step * k);
-    m.beam_azimuth_angles.push_back((b % 4 == 0) ? 3.1 : ((b % 4 == 1) ? 1.0 : ((b % 4 == 2) ? -1.0 : -3.1)));
+    m.beam_azimuth_angles.push_back(
+        (b % 4 == 0) ? 3.1 : ((b % 4 == 1) ? 1.0 : ((b % 4 == 2) ? -1.0 : -3.1)));
     m.pixel_shift_by_row.push_back(static_cast<int>(3 * (3 - b % 4)));
   }
   m.lidar_origin_to_beam_origin_mm = 15.806;

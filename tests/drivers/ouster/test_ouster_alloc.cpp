@@ -13,7 +13,6 @@
 #include "ldn/drivers/ouster/encoder.hpp"
 #include "ouster_test_util.hpp"
 
-
 namespace {
 
 namespace os = ldn::drivers::ouster;
@@ -37,7 +36,8 @@ class SwapSink final : public ldn::drivers::FrameSink {
 };
 
 TEST(OusterHotPath, NoAllocationAfterConstruction) {
-  const auto m = ldn::test::ouster::synthetic_metadata(os::Profile::kRng19Rfl8Sig16Nir16Dual, 1024, 32);
+  const auto m =
+      ldn::test::ouster::synthetic_metadata(os::Profile::kRng19Rfl8Sig16Nir16Dual, 1024, 32);
   const os::Encoder enc(m);
   ldn::core::RangeImage img({32, 1024, 2});
   for (std::uint32_t c = 0; c < 1024; ++c) {
@@ -65,7 +65,7 @@ TEST(OusterHotPath, NoAllocationAfterConstruction) {
   ASSERT_EQ(sink.frames, 1u);
 
   const std::uint64_t before = ldn::test::allocation_count();
-  feed_frame(frames[1], true);   // lossy frame, completed by the cache overflow / flush below
+  feed_frame(frames[1], true);  // lossy frame, completed by the cache overflow / flush below
   // Early packets of the next frame go to the cache, then the rest completes it.
   feed_frame(frames[2], false);
   dec->poll(10'000'000'000, sink);

@@ -22,8 +22,8 @@
 namespace os = ldn::drivers::ouster;
 using ldn::core::RangeImage;
 using ldn::core::ReturnType;
-using ldn::drivers::PacketStatus;
 using ldn::drivers::FrameCollector;
+using ldn::drivers::PacketStatus;
 using ldn::test::ouster::synthetic_metadata;
 
 namespace {
@@ -45,7 +45,8 @@ RangeImage synthetic_image(const os::SensorMetadata& m, std::uint32_t layers, st
     img.set_column(mid, t0 + static_cast<std::int64_t>(mid) * 97'656);
     for (std::uint32_t b = 0; b < m.pixels_per_column; ++b) {
       const auto w = static_cast<int>(m.columns_per_frame);
-      const auto dst = static_cast<std::uint32_t>(((static_cast<int>(mid) + m.pixel_shift_by_row[b]) % w + w) % w);
+      const auto dst = static_cast<std::uint32_t>(
+          ((static_cast<int>(mid) + m.pixel_shift_by_row[b]) % w + w) % w);
       for (std::uint32_t l = 0; l < layers; ++l) {
         if ((mid * 7 + b * 3 + l) % 23 == 0) continue;  // no return here
         const float r = range(rng) + 10.0f * static_cast<float>(l);
@@ -109,7 +110,9 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
   EXPECT_EQ(out.info.packets_expected, m.packets_per_frame());
   EXPECT_EQ(out.info.packets_received, m.packets_per_frame());
   EXPECT_EQ(out.info.columns_missing, 0u);
-  EXPECT_EQ(out.info.start_time_ns, src.info.start_time_ns + (m.column_window[0] > m.column_window[1] ? 0 : m.column_window[0] * 97'656));
+  EXPECT_EQ(out.info.start_time_ns,
+            src.info.start_time_ns +
+                (m.column_window[0] > m.column_window[1] ? 0 : m.column_window[0] * 97'656));
 
   const double unit_m = (profile == os::Profile::kRng15Rfl8Nir8 ||
                          profile == os::Profile::kRng15Rfl8Nir8Dual ||
@@ -121,7 +124,8 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
   std::size_t checked = 0;
   for (std::uint32_t b = 0; b < m.pixels_per_column; ++b) {
     for (std::uint32_t mid = 0; mid < m.columns_per_frame; ++mid) {
-      const std::uint32_t dst = (mid + static_cast<std::uint32_t>(m.pixel_shift_by_row[b])) % m.columns_per_frame;
+      const std::uint32_t dst =
+          (mid + static_cast<std::uint32_t>(m.pixel_shift_by_row[b])) % m.columns_per_frame;
       for (std::uint32_t l = 0; l < layers; ++l) {
         const std::size_t i = src.index(l, rows[b], dst);
         ASSERT_EQ(out.valid(i), src.valid(i)) << "beam " << b << " mid " << mid;
@@ -129,8 +133,9 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
         ++checked;
         EXPECT_NEAR(out.range_m[i], src.range_m[i], unit_m / 2 + 1e-5);
         EXPECT_EQ(out.intensity[i], src.intensity[i]);
-        EXPECT_EQ(out.return_type[i], layers == 2 ? (l == 0 ? ReturnType::kFirst : ReturnType::kSecond)
-                                                  : ReturnType::kSingle);
+        EXPECT_EQ(out.return_type[i], layers == 2
+                                          ? (l == 0 ? ReturnType::kFirst : ReturnType::kSecond)
+                                          : ReturnType::kSingle);
         const double mm = std::round(out.range_m[i] * 1000.0);
         const auto& e = lut.at(b, mid);
         EXPECT_NEAR(out.x_m[i], mm * e.dx + e.ox, 1e-4);
@@ -152,25 +157,25 @@ TEST_P(OusterRoundTrip, EncodeDecodeReproducesRangesXyzReflectivity) {
   expect_same_image(sink2.frames[0], out);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    ProfilesAndWindows, OusterRoundTrip,
-    ::testing::Values(Case{os::Profile::kLegacy, {0, 0}},
-                      Case{os::Profile::kRng19Rfl8Sig16Nir16, {0, 0}},
-                      Case{os::Profile::kRng19Rfl8Sig16Nir16Dual, {0, 0}},
-                      Case{os::Profile::kRng15Rfl8Nir8, {0, 0}},
-                      Case{os::Profile::kRng15Rfl8Nir8Dual, {0, 0}},
-                      Case{os::Profile::kFusaRng15Rfl8Nir8Dual, {0, 0}},
-                      Case{os::Profile::kLegacy, {100, 300}},
-                      Case{os::Profile::kRng19Rfl8Sig16Nir16Dual, {1, 256}},
-                      Case{os::Profile::kRng15Rfl8Nir8, {370, 85}},
-                      Case{os::Profile::kFusaRng15Rfl8Nir8Dual, {400, 90}}),
-    [](const ::testing::TestParamInfo<Case>& info) {
-      std::string name(os::profile_name(info.param.profile));
-      if (info.param.window[1] != 0) {
-        name += "_win" + std::to_string(info.param.window[0]) + "_" + std::to_string(info.param.window[1]);
-      }
-      return name;
-    });
+INSTANTIATE_TEST_SUITE_P(ProfilesAndWindows, OusterRoundTrip,
+                         ::testing::Values(Case{os::Profile::kLegacy, {0, 0}},
+                                           Case{os::Profile::kRng19Rfl8Sig16Nir16, {0, 0}},
+                                           Case{os::Profile::kRng19Rfl8Sig16Nir16Dual, {0, 0}},
+                                           Case{os::Profile::kRng15Rfl8Nir8, {0, 0}},
+                                           Case{os::Profile::kRng15Rfl8Nir8Dual, {0, 0}},
+                                           Case{os::Profile::kFusaRng15Rfl8Nir8Dual, {0, 0}},
+                                           Case{os::Profile::kLegacy, {100, 300}},
+                                           Case{os::Profile::kRng19Rfl8Sig16Nir16Dual, {1, 256}},
+                                           Case{os::Profile::kRng15Rfl8Nir8, {370, 85}},
+                                           Case{os::Profile::kFusaRng15Rfl8Nir8Dual, {400, 90}}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                           std::string name(os::profile_name(info.param.profile));
+                           if (info.param.window[1] != 0) {
+                             name += "_win" + std::to_string(info.param.window[0]) + "_" +
+                                     std::to_string(info.param.window[1]);
+                           }
+                           return name;
+                         });
 
 // A fixture with one dual-return stream of two consecutive frames.
 class OusterFrames : public ::testing::Test {
@@ -406,7 +411,8 @@ TEST_F(OusterFrames, RandomLossInvalidatesOnlyTheLostColumns) {
     const bool gone = lost[mid / 16];
     ASSERT_EQ(out.column_valid[mid], gone ? 0 : 1) << mid;
     for (std::uint32_t b = 0; b < 16; ++b) {
-      const std::uint32_t dst = (mid + static_cast<std::uint32_t>(meta_.pixel_shift_by_row[b])) % 512;
+      const std::uint32_t dst =
+          (mid + static_cast<std::uint32_t>(meta_.pixel_shift_by_row[b])) % 512;
       for (std::uint32_t l = 0; l < 2; ++l) {
         const std::size_t i = out.index(l, rows[b], dst);
         if (gone) {
@@ -549,10 +555,12 @@ TEST(OusterFrameIds, FrameIdWrapsAreNotStale) {
     const auto m = synthetic_metadata(profile, 512, 16);
     const os::Encoder enc(m);
     const auto img = synthetic_image(m, m.returns(), 3);
-    const std::uint32_t last = profile == os::Profile::kFusaRng15Rfl8Nir8Dual ? 0xFFFFFFFFu : 0xFFFFu;
+    const std::uint32_t last = profile == os::Profile::kFusaRng15Rfl8Nir8Dual ? 0xFFFFFFFFu
+                                                                              : 0xFFFFu;
     auto dec = os::make_decoder(m);
     FrameCollector sink;
-    for (auto s : feed_all(*dec, encode_frame(enc, img, last), sink)) EXPECT_EQ(s, PacketStatus::kOk);
+    for (auto s : feed_all(*dec, encode_frame(enc, img, last), sink))
+      EXPECT_EQ(s, PacketStatus::kOk);
     for (auto s : feed_all(*dec, encode_frame(enc, img, 0), sink)) EXPECT_EQ(s, PacketStatus::kOk);
     ASSERT_EQ(sink.frames.size(), 2u);
     EXPECT_EQ(sink.frames[1].info.frame_id, sink.frames[0].info.frame_id + 1);
@@ -591,7 +599,8 @@ TEST(OusterFactory, SensorInfoDescribesTheImage) {
   EXPECT_EQ(s.geometry.layers, 2u);
   EXPECT_EQ(s.packets_per_frame, 64u);
   ASSERT_EQ(s.row_elevation_rad.size(), 16u);
-  for (std::size_t r = 1; r < 16; ++r) EXPECT_GT(s.row_elevation_rad[r - 1], s.row_elevation_rad[r]);
+  for (std::size_t r = 1; r < 16; ++r)
+    EXPECT_GT(s.row_elevation_rad[r - 1], s.row_elevation_rad[r]);
   EXPECT_DOUBLE_EQ(s.frame_rate_hz, 10.0);
 }
 

@@ -15,8 +15,8 @@
 #include <vector>
 
 #include "common/test_data.hpp"
-#include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/frame_collector.hpp"
+#include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ouster_test_util.hpp"
 
@@ -83,7 +83,8 @@ TEST_P(OusterDigest, RangeAndTimestampMatchVendorDigest) {
         const auto dst = static_cast<std::uint32_t>(
             ((static_cast<int>(mid) + meta.pixel_shift_by_row[b]) % s + s) % s);
         const float r = f.range_m[f.index(layer, rows[b], dst)];
-        out[static_cast<std::size_t>(b) * w + mid] = static_cast<std::uint32_t>(std::lround(r * 1000.0));
+        out[static_cast<std::size_t>(b) * w + mid] =
+            static_cast<std::uint32_t>(std::lround(r * 1000.0));
       }
     }
     return out;
@@ -96,7 +97,8 @@ TEST_P(OusterDigest, RangeAndTimestampMatchVendorDigest) {
     EXPECT_EQ(md5_hex(r2.data(), r2.size() * 4), scan.at("RANGE2").get<std::string>());
   }
   std::vector<std::uint64_t> ts(w);
-  for (std::uint32_t mid = 0; mid < w; ++mid) ts[mid] = static_cast<std::uint64_t>(f.column_time_ns[mid]);
+  for (std::uint32_t mid = 0; mid < w; ++mid)
+    ts[mid] = static_cast<std::uint64_t>(f.column_time_ns[mid]);
   EXPECT_EQ(md5_hex(ts.data(), ts.size() * 8), scan.at("TIMESTAMP").get<std::string>());
 #endif
 }

@@ -116,7 +116,8 @@ TEST(OusterMetadata, ReducedConfigGetsVendorDefaults) {
   EXPECT_FALSE(m.init_id.has_value());
   EXPECT_EQ(os::lidar_packet_size(m), 12608u);
 
-  const auto studio = ldn::test::shared_data("ouster/metadata/ouster-studio-reduced-config-v1.json");
+  const auto studio =
+      ldn::test::shared_data("ouster/metadata/ouster-studio-reduced-config-v1.json");
   const auto s = os::load_metadata(studio);
   EXPECT_EQ(s.columns_per_frame, 2048u);
   EXPECT_EQ(s.pixel_shift_by_row[0], 36);
@@ -329,8 +330,8 @@ TEST(OusterMetadata, ProfileNamesAndPacketSizes) {
 
 TEST(OusterMetadata, WrittenMetadataParsesBackUnchanged) {
   for (const os::Profile profile :
-       {os::Profile::kLegacy, os::Profile::kRng19Rfl8Sig16Nir16,
-        os::Profile::kRng15Rfl8Nir8Dual, os::Profile::kFusaRng15Rfl8Nir8Dual}) {
+       {os::Profile::kLegacy, os::Profile::kRng19Rfl8Sig16Nir16, os::Profile::kRng15Rfl8Nir8Dual,
+        os::Profile::kFusaRng15Rfl8Nir8Dual}) {
     os::SensorMetadata m = ldn::test::ouster::synthetic_metadata(profile, 1024, 64, {100, 900});
     m.firmware = "v2.5.3";
     m.image_rev = "ousteros-image-prod-aries-v2.5.3";

@@ -11,19 +11,19 @@
 #include <string>
 #include <vector>
 
+#include "common/datagrams.hpp"
 #include "common/test_data.hpp"
-#include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/frame_collector.hpp"
+#include "ldn/drivers/io/pcap.hpp"
 #include "ldn/drivers/ouster/decoder.hpp"
 #include "ldn/drivers/ouster/encoder.hpp"
-#include "common/datagrams.hpp"
 #include "ouster_test_util.hpp"
 
 namespace os = ldn::drivers::ouster;
 namespace io = ldn::drivers::io;
 using ldn::core::RangeImage;
-using ldn::drivers::PacketStatus;
 using ldn::drivers::FrameCollector;
+using ldn::drivers::PacketStatus;
 
 namespace {
 
@@ -192,7 +192,9 @@ std::array<double, 3> vendor_xyz(const os::SensorMetadata& m, std::uint32_t beam
   const auto& t = m.lidar_to_sensor_transform;
   std::array<double, 3> s{};
   for (int r = 0; r < 3; ++r) {
-    s[r] = (t[r * 4] * lidar[0] + t[r * 4 + 1] * lidar[1] + t[r * 4 + 2] * lidar[2] + t[r * 4 + 3]) * 1e-3;
+    s[r] =
+        (t[r * 4] * lidar[0] + t[r * 4 + 1] * lidar[1] + t[r * 4 + 2] * lidar[2] + t[r * 4 + 3]) *
+        1e-3;
   }
   return s;
 }
@@ -214,7 +216,8 @@ TEST_P(OusterXyz, MatchesIndependentVendorFormula) {
     if (g.payload.size() != os::lidar_packet_size(meta)) continue;
     for (const auto& px : raw_pixels(g.payload, meta)) {
       const int w = static_cast<int>(meta.columns_per_frame);
-      const auto dst = static_cast<std::uint32_t>(((int(px.mid) + meta.pixel_shift_by_row[px.beam]) % w + w) % w);
+      const auto dst = static_cast<std::uint32_t>(
+          ((int(px.mid) + meta.pixel_shift_by_row[px.beam]) % w + w) % w);
       const std::size_t i = f.index(0, rows[px.beam], dst);
       if (px.range_mm == 0) {
         ASSERT_FALSE(f.valid(i));
@@ -232,20 +235,22 @@ TEST_P(OusterXyz, MatchesIndependentVendorFormula) {
   EXPECT_GT(checked, f.count_valid(0) * 9 / 10);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Captures, OusterXyz,
-    ::testing::Values(
-        FileCase{"OS-1-64_1024x10_fw20.pcap", "OS-1-64_sensor_config_reduced.json", 1, 64},
-        FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap", "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
-        FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap", "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
-    [](const ::testing::TestParamInfo<FileCase>& info) {
-      return std::string("case") + std::to_string(info.index);
-    });
+INSTANTIATE_TEST_SUITE_P(Captures, OusterXyz,
+                         ::testing::Values(FileCase{"OS-1-64_1024x10_fw20.pcap",
+                                                    "OS-1-64_sensor_config_reduced.json", 1, 64},
+                                           FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap",
+                                                    "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
+                                           FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap",
+                                                    "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
+                         [](const ::testing::TestParamInfo<FileCase>& info) {
+                           return std::string("case") + std::to_string(info.index);
+                         });
 
 // Mean |range difference| between vertically adjacent pixels (same column, rows r and r + 1)
 // with returns. A per-row shift leaves horizontal neighbours unchanged, so the staggering shows
 // up between rows: a staggered image is torn between rows of different shift.
-double mean_adjacent_delta(const std::vector<float>& range, std::uint32_t rows, std::uint32_t cols) {
+double mean_adjacent_delta(const std::vector<float>& range, std::uint32_t rows,
+                           std::uint32_t cols) {
   double sum = 0;
   std::size_t n = 0;
   for (std::uint32_t r = 0; r + 1 < rows; ++r) {
@@ -284,15 +289,16 @@ TEST_P(OusterDestagger, DestaggeredColumnsAreGeometricallyContinuous) {
   EXPECT_LT(d_de * 2.0, d_st) << "destaggered " << d_de << " m, staggered " << d_st << " m";
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Captures, OusterDestagger,
-    ::testing::Values(
-        FileCase{"OS-1-64_1024x10_fw20.pcap", "OS-1-64_sensor_config_reduced.json", 1, 64},
-        FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap", "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
-        FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap", "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
-    [](const ::testing::TestParamInfo<FileCase>& info) {
-      return std::string("case") + std::to_string(info.index);
-    });
+INSTANTIATE_TEST_SUITE_P(Captures, OusterDestagger,
+                         ::testing::Values(FileCase{"OS-1-64_1024x10_fw20.pcap",
+                                                    "OS-1-64_sensor_config_reduced.json", 1, 64},
+                                           FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap",
+                                                    "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
+                                           FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap",
+                                                    "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
+                         [](const ::testing::TestParamInfo<FileCase>& info) {
+                           return std::string("case") + std::to_string(info.index);
+                         });
 
 TEST(OusterPcapFacts, Os232PacketsSayTwentyHertz) {
   const std::string pcap = "OS-2-32-U0_v2.0.0_1024x10.pcap";
@@ -356,7 +362,8 @@ TEST(OusterPcapEdge, SinglePacketCapturesGivePartialFrames) {
     EXPECT_EQ(d.stats.frames_partial, 1u);
     EXPECT_EQ(d.stats.packets_lost, meta.packets_per_frame() - d.stats.packets_decoded);
     EXPECT_GT(f.count_valid(), 0u);
-    EXPECT_EQ(f.info.columns_missing, meta.valid_columns_per_frame() - d.stats.packets_decoded * 16);
+    EXPECT_EQ(f.info.columns_missing,
+              meta.valid_columns_per_frame() - d.stats.packets_decoded * 16);
   }
 }
 
@@ -402,10 +409,11 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
     const char* json_1;  // 169.254.92.158
     const char* json_2;  // 169.254.238.111
   };
-  for (const auto& c : {Pair{"same_ports.pcap", "same_ports.1.json", "same_ports.2.json"},
-                        Pair{"same_ports_legacy.pcap", "same_ports_legacy.1.json", "same_ports_legacy.2.json"},
-                        Pair{"same_ports_nonlegacy.pcap", "same_ports_nonlegacy.1.json",
-                             "same_ports_nonlegacy.2.json"}}) {
+  for (const auto& c :
+       {Pair{"same_ports.pcap", "same_ports.1.json", "same_ports.2.json"},
+        Pair{"same_ports_legacy.pcap", "same_ports_legacy.1.json", "same_ports_legacy.2.json"},
+        Pair{"same_ports_nonlegacy.pcap", "same_ports_nonlegacy.1.json",
+             "same_ports_nonlegacy.2.json"}}) {
     SCOPED_TRACE(c.pcap);
     LDN_REQUIRE_SHARED_DATA(pcap_dir() / c.pcap);
     const std::uint32_t ip_1 = io::parse_ipv4("169.254.92.158");
@@ -442,10 +450,12 @@ TEST(OusterPcapEdge, TwoSensorsOnOnePortAreSeparated) {
     EXPECT_EQ(d2->stats().packets_decoded, 1u);
 
     // With a source-address filter each decoder sees only its own sensor (IMU included).
-    const auto only_2 = read_pcap(pcap_dir() / c.pcap, io::UdpFilter{std::nullopt, ip_2, std::nullopt});
+    const auto only_2 =
+        read_pcap(pcap_dir() / c.pcap, io::UdpFilter{std::nullopt, ip_2, std::nullopt});
     auto d2b = os::make_decoder(os::load_metadata(pcap_dir() / c.json_2));
     FrameCollector s2b;
-    for (const auto& g : only_2) EXPECT_NE(d2b->feed(g.payload, g.time_ns, s2b), PacketStatus::kWrongSize);
+    for (const auto& g : only_2)
+      EXPECT_NE(d2b->feed(g.payload, g.time_ns, s2b), PacketStatus::kWrongSize);
     d2b->flush(s2b);
     ASSERT_EQ(s2b.frames.size(), 1u);
     EXPECT_EQ(s2b.frames[0].range_m, s2.frames[0].range_m);
@@ -465,7 +475,8 @@ TEST(OusterPcapEdge, RealFrameSurvivesEncodeDecodeBitExactly) {
   auto dec = os::make_decoder(meta);
   FrameCollector sink;
   for (std::size_t off = 0; off < bytes.size(); off += enc.packet_size()) {
-    EXPECT_EQ(dec->feed(std::span<const std::uint8_t>(bytes.data() + off, enc.packet_size()), 0, sink),
+    EXPECT_EQ(dec->feed(std::span<const std::uint8_t>(bytes.data() + off, enc.packet_size()), 0,
+                        sink),
               PacketStatus::kOk);
   }
   ASSERT_EQ(sink.frames.size(), 1u);

@@ -16,7 +16,7 @@ namespace ldn::test::velodyne {
 
 struct PcdPoint {
   float x = 0, y = 0, z = 0;
-  int channel = -1;       ///< -1 when the file has no such field
+  int channel = -1;  ///< -1 when the file has no such field
   int return_type = -1;
   float distance = -1.0f;
 };
@@ -92,7 +92,8 @@ inline std::vector<PcdPoint> read_pcd(const std::filesystem::path& path) {
 class PointIndex {
  public:
   PointIndex(const std::vector<PcdPoint>& pts, float cell) : pts_(pts), cell_(cell) {
-    for (std::size_t i = 0; i < pts.size(); ++i) cells_[key(pts[i].x, pts[i].y, pts[i].z)].push_back(i);
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      cells_[key(pts[i].x, pts[i].y, pts[i].z)].push_back(i);
   }
   /// Index of the nearest point within `radius` (<= cell), or -1.
   long nearest(float x, float y, float z, float radius) const {
@@ -121,7 +122,8 @@ class PointIndex {
  private:
   static std::int64_t pack(long x, long y, long z) {
     return ((static_cast<std::int64_t>(x) & 0x1FFFFF) << 42) |
-           ((static_cast<std::int64_t>(y) & 0x1FFFFF) << 21) | (static_cast<std::int64_t>(z) & 0x1FFFFF);
+           ((static_cast<std::int64_t>(y) & 0x1FFFFF) << 21) |
+           (static_cast<std::int64_t>(z) & 0x1FFFFF);
   }
   std::int64_t key(float x, float y, float z) const {
     return pack(static_cast<long>(std::floor(x / cell_)), static_cast<long>(std::floor(y / cell_)),

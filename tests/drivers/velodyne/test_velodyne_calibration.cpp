@@ -59,8 +59,7 @@ INSTANTIATE_TEST_SUITE_P(
                       FileCase{"valgur-velodyne_decoder/VLP-32C.yml", 32},
                       FileCase{"valgur-velodyne_decoder/Alpha-Prime.yml", 128},
                       FileCase{"valgur-velodyne_decoder/HDL-64E_S3-xiesc.yml", 64},
-                      FileCase{"nebula/HDL64e_s2.yaml", 64},
-                      FileCase{"nebula/HDL64e_s3.yaml", 64},
+                      FileCase{"nebula/HDL64e_s2.yaml", 64}, FileCase{"nebula/HDL64e_s3.yaml", 64},
                       FileCase{"nebula/VLP32MR.yaml", 32},
                       FileCase{"veloview/VLP-32c.xml", 32},  // padded to 64 entries
                       FileCase{"veloview/Puck-Hi-Res.xml", 16},
@@ -203,8 +202,9 @@ TEST_F(VelodyneCalibrationErrors, MalformedFilesNameFileAndProblem) {
                "num_lasers");
   expect_error(write("bad.xml", "<boost_serialization><DB><points_>"), "XML");
   expect_error(write("nodb.xml", "<boost_serialization></boost_serialization>"), "DB");
-  expect_error(write("nopoints.xml", "<boost_serialization><DB><distLSB_>0.2</distLSB_></DB>"
-                                     "</boost_serialization>"),
+  expect_error(write("nopoints.xml",
+                     "<boost_serialization><DB><distLSB_>0.2</distLSB_></DB>"
+                     "</boost_serialization>"),
                "points_");
   expect_error(write("short.xml",
                      "<boost_serialization><DB><points_><item><px><id_>0</id_>"
@@ -275,8 +275,7 @@ TEST_F(VelodyneCalibrationErrors, NumbersInHexOrWithTrailingTextAreRefused) {
                "<rotCorrection_> '0x1p3' is not a number");
   expect_error(write("rot_trailing.xml", db_xml(xml_point("0", "1.5deg"))),
                "<rotCorrection_> '1.5deg' is not a number");
-  expect_error(write("id_trailing.xml", db_xml(xml_point("0x0"))),
-               "<id_> '0x0' is not a number");
+  expect_error(write("id_trailing.xml", db_xml(xml_point("0x0"))), "<id_> '0x0' is not a number");
   expect_error(write("rot_hex.yaml", "lasers:\n- {laser_id: 0, vert_correction: 0x10}\n"),
                "'vert_correction' '0x10' is not a number");
   // Surrounding white space is how XML files are often indented: still a number.
@@ -298,8 +297,7 @@ TEST(VelodyneCalibration, ValidationRejectsWrongCountsAndUnits) {
     vd::validate_calibration(c, Model::kVlp16);
     ADD_FAILURE() << "accepted";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("laser 5: 'dist_correction_y' = 1e+30"),
-              std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("laser 5: 'dist_correction_y' = 1e+30"), std::string::npos)
         << e.what();
   }
 }

@@ -124,10 +124,10 @@ TEST(VelodyneVeloView, Vlp16FramesAndPointCounts) {
 }
 
 TEST(VelodyneVeloView, MontereyFramesAndPointCounts) {
-  check_veloview("velodyne/veloview/monterey-first-100-packets.pcap", 19, 872800,
-                 {{0, 27649, 27549}, {2, 49485, 49185}, {8, 49737, 49413}, {11, 49778, 49573},
-                  {18, 396, 402}},
-                 4905);
+  check_veloview(
+      "velodyne/veloview/monterey-first-100-packets.pcap", 19, 872800,
+      {{0, 27649, 27549}, {2, 49485, 49185}, {8, 49737, 49413}, {11, 49778, 49573}, {18, 396, 402}},
+      4905);
 }
 
 // Collisions are counted, never silent: with a grid far coarser than the firing rate most
@@ -324,10 +324,11 @@ TEST_P(VelodyneNebula, MatchesGroundTruthCloudPointByPoint) {
   const auto packets = read_capture(pcap);
   const NebulaMatch ref = match_nebula(c, gt, packets, vd::AzimuthRule::kNebulaReference);
   const NebulaMatch own = match_nebula(c, gt, packets, vd::AzimuthRule::kFiringTime);
-  std::printf("[ nebula   ] %s: %zu points (nebula %zu); nebula rule %.4f within 1 cm, "
-              "%.4f within 5 cm; own rule %.4f / %.4f; %llu returns collided\n",
-              c.pcd, ref.ours, ref.truth, ref.within_1cm, ref.within_5cm, own.within_1cm,
-              own.within_5cm, static_cast<unsigned long long>(own.collided));
+  std::printf(
+      "[ nebula   ] %s: %zu points (nebula %zu); nebula rule %.4f within 1 cm, "
+      "%.4f within 5 cm; own rule %.4f / %.4f; %llu returns collided\n",
+      c.pcd, ref.ours, ref.truth, ref.within_1cm, ref.within_5cm, own.within_1cm, own.within_5cm,
+      static_cast<unsigned long long>(own.collided));
   // Same number of points within 1.5 %: nebula keeps every return in range, our fixed grid
   // loses the few counted in returns_collided.
   EXPECT_NEAR(static_cast<double>(ref.ours), static_cast<double>(ref.truth),
@@ -404,11 +405,10 @@ TEST(VelodyneLoss, DroppedPacketsLeavePixelsInvalidAndTheRestIdentical) {
       }
       // Every pixel the lossy stream has is the loss-free one, bit for bit (times are relative
       // to the frame start, which a loss at the start of a frame moves: compare absolute).
-      const bool same = a.range_m[i] == b.range_m[i] && a.x_m[i] == b.x_m[i] &&
-                        a.y_m[i] == b.y_m[i] && a.z_m[i] == b.z_m[i] &&
-                        a.intensity[i] == b.intensity[i] &&
-                        a.info.start_time_ns + a.time_offset_ns[i] ==
-                            b.info.start_time_ns + b.time_offset_ns[i];
+      const bool same =
+          a.range_m[i] == b.range_m[i] && a.x_m[i] == b.x_m[i] && a.y_m[i] == b.y_m[i] &&
+          a.z_m[i] == b.z_m[i] && a.intensity[i] == b.intensity[i] &&
+          a.info.start_time_ns + a.time_offset_ns[i] == b.info.start_time_ns + b.time_offset_ns[i];
       if (!same) {
         // Allowed in one case: a return displaced by jitter into the next column stays there
         // when the firing that owned that column was lost (loss-free, it gives way to it).
@@ -499,8 +499,8 @@ TEST(VelodyneTiming, PrintsDecodeTimePerRotation) {
     decoder->flush(sink);
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const double rotations = kRepeats * static_cast<double>(packets.size()) /
-                           decoder->sensor().packets_per_frame;
+  const double rotations =
+      kRepeats * static_cast<double>(packets.size()) / decoder->sensor().packets_per_frame;
   std::printf("[ timing   ] VLS-128: %.3f ms per rotation (%.2f us per packet)\n",
               1e3 * s / rotations, 1e6 * s / (kRepeats * static_cast<double>(packets.size())));
   EXPECT_GT(sink.frames, 0u);

@@ -159,7 +159,8 @@ TEST(VelodyneDecoderTimeout, PollReleasesAfterTheGapTimeout) {
   vd::VelodyneDecoder d(cfg, Model::kVlp16, ReturnMode::kStrongest, 600.0);
   drivers::FrameCollector sink;
   const std::int64_t t0 = 5'000'000'000LL;
-  for (std::size_t i = 0; i < 40; ++i) d.feed(packets[i].bytes, t0 + packets[i].time_ns - packets[0].time_ns, sink);
+  for (std::size_t i = 0; i < 40; ++i)
+    d.feed(packets[i].bytes, t0 + packets[i].time_ns - packets[0].time_ns, sink);
   const std::int64_t last = t0 + packets[39].time_ns - packets[0].time_ns;
   // The stream started 1° before the cut: that sliver of a rotation was released by the cut.
   const std::size_t before = sink.frames.size();
@@ -199,8 +200,7 @@ TEST(VelodyneDecoderDual, PoliciesSplitTheEchoes) {
     auto cfg = grid_config();
     cfg.dual = policy;
     vd::VelodyneDecoder d(cfg, Model::kVlp16, ReturnMode::kDual, 600.0);
-    EXPECT_EQ(d.sensor().geometry.layers,
-              policy == vd::DualReturnPolicy::kBothLayers ? 2u : 1u);
+    EXPECT_EQ(d.sensor().geometry.layers, policy == vd::DualReturnPolicy::kBothLayers ? 2u : 1u);
     drivers::FrameCollector sink;
     for (const auto& p : packets) ASSERT_EQ(d.feed(p.bytes, p.time_ns, sink), PacketStatus::kOk);
     d.flush(sink);

@@ -181,8 +181,7 @@ INSTANTIATE_TEST_SUITE_P(
         RoundTripCase{Model::kHdl64eS3, ReturnMode::kStrongest,
                       "velodyne/calibration/ros-drivers-velodyne/64e_s3-xiesc.yaml", 600},
         RoundTripCase{Model::kHdl64eS3, ReturnMode::kDual,
-                      "velodyne/calibration/valgur-velodyne_decoder/HDL-64E_S3-VeloView.yml",
-                      900},
+                      "velodyne/calibration/valgur-velodyne_decoder/HDL-64E_S3-VeloView.yml", 900},
         RoundTripCase{Model::kHdl64eS3, ReturnMode::kStrongest,
                       "velodyne/calibration/nebula/HDL64e_s3.yaml", 1200}),
     case_name);
@@ -265,8 +264,8 @@ TEST(VelodyneEncoder, FramesStayContinuousAcrossTheTopOfTheHour) {
   raw.distance.assign(raw.cycles * 32, 3000);
   raw.intensity.assign(raw.cycles * 32, 1);
   const auto packets = enc.encode_firings(raw);
-  const Decoded d = decode(packets, enc.decoder_config(), Model::kHdl32e, ReturnMode::kStrongest,
-                           600);
+  const Decoded d =
+      decode(packets, enc.decoder_config(), Model::kHdl32e, ReturnMode::kStrongest, 600);
   ASSERT_GE(d.frames.size(), 4u);
   for (std::size_t k = 1; k < d.frames.size(); ++k) {
     const auto gap = d.frames[k].info.start_time_ns - d.frames[k - 1].info.end_time_ns;

@@ -68,12 +68,12 @@ TEST_P(VelodyneFaults, ReorderedWithinEightPacketsDecodesAsInOrder) {
   const auto got = decode_capture(reordered, grid_);
   const auto& s = got.decoder->stats();
   const auto& ref = clean_.decoder->stats();
-  std::printf("[ reorder  ] %s: %zu of %zu packets displaced; %llu stale, %llu lost, "
-              "%zu of %zu frames complete\n",
-              GetParam().name, displaced, packets_.size(),
-              static_cast<unsigned long long>(s.packets_stale),
-              static_cast<unsigned long long>(s.packets_lost), complete_frames(got.frames),
-              got.frames.size());
+  std::printf(
+      "[ reorder  ] %s: %zu of %zu packets displaced; %llu stale, %llu lost, "
+      "%zu of %zu frames complete\n",
+      GetParam().name, displaced, packets_.size(), static_cast<unsigned long long>(s.packets_stale),
+      static_cast<unsigned long long>(s.packets_lost), complete_frames(got.frames),
+      got.frames.size());
   EXPECT_EQ(s.packets_stale, 0u);
   EXPECT_EQ(s.packets_lost, ref.packets_lost);
   EXPECT_EQ(s.packets_decoded, ref.packets_decoded);
@@ -146,12 +146,13 @@ TEST_P(VelodyneFaults, ClockStepBackMidStreamLosesAtMostOneRotation) {
   const auto got = decode_capture(stepped, vd::DecoderConfig{});
   const auto& s = got.decoder->stats();
   const auto& ref = clean_.decoder->stats();
-  std::printf("[ step     ] %s: %llu stale, %llu decoded (clean %llu), %zu of %zu frames "
-              "complete (clean %zu of %zu)\n",
-              GetParam().name, static_cast<unsigned long long>(s.packets_stale),
-              static_cast<unsigned long long>(s.packets_decoded),
-              static_cast<unsigned long long>(ref.packets_decoded), complete_frames(got.frames),
-              got.frames.size(), complete_frames(clean_.frames), clean_.frames.size());
+  std::printf(
+      "[ step     ] %s: %llu stale, %llu decoded (clean %llu), %zu of %zu frames "
+      "complete (clean %zu of %zu)\n",
+      GetParam().name, static_cast<unsigned long long>(s.packets_stale),
+      static_cast<unsigned long long>(s.packets_decoded),
+      static_cast<unsigned long long>(ref.packets_decoded), complete_frames(got.frames),
+      got.frames.size(), complete_frames(clean_.frames), clean_.frames.size());
   EXPECT_EQ(s.stream_restarts, 1u);
   EXPECT_EQ(s.packets_stale, 0u);
   EXPECT_EQ(s.packets_decoded, ref.packets_decoded);

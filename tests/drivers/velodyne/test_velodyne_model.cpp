@@ -78,26 +78,25 @@ TEST_P(VelodyneDetect, ModelAndReturnModeFromFirstPacket) {
 
 INSTANTIATE_TEST_SUITE_P(
     RealCaptures, VelodyneDetect,
-    ::testing::Values(
-        DetectCase{"velodyne/mrpt/sample_velodyne_vlp16_gps.pcap", Model::kVlp16,
-                   ReturnMode::kStrongest},
-        // Early VLP-16 firmware: product byte 0x21 (HDL-32E), layout says VLP-16.
-        DetectCase{"velodyne/veloview/vlp-16-test-90deg-1-50-frames.pcap", Model::kVlp16,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/rust-lidar-utils/velodyne_vlp16.pcap", Model::kVlp16,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/nebula/vlp16/1673400471837873222.pcap", Model::kVlp16,
-                   ReturnMode::kDual},
-        DetectCase{"velodyne/veloview/monterey-first-100-packets.pcap", Model::kHdl32e,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/mrpt/sample_velodyne_hdl32.pcap", Model::kHdl32e,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/rust-lidar-utils/velodyne_vlp32.pcap", Model::kHdl32e,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/nebula/vlp32/1713492677464078412.pcap", Model::kVlp32c,
-                   ReturnMode::kStrongest},
-        DetectCase{"velodyne/nebula/vls128/1614315746471294674.pcap", Model::kVls128,
-                   ReturnMode::kStrongest}));
+    ::testing::Values(DetectCase{"velodyne/mrpt/sample_velodyne_vlp16_gps.pcap", Model::kVlp16,
+                                 ReturnMode::kStrongest},
+                      // Early VLP-16 firmware: product byte 0x21 (HDL-32E), layout says VLP-16.
+                      DetectCase{"velodyne/veloview/vlp-16-test-90deg-1-50-frames.pcap",
+                                 Model::kVlp16, ReturnMode::kStrongest},
+                      DetectCase{"velodyne/rust-lidar-utils/velodyne_vlp16.pcap", Model::kVlp16,
+                                 ReturnMode::kStrongest},
+                      DetectCase{"velodyne/nebula/vlp16/1673400471837873222.pcap", Model::kVlp16,
+                                 ReturnMode::kDual},
+                      DetectCase{"velodyne/veloview/monterey-first-100-packets.pcap",
+                                 Model::kHdl32e, ReturnMode::kStrongest},
+                      DetectCase{"velodyne/mrpt/sample_velodyne_hdl32.pcap", Model::kHdl32e,
+                                 ReturnMode::kStrongest},
+                      DetectCase{"velodyne/rust-lidar-utils/velodyne_vlp32.pcap", Model::kHdl32e,
+                                 ReturnMode::kStrongest},
+                      DetectCase{"velodyne/nebula/vlp32/1713492677464078412.pcap", Model::kVlp32c,
+                                 ReturnMode::kStrongest},
+                      DetectCase{"velodyne/nebula/vls128/1614315746471294674.pcap", Model::kVls128,
+                                 ReturnMode::kStrongest}));
 
 TEST(VelodyneDetectPacket, RejectsWrongSizesAndGarbage) {
   EXPECT_FALSE(vd::detect_model(std::vector<std::uint8_t>{}).has_value());

@@ -62,8 +62,8 @@ TEST(VelodynePosition, ParsesGpggaWithAltitudeAndSouthWest) {
 }
 
 TEST(VelodynePosition, VoidFixIsReportedInvalid) {
-  const auto fix = vd::parse_position_packet(
-      position_packet(with_checksum("GPRMC,000000,V,,,,,,,010120,,")));
+  const auto fix =
+      vd::parse_position_packet(position_packet(with_checksum("GPRMC,000000,V,,,,,,,010120,,")));
   ASSERT_TRUE(fix.has_value());
   EXPECT_FALSE(fix->valid);
 }

@@ -42,10 +42,10 @@ struct RangeImageGeometry {
 
 /// Per-frame bookkeeping, filled by the decoder that assembled the frame.
 struct FrameInfo {
-  std::uint32_t sensor_id = 0;        ///< index of the sensor stream within the process
-  std::uint64_t frame_id = 0;         ///< monotonically increasing per stream
-  std::int64_t start_time_ns = 0;     ///< time of the first firing in the frame
-  std::int64_t end_time_ns = 0;       ///< time of the last firing in the frame
+  std::uint32_t sensor_id = 0;     ///< index of the sensor stream within the process
+  std::uint64_t frame_id = 0;      ///< monotonically increasing per stream
+  std::int64_t start_time_ns = 0;  ///< time of the first firing in the frame
+  std::int64_t end_time_ns = 0;    ///< time of the last firing in the frame
   std::uint32_t packets_received = 0;
   std::uint32_t packets_expected = 0;
   std::uint32_t columns_missing = 0;  ///< columns with no data at release time

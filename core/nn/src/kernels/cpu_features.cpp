@@ -17,8 +17,8 @@
 namespace ldn::core::nn {
 namespace {
 
-constexpr Isa kAllIsas[] = {Isa::kPortable, Isa::kAvx2,  Isa::kAvx512, Isa::kAvx512Vnni,
-                            Isa::kNeon,     Isa::kNeonDot};
+constexpr Isa kAllIsas[] = {Isa::kPortable,   Isa::kAvx2, Isa::kAvx512,
+                            Isa::kAvx512Vnni, Isa::kNeon, Isa::kNeonDot};
 #if defined(__aarch64__)
 constexpr Isa kHighestIsa = Isa::kNeonDot;
 #else

@@ -47,8 +47,11 @@ class DirectConv final : public ConvKernel {
         for (int ky = 0; ky < spec.kh; ++ky)
           for (int kx = 0; kx < spec.kw; ++kx) {
             const int tap = ky * spec.kw + kx;
-            packed_[((static_cast<std::size_t>(b) * taps_ + tap) * spec.in_c + i) * block_c_ + lane] =
-                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) * spec.kw + kx];
+            packed_[((static_cast<std::size_t>(b) * taps_ + tap) * spec.in_c + i) * block_c_ +
+                    lane] =
+                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) *
+                                spec.kw +
+                            kx];
           }
     }
     auto pad_to = [padded](std::span<const float> v, float fill) {
@@ -97,8 +100,9 @@ class DirectConv final : public ConvKernel {
           const int ix = first + p;
           in[p] = (p < n && ix >= 0 && ix < w_) ? src_.at(iy, ix) : zeros_.data();
         }
-        const float* wt = packed_.data() +
-                          (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * in_c * (V * kLanes);
+        const float* wt =
+            packed_.data() +
+            (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * in_c * (V * kLanes);
         for (int i = 0; i < in_c; ++i, wt += V * kLanes) {
           F wv[V];
 #pragma GCC unroll 4

@@ -44,9 +44,11 @@ class DirectQConv final : public QConvKernel {
       : spec_(spec), h_(h), w_(w), pool_(pool), shape_(Tiles::shape(spec.out_c)) {
     if (spec.in_c <= 0 || spec.in_c % 4 != 0 || spec.out_c <= 0 || spec.kh <= 0 || spec.kw <= 0 ||
         spec.dilation <= 0 ||
-        spec.weight.size() != static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
+        spec.weight.size() !=
+            static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
         static_cast<int>(spec.input_zero_point.size()) != spec.in_c)
-      throw std::invalid_argument("qconv: inconsistent layer (input channels must be a multiple of 4)");
+      throw std::invalid_argument(
+          "qconv: inconsistent layer (input channels must be a multiple of 4)");
     block_c_ = shape_.vectors * kLanes;
     blocks_ = (spec.out_c + block_c_ - 1) / block_c_;
     taps_ = spec.kh * spec.kw;
@@ -58,7 +60,8 @@ class DirectQConv final : public QConvKernel {
       const int b = oc / block_c_, v = (oc % block_c_) / kLanes, lane = oc % kLanes;
       for (int i = 0; i < spec.in_c; ++i)
         for (int t = 0; t < taps_; ++t) {
-          const std::int8_t wq = spec.weight[(static_cast<std::size_t>(oc) * spec.in_c + i) * taps_ + t];
+          const std::int8_t wq =
+              spec.weight[(static_cast<std::size_t>(oc) * spec.in_c + i) * taps_ + t];
           const std::size_t group = (static_cast<std::size_t>(b) * taps_ + t) * groups_ + i / 4;
           const std::size_t vector = group * shape_.vectors + v;
           packed_[vector * kVector + Dot::packed_index(lane, i % 4)] = wq;
@@ -73,8 +76,10 @@ class DirectQConv final : public QConvKernel {
     };
     weight_scale_ = pad_to(spec.weight_scale, 1.0f);
     bias_ = pad_to(spec.bias, 0.0f);
-    bn_scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f) : pad_to(spec.bn_scale, 1.0f);
-    bn_shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f) : pad_to(spec.bn_shift, 0.0f);
+    bn_scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f)
+                                      : pad_to(spec.bn_scale, 1.0f);
+    bn_shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f)
+                                      : pad_to(spec.bn_shift, 0.0f);
     zero_points_ = spec.input_zero_point;
   }
 
@@ -122,12 +127,14 @@ class DirectQConv final : public QConvKernel {
                          ? static_cast<std::ptrdiff_t>(iy) * w_ + ix
                          : -1;
         }
-        const W* wt = packed_.data() +
-                      (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * groups_ * (V * kVector);
+        const W* wt =
+            packed_.data() + (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) *
+                                 groups_ * (V * kVector);
         for (int s = 0; s < sources_; ++s) {
           const QTensorView& src = src_[s];
           const std::uint8_t* padding = zero_points_.data() + first_channel_[s];
-          for (int p = 0; p < P; ++p) in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
+          for (int p = 0; p < P; ++p)
+            in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
           const int groups = src.c / 4;
           for (int g = 0; g < groups; ++g, wt += V * kVector) {
             typename Dot::WVec wv[V];
@@ -177,7 +184,8 @@ class DirectQConv final : public QConvKernel {
         if (bn) r = Simd::fmadd(r, scale, shift);
         std::uint8_t* d = dst_.at(y, x0 + p) + c;
         if (spec_.accumulate) {
-          const F residual = Simd::to_float(Simd::sub_i(Simd::load_first_u8(d, live), residual_zero));
+          const F residual =
+              Simd::to_float(Simd::sub_i(Simd::load_first_u8(d, live), residual_zero));
           r = Simd::add(r, Simd::mul(residual, residual_scale));
         }
         const F x = Simd::min(bound, Simd::max(minus_bound, Simd::mul(r, inv_out)));

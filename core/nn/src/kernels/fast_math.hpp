@@ -36,7 +36,7 @@ inline float atan2_nonneg(float y, float x) noexcept {
 /// where NaN or a large n is undefined behaviour.
 inline float exp_nonpositive(float x) noexcept {
   constexpr float kLog2e = 1.44269504088896341f, kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;
-  constexpr float kRound = 12582912.0f;  // 1.5 * 2^23: adding it rounds to an integer
+  constexpr float kRound = 12582912.0f;   // 1.5 * 2^23: adding it rounds to an integer
   const bool underflow = !(x >= -87.3f);  // NaN included
   x = underflow ? -87.3f : (x > 0.0f ? 0.0f : x);
   const float n = (x * kLog2e + kRound) - kRound;

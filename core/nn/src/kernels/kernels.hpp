@@ -38,9 +38,9 @@ using QTensorView = BasicTensorView<std::uint8_t>;
 /// dst (+)= bn(leaky(conv(src) + bias)). Output size equals input size for every layer here.
 struct ConvSpec {
   int in_c = 0, out_c = 0, kh = 1, kw = 1, dilation = 1, pad = 0;
-  std::span<const float> weight;  ///< OIHW, as in the state dict
-  std::span<const float> bias;    ///< out_c
-  bool leaky = true;              ///< LeakyReLU, slope 0.01
+  std::span<const float> weight;              ///< OIHW, as in the state dict
+  std::span<const float> bias;                ///< out_c
+  bool leaky = true;                          ///< LeakyReLU, slope 0.01
   std::span<const float> bn_scale, bn_shift;  ///< empty: no BatchNorm
   bool accumulate = false;                    ///< add to what dst holds (residual shortcut)
 };
@@ -77,9 +77,9 @@ std::unique_ptr<ConvKernel> make_avx2_conv(const ConvSpec& spec, int h, int w, T
 /// Whether the per-ISA kernels may run: the CPU has their instructions (checked once) and the
 /// ISA limit (isa.hpp) allows them; cpu_features.cpp, thread-safe. In a build without a
 /// kernel its make_* function returns the portable one instead.
-[[nodiscard]] bool avx2_available() noexcept;    ///< AVX2 + FMA (float and int8 kernels)
-[[nodiscard]] bool avx512_available() noexcept;  ///< AVX-512F + FMA (float kernels, kNN)
-[[nodiscard]] bool vnni_available() noexcept;    ///< AVX-512F/BW/VL + VNNI (int8 kernels)
+[[nodiscard]] bool avx2_available() noexcept;      ///< AVX2 + FMA (float and int8 kernels)
+[[nodiscard]] bool avx512_available() noexcept;    ///< AVX-512F + FMA (float kernels, kNN)
+[[nodiscard]] bool vnni_available() noexcept;      ///< AVX-512F/BW/VL + VNNI (int8 kernels)
 [[nodiscard]] bool neon_available() noexcept;      ///< AArch64 Advanced SIMD (float kernels)
 [[nodiscard]] bool neon_dot_available() noexcept;  ///< Advanced SIMD + SDOT/UDOT (int8 kernels)
 /// AArch64 Advanced SIMD direct convolution, the counterpart of make_avx512_conv; call only
@@ -107,14 +107,14 @@ using ActivationQuant = ::ldn::core::nn::ActivationQuant;
 /// scales is one tensor here; weights are symmetric per output channel (-127..127).
 struct QConvSpec {
   int in_c = 0, out_c = 0, kh = 1, kw = 1, dilation = 1, pad = 0;
-  std::vector<std::int8_t> weight;            ///< OIHW
-  std::vector<float> weight_scale;            ///< out_c
-  std::vector<std::uint8_t> input_zero_point; ///< in_c
-  std::vector<float> bias;                    ///< out_c
+  std::vector<std::int8_t> weight;             ///< OIHW
+  std::vector<float> weight_scale;             ///< out_c
+  std::vector<std::uint8_t> input_zero_point;  ///< in_c
+  std::vector<float> bias;                     ///< out_c
   bool leaky = true;
-  std::vector<float> bn_scale, bn_shift;      ///< empty: no BatchNorm
-  bool accumulate = false;                    ///< residual add of what dst holds
-  ActivationQuant residual;                   ///< quantization of dst's content (accumulate)
+  std::vector<float> bn_scale, bn_shift;  ///< empty: no BatchNorm
+  bool accumulate = false;                ///< residual add of what dst holds
+  ActivationQuant residual;               ///< quantization of dst's content (accumulate)
   ActivationQuant output;
 };
 
@@ -147,7 +147,8 @@ QConvSpec quantize_conv(const ConvSpec& spec, std::span<const ActivationQuant> i
 /// 1.5 * 2^23 leaves the float rounded to an integer in the default rounding mode, and unlike
 /// nearbyint it vectorises. The clamp to +-512 first keeps it exact and changes nothing
 /// after the final clamp to 0..255 (any zero point is in 0..255).
-[[nodiscard]] inline std::uint8_t quantize_value(float v, float inv_scale, int zero_point) noexcept {
+[[nodiscard]] inline std::uint8_t quantize_value(float v, float inv_scale,
+                                                 int zero_point) noexcept {
   constexpr float kRound = 12582912.0f;  // 1.5 * 2^23
   const float x = std::min(512.0f, std::max(-512.0f, v * inv_scale));
   const float q = ((x + kRound) - kRound) + static_cast<float>(zero_point);
@@ -164,9 +165,11 @@ std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w
 std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
 /// AArch64 direct convolution on the dot-product extension (SDOT); call only when
 /// neon_dot_available(). Bit-exact with the reference like the VNNI kernel.
-std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w,
+                                                 ThreadPool& pool);
 /// Checks that `sources` fit a layer of in_c channels, h x w (throws std::invalid_argument).
-void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple);
+void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w,
+                   int channel_multiple);
 /// oneDNN int8 convolution (u8 source with zero points, s8 weights, fused post-ops). oneDNN
 /// runs only dense single tensors fast, so several sources or channel slices are copied into
 /// a dense buffer in scratch first.
@@ -186,7 +189,8 @@ void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView
                     int row_end) noexcept;
 
 /// AvgPool 3x3, stride 2, padding 1, count_include_pad (divides by 9), output rows in range.
-void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin, int row_end) noexcept;
+void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin,
+                   int row_end) noexcept;
 
 /// PixelShuffle(2): src (h, w, 4c) -> dst (2h, 2w, c), for source rows in range.
 void pixel_shuffle_rows(const TensorView& src, const TensorView& dst, int row_begin,

@@ -97,7 +97,6 @@ inline void select_temporal(const TensorView& cur, const TensorView& prev, int k
   select_nine<49>(key, out);
 }
 
-
 /// Writes the selected window indices ([9][h][w] planes) for rows in range; for tests.
 /// Scalar reference (the oracle the vectorised kernel is checked against).
 void knn_indices_rows(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
@@ -131,9 +130,8 @@ void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int te
                            int row_end) noexcept;
 
 /// Indices selected by the AVX-512 kernel, same layout as knn_indices_rows(); for tests.
-void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
-                             std::uint8_t* spatial_index, std::uint8_t* temporal_index,
-                             int row_begin, int row_end) noexcept;
-
+void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,
+                             int temporal_key_channel, std::uint8_t* spatial_index,
+                             std::uint8_t* temporal_index, int row_begin, int row_end) noexcept;
 
 }  // namespace ldn::core::nn::detail

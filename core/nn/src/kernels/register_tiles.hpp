@@ -32,15 +32,19 @@ struct RegisterTiles {
 
   /// Every tile of an h x w output, `blocks` output-channel blocks of `shape` (one of the three).
   template <class Kernel>
-  static void run(ThreadPool& pool, const Kernel& kernel, int h, int w, int blocks, TileShape shape) noexcept {
+  static void run(ThreadPool& pool, const Kernel& kernel, int h, int w, int blocks,
+                  TileShape shape) noexcept {
     const bool wide = shape.vectors == Wide.vectors && shape.pixels == Wide.pixels;
     const bool medium = shape.vectors == Medium.vectors && shape.pixels == Medium.pixels;
     pool.parallel_for(h * blocks, [&](int begin, int end, int) noexcept {
       for (int item = begin; item < end; ++item) {
         const int y = item / blocks, block = item % blocks;
-        if (wide) row<Wide>(kernel, y, w, block);
-        else if (medium) row<Medium>(kernel, y, w, block);
-        else row<Narrow>(kernel, y, w, block);
+        if (wide)
+          row<Wide>(kernel, y, w, block);
+        else if (medium)
+          row<Medium>(kernel, y, w, block);
+        else
+          row<Narrow>(kernel, y, w, block);
       }
     });
   }

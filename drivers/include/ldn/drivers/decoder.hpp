@@ -23,13 +23,13 @@ namespace ldn::drivers {
 
 /// What happened to one packet. Everything except kOk and kAuxiliary is counted as a drop.
 enum class PacketStatus : std::uint8_t {
-  kOk = 0,        ///< decoded into the current (or next) frame
-  kAuxiliary,     ///< a valid non-lidar packet (Velodyne position, Ouster IMU): consumed
-  kWrongSize,     ///< size does not match the configured format
-  kMalformed,     ///< size right, content impossible (bad block flag, bad column index, ...)
-  kForeign,       ///< not from the configured sensor (other model, other init_id, ...)
-  kStale,         ///< belongs to a frame that was already released
-  kDuplicate,     ///< same data as a packet already decoded
+  kOk = 0,     ///< decoded into the current (or next) frame
+  kAuxiliary,  ///< a valid non-lidar packet (Velodyne position, Ouster IMU): consumed
+  kWrongSize,  ///< size does not match the configured format
+  kMalformed,  ///< size right, content impossible (bad block flag, bad column index, ...)
+  kForeign,    ///< not from the configured sensor (other model, other init_id, ...)
+  kStale,      ///< belongs to a frame that was already released
+  kDuplicate,  ///< same data as a packet already decoded
 };
 
 [[nodiscard]] const char* to_string(PacketStatus status) noexcept;
@@ -37,15 +37,15 @@ enum class PacketStatus : std::uint8_t {
 /// Counters a decoder keeps from construction on. Plain integers: read them from the decoding
 /// thread, or copy them out under the caller's own synchronisation.
 struct DecoderStats {
-  std::uint64_t packets = 0;              ///< every packet fed
-  std::uint64_t packets_decoded = 0;      ///< status kOk
-  std::uint64_t packets_auxiliary = 0;    ///< status kAuxiliary
-  std::uint64_t packets_rejected = 0;     ///< wrong size, malformed, foreign
-  std::uint64_t packets_stale = 0;        ///< late or duplicate
-  std::uint64_t packets_lost = 0;         ///< expected but never seen (inferred from gaps)
+  std::uint64_t packets = 0;            ///< every packet fed
+  std::uint64_t packets_decoded = 0;    ///< status kOk
+  std::uint64_t packets_auxiliary = 0;  ///< status kAuxiliary
+  std::uint64_t packets_rejected = 0;   ///< wrong size, malformed, foreign
+  std::uint64_t packets_stale = 0;      ///< late or duplicate
+  std::uint64_t packets_lost = 0;       ///< expected but never seen (inferred from gaps)
   std::uint64_t frames_complete = 0;
-  std::uint64_t frames_partial = 0;       ///< released with missing packets (loss, gap, flush)
-  std::uint64_t frames_dropped = 0;       ///< discarded, e.g. because they held no data at all
+  std::uint64_t frames_partial = 0;  ///< released with missing packets (loss, gap, flush)
+  std::uint64_t frames_dropped = 0;  ///< discarded, e.g. because they held no data at all
   /// Returns that arrived but found no pixel: the fixed column grid had already been written
   /// there in this rotation (a motor running slightly faster than the grid's rpm).
   std::uint64_t returns_collided = 0;

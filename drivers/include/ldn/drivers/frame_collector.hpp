@@ -25,8 +25,8 @@ class FrameCollector final : public FrameSink {
     frames.push_back(frame);
   }
 
-  std::vector<core::RangeImage> frames;  ///< the frames kept, in release order
-  bool complete_only = false;            ///< partial frames are ignored
+  std::vector<core::RangeImage> frames;    ///< the frames kept, in release order
+  bool complete_only = false;              ///< partial frames are ignored
   std::optional<std::uint32_t> sensor_id;  ///< frames of other sensors are ignored
   std::uint64_t skip = 0;  ///< selected frames passed over before the first one kept
   std::uint64_t keep = std::numeric_limits<std::uint64_t>::max();  ///< selected frames kept

@@ -46,9 +46,9 @@ struct RouterOptions {
 
 /// One sensor found in the stream.
 struct SensorStream {
-  std::uint32_t id = 0;        ///< index in order of appearance; FrameInfo::sensor_id
-  std::uint32_t address = 0;   ///< IPv4 source address, host order
-  std::uint16_t port = 0;      ///< UDP destination port of its lidar packets
+  std::uint32_t id = 0;       ///< index in order of appearance; FrameInfo::sensor_id
+  std::uint32_t address = 0;  ///< IPv4 source address, host order
+  std::uint16_t port = 0;     ///< UDP destination port of its lidar packets
   std::unique_ptr<Decoder> decoder;
 };
 

@@ -40,9 +40,9 @@ struct CloudField {
 inline constexpr std::uint8_t kPointFieldUint16 = 4;
 inline constexpr std::uint8_t kPointFieldFloat32 = 7;
 inline constexpr CloudField kCloudFields[] = {
-    {"x", 0, kPointFieldFloat32, 1},         {"y", 4, kPointFieldFloat32, 1},
-    {"z", 8, kPointFieldFloat32, 1},         {"intensity", 12, kPointFieldFloat32, 1},
-    {"ring", 16, kPointFieldUint16, 1},      {"t", 20, kPointFieldFloat32, 1},
+    {"x", 0, kPointFieldFloat32, 1},          {"y", 4, kPointFieldFloat32, 1},
+    {"z", 8, kPointFieldFloat32, 1},          {"intensity", 12, kPointFieldFloat32, 1},
+    {"ring", 16, kPointFieldUint16, 1},       {"t", 20, kPointFieldFloat32, 1},
     {"snow_prob", 24, kPointFieldFloat32, 1},
 };
 

@@ -19,15 +19,15 @@
 namespace ldn::rt {
 
 struct SensorConfig {
-  std::string model = "auto";                 ///< "auto" or a model name ("VLP-16", "OS-1-64")
-  std::filesystem::path calibration;          ///< Velodyne calibration (db.xml / YAML); optional
-  std::filesystem::path metadata;             ///< Ouster metadata JSON; required for Ouster
-  std::string address = "0.0.0.0";           ///< local address to bind
-  std::uint16_t port = 2368;                  ///< UDP port of the lidar packets
+  std::string model = "auto";                   ///< "auto" or a model name ("VLP-16", "OS-1-64")
+  std::filesystem::path calibration;            ///< Velodyne calibration (db.xml / YAML); optional
+  std::filesystem::path metadata;               ///< Ouster metadata JSON; required for Ouster
+  std::string address = "0.0.0.0";              ///< local address to bind
+  std::uint16_t port = 2368;                    ///< UDP port of the lidar packets
   std::optional<std::uint32_t> source_address;  ///< accept only this sender (host order)
   double cut_angle_deg = 0.0;
-  std::string return_mode = "auto";           ///< auto, strongest, last, dual
-  std::optional<double> rpm;                  ///< Velodyne only; empty = estimated
+  std::string return_mode = "auto";               ///< auto, strongest, last, dual
+  std::optional<double> rpm;                      ///< Velodyne only; empty = estimated
   std::uint32_t receive_buffer_bytes = 8u << 20;  ///< SO_RCVBUF request
   double gap_timeout_s = 0.2;
 };
@@ -45,7 +45,7 @@ enum class FilterType : std::uint8_t {
 };
 struct FilterConfig {
   FilterType type = FilterType::kPassThrough;
-  std::filesystem::path model;   ///< 4DenoiseNet weights (type 4dn)
+  std::filesystem::path model;  ///< 4DenoiseNet weights (type 4dn)
   /// fp32, or int8 with a model made by `lidar-denoise quantize` (checked when the model is
   /// loaded).
   core::nn::Precision precision = core::nn::Precision::kFp32;
@@ -53,7 +53,7 @@ struct FilterConfig {
   /// allocates inside the library on every convolution.
   core::nn::Backend backend = core::nn::Backend::kNative;
   std::uint32_t threads = 1;
-  double threshold = 0.5;        ///< core::nn::is_snow(): removed when P(snow) is above it
+  double threshold = 0.5;  ///< core::nn::is_snow(): removed when P(snow) is above it
   /// Parameters of the classical filters, from the filter.dror, .dsor, .lior and .freespace
   /// sections (freespace+dror uses dror and freespace). `classical.dror` also configures the
   /// degraded-mode fallback.
@@ -66,19 +66,19 @@ enum class OverloadPolicy : std::uint8_t {
 };
 
 struct StageConfig {
-  int cpu = -1;        ///< CPU to pin the thread to; -1 = no affinity
-  int priority = 0;    ///< SCHED_FIFO priority 1..99; 0 = normal scheduling
+  int cpu = -1;      ///< CPU to pin the thread to; -1 = no affinity
+  int priority = 0;  ///< SCHED_FIFO priority 1..99; 0 = normal scheduling
 };
 
 struct PipelineConfig {
   double deadline_ms = 0.0;  ///< frame completed → published; 0 = one frame period
   OverloadPolicy overload = OverloadPolicy::kDropOldest;
-  std::uint32_t queue_depth = 1;            ///< frames that may wait before filter and publish
+  std::uint32_t queue_depth = 1;  ///< frames that may wait before filter and publish
   std::uint32_t packet_ring_bytes = 16u << 20;
   bool degraded_enabled = false;
-  std::uint32_t degraded_after_misses = 3;  ///< consecutive misses before switching
+  std::uint32_t degraded_after_misses = 3;    ///< consecutive misses before switching
   std::uint32_t degraded_recover_after = 20;  ///< on-time frames in degraded mode before back
-  double stats_period_s = 1.0;              ///< console report period; 0 = never
+  double stats_period_s = 1.0;                ///< console report period; 0 = never
   StageConfig receive, assemble, filter, publish;
 };
 
@@ -86,7 +86,7 @@ enum class CloudLayout : std::uint8_t { kOrganized, kDense };
 
 struct DdsConfig {
   std::uint32_t domain = 0;
-  std::string prefix = "lidar";   ///< ROS namespace of the topics, no leading/trailing '/'
+  std::string prefix = "lidar";  ///< ROS namespace of the topics, no leading/trailing '/'
   std::string frame_id = "lidar";
   bool points = true;
   bool points_raw = false;

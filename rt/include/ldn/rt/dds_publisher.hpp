@@ -50,7 +50,8 @@ class DdsPublisher final : public FramePublisher {
 
   void prepare(const core::RangeImageGeometry& geometry) override;
   using FramePublisher::publish;
-  PublishStatus publish(const core::RangeImage& frame, const FilterResult& result) noexcept override;
+  PublishStatus publish(const core::RangeImage& frame,
+                        const FilterResult& result) noexcept override;
 
   /// Publishes a status sample (no-op when the status topic is off). Not for the RT threads:
   /// it builds a few strings.

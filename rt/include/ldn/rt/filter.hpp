@@ -22,10 +22,10 @@ namespace ldn::rt {
 /// `keep` is 1 for a valid point that stays in the cleaned cloud, 0 for a removed point or a
 /// pixel without a return. Owned by a pool slot; not thread-safe.
 struct FilterResult {
-  std::vector<float> snow_prob;     ///< 0..1; 0 for pixels without a return
-  std::vector<std::uint8_t> keep;   ///< 1 = kept
-  std::uint32_t kept = 0;           ///< number of kept points
-  std::uint32_t removed = 0;        ///< valid points removed as snow
+  std::vector<float> snow_prob;    ///< 0..1; 0 for pixels without a return
+  std::vector<std::uint8_t> keep;  ///< 1 = kept
+  std::uint32_t kept = 0;          ///< number of kept points
+  std::uint32_t removed = 0;       ///< valid points removed as snow
 
   /// Sizes the arrays for `geometry`. Allocates; call at start-up.
   void prepare(const core::RangeImageGeometry& geometry);

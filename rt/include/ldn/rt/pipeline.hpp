@@ -115,16 +115,16 @@ class Pipeline {
 
   std::vector<Slot> slots_;
   core::RangeImageGeometry geometry_{};
-  bool pool_ready_ = false;          ///< assemble thread only (or prepare() before start)
-  bool first_frame_seen_ = false;    ///< assemble thread only
-  bool parts_prepared_ = false;      ///< prepare() ran: filter/publish need not prepare again
+  bool pool_ready_ = false;        ///< assemble thread only (or prepare() before start)
+  bool first_frame_seen_ = false;  ///< assemble thread only
+  bool parts_prepared_ = false;    ///< prepare() ran: filter/publish need not prepare again
   void allocate_pool(const core::RangeImageGeometry& geometry);
-  std::uint32_t spare_ = 0;          ///< the slot the assembler swaps into next
+  std::uint32_t spare_ = 0;  ///< the slot the assembler swaps into next
   PacketRing packets_;
-  LatestQueue ready_;                ///< assemble → filter
-  LatestQueue filtered_;             ///< filter → publish
-  IndexRing free_from_filter_;       ///< slots the filter reclaimed (dropped before publish)
-  IndexRing free_from_publish_;      ///< slots published
+  LatestQueue ready_;            ///< assemble → filter
+  LatestQueue filtered_;         ///< filter → publish
+  IndexRing free_from_filter_;   ///< slots the filter reclaimed (dropped before publish)
+  IndexRing free_from_publish_;  ///< slots published
   Event packet_event_, ready_event_, filtered_event_, free_event_, space_event_;
 
   std::atomic<bool> stop_{false};

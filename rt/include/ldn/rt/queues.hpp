@@ -18,7 +18,9 @@ namespace ldn::rt {
 class Event {
  public:
   /// The value to pass to wait_for(); read it before checking the condition you wait on.
-  [[nodiscard]] std::uint32_t epoch() const noexcept { return epoch_.load(std::memory_order_acquire); }
+  [[nodiscard]] std::uint32_t epoch() const noexcept {
+    return epoch_.load(std::memory_order_acquire);
+  }
 
   void notify() noexcept;
 

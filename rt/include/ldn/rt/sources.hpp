@@ -45,8 +45,8 @@ class UdpSource final : public PacketSource {
 };
 
 struct ReplayOptions {
-  double rate = 1.0;   ///< 1 = recorded speed, N = N× faster, 0 = as fast as possible
-  bool loop = false;   ///< start over at the end of the file (until stopped)
+  double rate = 1.0;  ///< 1 = recorded speed, N = N× faster, 0 = as fast as possible
+  bool loop = false;  ///< start over at the end of the file (until stopped)
   /// Replace capture timestamps by the wall-clock release time when pacing (rate > 0), so that
   /// frame stamps and latencies look like a live sensor's. With rate 0 the capture time is kept.
   bool restamp = true;
@@ -72,7 +72,7 @@ class PcapSource final : public PacketSource {
   drivers::io::ReplayClock clock_;
   std::uint64_t packets_ = 0;
   std::uint32_t loops_ = 0;
-  bool pending_ = false;  ///< a packet read but not yet due
+  bool pending_ = false;    ///< a packet read but not yet due
   bool restarted_ = false;  ///< the next packet delivered is the first after a rewind
   drivers::io::UdpPacket packet_{};
 };

@@ -60,34 +60,33 @@ struct PipelineCounters {
   std::atomic<std::uint64_t> kernel_drops{0};     ///< receive: kernel socket-buffer drops
   std::atomic<std::uint64_t> ring_drops{0};       ///< receive: packet ring full (assembler stalled)
   std::atomic<std::uint64_t> packets_decoded{0};  ///< assemble
-  std::atomic<std::uint64_t> packets_rejected{0}; ///< assemble: wrong size, malformed, foreign
-  std::atomic<std::uint64_t> packets_lost{0};     ///< assemble: gaps reported by the decoders
-  std::atomic<std::uint64_t> frames_assembled{0}; ///< assemble
-  std::atomic<std::uint64_t> frames_partial{0};   ///< assemble
+  std::atomic<std::uint64_t> packets_rejected{0};  ///< assemble: wrong size, malformed, foreign
+  std::atomic<std::uint64_t> packets_lost{0};      ///< assemble: gaps reported by the decoders
+  std::atomic<std::uint64_t> frames_assembled{0};  ///< assemble
+  std::atomic<std::uint64_t> frames_partial{0};    ///< assemble
   std::atomic<std::uint64_t> frames_dropped_filter{0};   ///< assemble: newer frame replaced it
   std::atomic<std::uint64_t> frames_dropped_publish{0};  ///< filter: newer frame replaced it
-  std::atomic<std::uint64_t> frames_filtered{0};   ///< filter
-  std::atomic<std::uint64_t> degraded_frames{0};   ///< filter: frames the fallback filtered
-  std::atomic<std::uint64_t> degraded_switches{0}; ///< filter: switches into degraded mode
-  std::atomic<std::uint32_t> degraded{0};          ///< filter: 1 while degraded
-  std::atomic<std::uint64_t> frames_published{0};  ///< publish
-  std::atomic<std::uint64_t> publish_timeouts{0};  ///< publish: write timed out
-  std::atomic<std::uint64_t> publish_errors{0};    ///< publish: other write failures
-  std::atomic<std::uint64_t> deadline_misses{0};   ///< publish
-  std::atomic<std::uint32_t> consecutive_misses{0};  ///< publish; read by filter
-  std::atomic<std::uint64_t> points_published{0};  ///< publish: points in the cleaned cloud
-  std::atomic<std::uint64_t> points_removed{0};    ///< publish: points the filter removed
-  std::atomic<std::uint64_t> publish_cpu_ns{0};    ///< publish: thread CPU time in publish()
+  std::atomic<std::uint64_t> frames_filtered{0};         ///< filter
+  std::atomic<std::uint64_t> degraded_frames{0};         ///< filter: frames the fallback filtered
+  std::atomic<std::uint64_t> degraded_switches{0};       ///< filter: switches into degraded mode
+  std::atomic<std::uint32_t> degraded{0};                ///< filter: 1 while degraded
+  std::atomic<std::uint64_t> frames_published{0};        ///< publish
+  std::atomic<std::uint64_t> publish_timeouts{0};        ///< publish: write timed out
+  std::atomic<std::uint64_t> publish_errors{0};          ///< publish: other write failures
+  std::atomic<std::uint64_t> deadline_misses{0};         ///< publish
+  std::atomic<std::uint32_t> consecutive_misses{0};      ///< publish; read by filter
+  std::atomic<std::uint64_t> points_published{0};        ///< publish: points in the cleaned cloud
+  std::atomic<std::uint64_t> points_removed{0};          ///< publish: points the filter removed
+  std::atomic<std::uint64_t> publish_cpu_ns{0};          ///< publish: thread CPU time in publish()
 };
 
 /// A plain copy of everything, for printing and the status topic.
 struct PipelineSnapshot {
   std::uint64_t packets = 0, kernel_drops = 0, ring_drops = 0, packets_decoded = 0,
                 packets_rejected = 0, packets_lost = 0, frames_assembled = 0, frames_partial = 0,
-                frames_dropped = 0, frames_filtered = 0, degraded_frames = 0,
-                degraded_switches = 0, frames_published = 0, publish_timeouts = 0,
-                publish_errors = 0, deadline_misses = 0, points_published = 0,
-                points_removed = 0, publish_cpu_ns = 0;
+                frames_dropped = 0, frames_filtered = 0, degraded_frames = 0, degraded_switches = 0,
+                frames_published = 0, publish_timeouts = 0, publish_errors = 0, deadline_misses = 0,
+                points_published = 0, points_removed = 0, publish_cpu_ns = 0;
   std::uint32_t consecutive_misses = 0;
   bool degraded = false;
   std::array<LatencyHistogram::Summary, static_cast<std::size_t>(Stage::kCount)> latency{};

@@ -18,8 +18,8 @@ namespace ldn::sim {
 /// the decoder's table, and so does the whole frame when the measured rows are not strictly
 /// descending (the model's rows must stay the decoder's rows).
 /// @throw std::runtime_error when a row has neither returns nor a table entry.
-[[nodiscard]] std::vector<float> decoded_row_elevations_rad(const core::RangeImage& frame,
-                                                            const std::vector<float>& decoder_table);
+[[nodiscard]] std::vector<float> decoded_row_elevations_rad(
+    const core::RangeImage& frame, const std::vector<float>& decoder_table);
 
 /// Azimuth where column 0 of a decoded frame starts, from the median azimuth of the first
 /// column with returns. @throw std::runtime_error when the frame has no returns.

@@ -18,8 +18,12 @@ namespace ldn::sim {
 struct Vec3 {
   double x = 0.0, y = 0.0, z = 0.0;
 
-  friend Vec3 operator+(const Vec3& a, const Vec3& b) noexcept { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-  friend Vec3 operator-(const Vec3& a, const Vec3& b) noexcept { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+  friend Vec3 operator+(const Vec3& a, const Vec3& b) noexcept {
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+  }
+  friend Vec3 operator-(const Vec3& a, const Vec3& b) noexcept {
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+  }
   friend Vec3 operator*(double s, const Vec3& a) noexcept { return {s * a.x, s * a.y, s * a.z}; }
   [[nodiscard]] double dot(const Vec3& b) const noexcept { return x * b.x + y * b.y + z * b.z; }
   [[nodiscard]] Vec3 cross(const Vec3& b) const noexcept {
@@ -36,9 +40,7 @@ struct Vec3 {
 struct Rotation {
   Vec3 ax{1.0, 0.0, 0.0}, ay{0.0, 1.0, 0.0}, az{0.0, 0.0, 1.0};
 
-  [[nodiscard]] Vec3 apply(const Vec3& v) const noexcept {
-    return v.x * ax + v.y * ay + v.z * az;
-  }
+  [[nodiscard]] Vec3 apply(const Vec3& v) const noexcept { return v.x * ax + v.y * ay + v.z * az; }
   [[nodiscard]] Vec3 apply_inverse(const Vec3& v) const noexcept {
     return {ax.dot(v), ay.dot(v), az.dot(v)};
   }

@@ -61,9 +61,7 @@ class Rng {
     return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
   }
   /// Exponential with the given rate (> 0).
-  [[nodiscard]] double exponential(double rate) noexcept {
-    return -std::log1p(-uniform()) / rate;
-  }
+  [[nodiscard]] double exponential(double rate) noexcept { return -std::log1p(-uniform()) / rate; }
 
  private:
   static constexpr std::uint64_t rotl(std::uint64_t x, int k) noexcept {

@@ -50,8 +50,8 @@ class Raycaster {
   /// differs, then cleared). `semantic` / `instance`, when not empty, must have rows * cols
   /// entries and receive the per-pixel labels (kNone / 0 where there is no return).
   /// Deterministic for (scene, sensor, frame_index). Returns false on a label size mismatch.
-  bool render(std::uint64_t frame_index, core::RangeImage& image,
-              std::span<SemanticClass> semantic, std::span<std::uint32_t> instance);
+  bool render(std::uint64_t frame_index, core::RangeImage& image, std::span<SemanticClass> semantic,
+              std::span<std::uint32_t> instance);
 
   /// Nearest hit of a world-frame ray at time `t` (moving objects at their pose at t).
   /// `leaf_draw` in [0, 1) decides the penetration into porous vegetation.
@@ -79,7 +79,7 @@ class Raycaster {
   std::vector<std::uint32_t> cell_items_;
   std::vector<std::uint32_t> stamp_;  ///< per primitive: last ray that tested it
   std::uint32_t ray_id_ = 0;
-  std::vector<Pose> dynamic_pose_;    ///< pose of each dynamic object at the current time
+  std::vector<Pose> dynamic_pose_;  ///< pose of each dynamic object at the current time
   std::vector<double> cos_elevation_, sin_elevation_;  ///< per row
 };
 

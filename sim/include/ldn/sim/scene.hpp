@@ -43,18 +43,18 @@ enum class SemanticClass : std::uint8_t {
 struct SceneConfig {
   std::uint64_t seed = 1;
   // Ego motion.
-  double ego_speed_m_s = 10.0;      ///< initial speed along the centre line, [0, 20]
-  double ego_accel_m_s2 = 0.0;      ///< constant acceleration; speed is kept within [0, 20]
-  double duration_s = 3.0;          ///< the scene covers the ego's path for this long
-  double turn_start_m = 25.0;       ///< centre-line arc length where the turn begins
-  double turn_angle_rad = 0.0;      ///< heading change of the turn, positive = left
-  double turn_radius_m = 30.0;      ///< radius of the centre line in the turn, >= 15
-  double sensor_height_m = 1.8;     ///< optical centre above the ground
+  double ego_speed_m_s = 10.0;   ///< initial speed along the centre line, [0, 20]
+  double ego_accel_m_s2 = 0.0;   ///< constant acceleration; speed is kept within [0, 20]
+  double duration_s = 3.0;       ///< the scene covers the ego's path for this long
+  double turn_start_m = 25.0;    ///< centre-line arc length where the turn begins
+  double turn_angle_rad = 0.0;   ///< heading change of the turn, positive = left
+  double turn_radius_m = 30.0;   ///< radius of the centre line in the turn, >= 15
+  double sensor_height_m = 1.8;  ///< optical centre above the ground
   // Road.
-  double road_slope = 0.02;         ///< gradient of the ground along +x, |slope| <= 0.15
+  double road_slope = 0.02;  ///< gradient of the ground along +x, |slope| <= 0.15
   double lane_width_m = 3.5;
   std::uint32_t lanes_per_direction = 2;  ///< 1..3
-  double parking_width_m = 2.2;     ///< parking strip between the lanes and each curb
+  double parking_width_m = 2.2;           ///< parking strip between the lanes and each curb
   double sidewalk_width_m = 3.0;
   double curb_height_m = 0.15;
   // Content (densities are probabilities per slot, in [0, 1]).
@@ -78,9 +78,9 @@ enum class ShapeKind : std::uint8_t {
 /// One solid of the scene.
 struct Primitive {
   ShapeKind shape = ShapeKind::kBox;
-  Pose pose;             ///< local -> world (for a dynamic object: local -> object frame)
-  Vec3 half_extent;      ///< see ShapeKind
-  float reflectivity = 0.3f;  ///< diffuse reflectivity in [0, 1]
+  Pose pose;                     ///< local -> world (for a dynamic object: local -> object frame)
+  Vec3 half_extent;              ///< see ShapeKind
+  float reflectivity = 0.3f;     ///< diffuse reflectivity in [0, 1]
   bool retroreflective = false;  ///< returns full scale regardless of incidence (sign faces)
   SemanticClass semantic = SemanticClass::kNone;
   std::uint32_t instance = 0;  ///< 0 for "stuff" (road, sidewalk, terrain)
@@ -90,9 +90,9 @@ struct Primitive {
 struct DynamicObject {
   std::uint32_t instance = 0;
   SemanticClass semantic = SemanticClass::kCar;
-  double start_s_m = 0.0;   ///< centre-line arc length at t = 0
-  double speed_m_s = 0.0;   ///< along the centre line; negative drives towards -s
-  double lateral_m = 0.0;   ///< offset from the centre line, positive = left
+  double start_s_m = 0.0;        ///< centre-line arc length at t = 0
+  double speed_m_s = 0.0;        ///< along the centre line; negative drives towards -s
+  double lateral_m = 0.0;        ///< offset from the centre line, positive = left
   std::vector<Primitive> parts;  ///< in the object's frame (x forward, z up, origin on the ground)
   double bounding_radius_m = 0.0;  ///< of all parts around the object's origin
 };

@@ -35,9 +35,9 @@ enum class SensorKind : std::uint8_t {
 };
 
 /// All kinds, for tests and tools that iterate over them.
-inline constexpr SensorKind kAllSensorKinds[] = {SensorKind::kHdl64e,  SensorKind::kVlp16,
-                                                 SensorKind::kVlp32c,  SensorKind::kVls128,
-                                                 SensorKind::kOs1_64,  SensorKind::kOs1_128};
+inline constexpr SensorKind kAllSensorKinds[] = {SensorKind::kHdl64e, SensorKind::kVlp16,
+                                                 SensorKind::kVlp32c, SensorKind::kVls128,
+                                                 SensorKind::kOs1_64, SensorKind::kOs1_128};
 
 /// Ouster optical families: they differ in vertical field of view.
 enum class OusterFamily : std::uint8_t {
@@ -51,7 +51,7 @@ struct SensorModel {
   std::string name;
   /// Per row, radians, strictly descending (row 0 = top beam).
   std::vector<float> elevation_rad;
-  std::uint32_t cols = 0;             ///< azimuth bins per rotation
+  std::uint32_t cols = 0;  ///< azimuth bins per rotation
   /// Azimuth where column 0 starts (atan2(y, x), radians); the Velodyne decoder's cut angle
   /// `cut_deg` corresponds to -cut_deg.
   double first_column_azimuth_rad = 3.14159265358979323846;
@@ -111,8 +111,7 @@ struct SensorModel {
 /// `low_bandwidth` selects the 8 mm range quantum of the RNG15 profiles (1 mm otherwise).
 /// @throw std::invalid_argument for rows or cols of 0 or rate not in {10, 20}.
 [[nodiscard]] SensorModel make_ouster_model(OusterFamily family, std::uint32_t rows,
-                                            std::uint32_t cols, float rate_hz,
-                                            bool low_bandwidth);
+                                            std::uint32_t cols, float rate_hz, bool low_bandwidth);
 
 /// `rows` elevations (degrees, descending) evenly spaced from `top_deg` to `bottom_deg`.
 [[nodiscard]] std::vector<double> uniform_elevations_deg(double top_deg, double bottom_deg,

@@ -14,7 +14,7 @@ namespace ldn::sim {
 /// packets, staggered like a gen-2 OS-1 with beam azimuths that match the shifts exactly (every
 /// destaggered column has one azimuth for all rows, as the simulated grid has), no beam origin
 /// offset and no lidar-to-sensor translation (the simulated rays start at the sensor origin).
-[[nodiscard]] drivers::ouster::SensorMetadata simulated_ouster_metadata(const SensorModel& sensor,
-                                                                        const std::string& prod_line);
+[[nodiscard]] drivers::ouster::SensorMetadata simulated_ouster_metadata(
+    const SensorModel& sensor, const std::string& prod_line);
 
 }  // namespace ldn::sim

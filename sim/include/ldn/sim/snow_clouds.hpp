@@ -75,14 +75,14 @@ struct SnowCloudConfig {
   /// ego_speed_m_s / kReferenceSpeed (length linearly, particle load linearly, capped at 2x).
   static constexpr double kReferenceSpeed = 12.5;
 
-  double ego_speed_m_s = 12.5;   ///< [0, 40]
-  double sensor_height_m = 1.8;  ///< optical centre above the ground, [0.3, 5]
-  double vehicle_rear_m = 2.3;   ///< sensor to rear bumper, [0.5, 10]
+  double ego_speed_m_s = 12.5;        ///< [0, 40]
+  double sensor_height_m = 1.8;       ///< optical centre above the ground, [0.3, 5]
+  double vehicle_rear_m = 2.3;        ///< sensor to rear bumper, [0.5, 10]
   double vehicle_half_width_m = 0.9;  ///< [0.3, 2]
 
   std::uint32_t wake_puffs = 28;
-  double wake_length_m = 9.0;             ///< drift behind the bumper at the reference speed
-  double wake_extinction_per_m = 0.14;    ///< k of a fresh wake puff at the reference speed
+  double wake_length_m = 9.0;           ///< drift behind the bumper at the reference speed
+  double wake_extinction_per_m = 0.14;  ///< k of a fresh wake puff at the reference speed
   double wake_lifetime_s = 0.8;
 
   std::uint32_t spray_puffs = 4;
@@ -92,17 +92,17 @@ struct SnowCloudConfig {
   std::uint32_t passing_vehicles = 1;
   std::uint32_t puffs_per_passing_vehicle = 6;
   double passing_extinction_per_m = 0.1;
-  double lane_offset_m = 3.5;             ///< lateral distance of the next lane's centre
-  double passing_cycle_s = 4.0;           ///< one vehicle passes per cycle
+  double lane_offset_m = 3.5;    ///< lateral distance of the next lane's centre
+  double passing_cycle_s = 4.0;  ///< one vehicle passes per cycle
 
   std::uint32_t gusts = 5;
   double gust_extinction_per_m = 0.14;
   double gust_lifetime_s = 1.5;
-  double wind_speed_m_s = 3.0;            ///< [0, 30]
+  double wind_speed_m_s = 3.0;  ///< [0, 30]
 
-  double min_cloud_range_m = 4.0;         ///< puffs keep their near side this far from the sensor
-  double particle_mean_diameter_mm = 0.7; ///< mean of the exponential particle diameter, (0, 10]
-  double particle_reflectivity = 0.9;     ///< as the physics model's flakes, (0, 1]
+  double min_cloud_range_m = 4.0;          ///< puffs keep their near side this far from the sensor
+  double particle_mean_diameter_mm = 0.7;  ///< mean of the exponential particle diameter, (0, 10]
+  double particle_reflectivity = 0.9;      ///< as the physics model's flakes, (0, 1]
 
   bool dual_return_surface = true;  ///< two-layer images keep the surface behind snow
   DualReturnNaming dual_naming = DualReturnNaming::kStrongestLast;
@@ -137,21 +137,21 @@ struct SnowCloudScratch {
 
 /// Counts of one scan.
 struct SnowCloudStats {
-  std::size_t snow = 0;            ///< surfaces replaced by (or moved behind) a snow return
-  std::size_t snow_in_empty = 0;   ///< snow in beams that had no return
-  std::size_t second_returns = 0;  ///< surfaces kept as the second layer behind snow
-  std::size_t surfaces_lost = 0;   ///< surfaces dimmed under the noise floor by a cloud (removed)
-  std::size_t surfaces_hidden = 0; ///< surfaces behind snow not kept (one layer, or too dim)
-  std::size_t attenuated = 0;      ///< surfaces dimmed by a cloud they were seen through
-  std::size_t beams_in_clouds = 0; ///< beams that crossed at least one puff
+  std::size_t snow = 0;             ///< surfaces replaced by (or moved behind) a snow return
+  std::size_t snow_in_empty = 0;    ///< snow in beams that had no return
+  std::size_t second_returns = 0;   ///< surfaces kept as the second layer behind snow
+  std::size_t surfaces_lost = 0;    ///< surfaces dimmed under the noise floor by a cloud (removed)
+  std::size_t surfaces_hidden = 0;  ///< surfaces behind snow not kept (one layer, or too dim)
+  std::size_t attenuated = 0;       ///< surfaces dimmed by a cloud they were seen through
+  std::size_t beams_in_clouds = 0;  ///< beams that crossed at least one puff
   std::size_t crossings_truncated = 0;  ///< beams that crossed more puffs than kMaxCrossings
 };
 
 /// Where one beam met a cloud (exposed for tests).
 struct CloudHit {
   bool hit = false;
-  double range_m = 0.0;         ///< where the particle was met, before noise
-  double optical_depth = 0.0;   ///< tau up to the end of the beam's path
+  double range_m = 0.0;        ///< where the particle was met, before noise
+  double optical_depth = 0.0;  ///< tau up to the end of the beam's path
 };
 
 /// Adds spatially correlated snow to scans of one sensor. Cheap to construct.

@@ -101,9 +101,9 @@ struct SnowfallParams {
 
 /// One flake's slice in a channel plane: a disk seen from the sensor.
 struct FlakeSlice {
-  float range_m = 0.0f;     ///< distance of the disk centre from the sensor
-  float azimuth_rad = 0.0f; ///< direction of the disk centre, (-pi, pi]
-  float radius_m = 0.0f;    ///< slice radius
+  float range_m = 0.0f;      ///< distance of the disk centre from the sensor
+  float azimuth_rad = 0.0f;  ///< direction of the disk centre, (-pi, pi]
+  float radius_m = 0.0f;     ///< slice radius
 };
 
 /// Precomputed flake fields for one parameter set, each with an angular-bin index.
@@ -166,12 +166,12 @@ class FlakePool {
 
 /// What happened to one pixel or point.
 enum class SnowOutcome : std::uint8_t {
-  kEmpty = 0,       ///< no return before and after
-  kUnchanged = 1,   ///< no flake in the beam
-  kAttenuated = 2,  ///< kept in place, intensity reduced by occluding flakes
-  kScattered = 3,   ///< moved onto a flake: snow
-  kLost = 4,        ///< deleted: under the noise floor, or blocked by unseen flakes
-  kSnowInEmpty = 5, ///< a snow return in a beam that had none (option)
+  kEmpty = 0,        ///< no return before and after
+  kUnchanged = 1,    ///< no flake in the beam
+  kAttenuated = 2,   ///< kept in place, intensity reduced by occluding flakes
+  kScattered = 3,    ///< moved onto a flake: snow
+  kLost = 4,         ///< deleted: under the noise floor, or blocked by unseen flakes
+  kSnowInEmpty = 5,  ///< a snow return in a beam that had none (option)
 };
 
 /// SnowyKITTI label convention: 0 = not snow (or empty), 1 = snow.
@@ -190,8 +190,8 @@ struct SnowfallConfig {
   TargetAmplitude target_amplitude = TargetAmplitude::kReferenceReflector;
   double pulse_length_m = 2.99792458;  ///< c tau_H with tau_H = 10 ns
   double flake_reflectivity = 0.9;
-  double attenuation_window_m = 0.2;   ///< |d_max - R_t| below this keeps the point in place
-  bool snow_in_empty_beams = false;    ///< let beams without a return see flakes
+  double attenuation_window_m = 0.2;  ///< |d_max - R_t| below this keeps the point in place
+  bool snow_in_empty_beams = false;   ///< let beams without a return see flakes
   /// In images with two layers (dual return), a snow point in layer 0 keeps the surface behind
   /// it as the last return in layer 1 (when that pixel is empty and the surface's remaining
   /// echo clears the noise floor); layer 0 becomes the strongest return.
@@ -201,8 +201,8 @@ struct SnowfallConfig {
 /// Result of one beam (exposed for tests and tools).
 struct BeamResult {
   SnowOutcome outcome = SnowOutcome::kUnchanged;
-  double range_m = 0.0;      ///< peak range d_max before noise and quantisation
-  double intensity = 0.0;    ///< reported intensity (see the file comment), not yet quantised
+  double range_m = 0.0;          ///< peak range d_max before noise and quantisation
+  double intensity = 0.0;        ///< reported intensity (see the file comment), not yet quantised
   double target_fraction = 1.0;  ///< rho_t
   std::uint32_t flakes_owning = 0;  ///< flakes owning a non-empty part of the wedge
 };
@@ -281,7 +281,8 @@ class Snowfall {
   [[nodiscard]] const SnowfallConfig& config() const noexcept { return config_; }
 
  private:
-  void map_channels(std::uint64_t seed, std::uint32_t rows, SnowfallScratch& scratch) const noexcept;
+  void map_channels(std::uint64_t seed, std::uint32_t rows,
+                    SnowfallScratch& scratch) const noexcept;
   BeamResult beam(const ChannelField& channel, double azimuth, double range, double intensity,
                   SnowfallScratch& scratch, bool& truncated) const noexcept;
   [[nodiscard]] double finish_range(double range, Rng& rng) const noexcept;

@@ -43,7 +43,8 @@ struct Tile {
 };
 
 template <int R>
-void load_planar(const TensorView& src, int y, int x0, float (&buf)[4][2 * R + 1][kStride]) noexcept {
+void load_planar(const TensorView& src, int y, int x0,
+                 float (&buf)[4][2 * R + 1][kStride]) noexcept {
   constexpr int kCols = kTile + 2 * R;  // columns any group of the tile can touch
   const int first = x0 - R;             // image column of buffer column 0
   const int c_lo = std::max(0, -first);
@@ -68,14 +69,20 @@ void load_planar(const TensorView& src, int y, int x0, float (&buf)[4][2 * R + 1
         const __m256 a = _mm256_loadu_ps(p), b = _mm256_loadu_ps(p + 8);
         const __m256 e = _mm256_loadu_ps(p + 16), f = _mm256_loadu_ps(p + 24);
         // Halves: pixels (0, 4), (1, 5), (2, 6), (3, 7).
-        const __m256 p04 = _mm256_permute2f128_ps(a, e, 0x20), p15 = _mm256_permute2f128_ps(a, e, 0x31);
-        const __m256 p26 = _mm256_permute2f128_ps(b, f, 0x20), p37 = _mm256_permute2f128_ps(b, f, 0x31);
+        const __m256 p04 = _mm256_permute2f128_ps(a, e, 0x20),
+                     p15 = _mm256_permute2f128_ps(a, e, 0x31);
+        const __m256 p26 = _mm256_permute2f128_ps(b, f, 0x20),
+                     p37 = _mm256_permute2f128_ps(b, f, 0x31);
         const __m256 lo01 = _mm256_unpacklo_ps(p04, p15), hi01 = _mm256_unpackhi_ps(p04, p15);
         const __m256 lo23 = _mm256_unpacklo_ps(p26, p37), hi23 = _mm256_unpackhi_ps(p26, p37);
-        _mm256_storeu_ps(buf[0][r] + c, _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(lo01), _mm256_castps_pd(lo23))));
-        _mm256_storeu_ps(buf[1][r] + c, _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(lo01), _mm256_castps_pd(lo23))));
-        _mm256_storeu_ps(buf[2][r] + c, _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(hi01), _mm256_castps_pd(hi23))));
-        _mm256_storeu_ps(buf[3][r] + c, _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(hi01), _mm256_castps_pd(hi23))));
+        _mm256_storeu_ps(buf[0][r] + c, _mm256_castpd_ps(_mm256_unpacklo_pd(
+                                            _mm256_castps_pd(lo01), _mm256_castps_pd(lo23))));
+        _mm256_storeu_ps(buf[1][r] + c, _mm256_castpd_ps(_mm256_unpackhi_pd(
+                                            _mm256_castps_pd(lo01), _mm256_castps_pd(lo23))));
+        _mm256_storeu_ps(buf[2][r] + c, _mm256_castpd_ps(_mm256_unpacklo_pd(
+                                            _mm256_castps_pd(hi01), _mm256_castps_pd(hi23))));
+        _mm256_storeu_ps(buf[3][r] + c, _mm256_castpd_ps(_mm256_unpackhi_pd(
+                                            _mm256_castps_pd(hi01), _mm256_castps_pd(hi23))));
       }
     }
     for (; c < c_hi; ++c, p += ld) {
@@ -87,7 +94,8 @@ void load_planar(const TensorView& src, int y, int x0, float (&buf)[4][2 * R + 1
 __m256 abs_ps(__m256 v) noexcept { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), v); }
 __m256 less(__m256 a, __m256 b) noexcept { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
 __m256i select(__m256i if_false, __m256i if_true, __m256 mask) noexcept {
-  return _mm256_castps_si256(_mm256_blendv_ps(_mm256_castsi256_ps(if_false), _mm256_castsi256_ps(if_true), mask));
+  return _mm256_castps_si256(
+      _mm256_blendv_ps(_mm256_castsi256_ps(if_false), _mm256_castsi256_ps(if_true), mask));
 }
 
 /// Stable select-9 over N window keys, 8 pixels per lane; the ladder of the AVX-512 kernel
@@ -123,9 +131,11 @@ inline __m256 atan2_nonneg_x8(__m256 y, __m256 x) noexcept {
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
   const __m256 t = _mm256_and_ps(_mm256_cmp_ps(hi, zero, _CMP_GT_OQ), _mm256_div_ps(lo, hi));
   const __m256 big = _mm256_cmp_ps(t, _mm256_set1_ps(0.414213562373095f), _CMP_GT_OQ);
-  const __m256 z = _mm256_blendv_ps(t, _mm256_div_ps(_mm256_sub_ps(t, one), _mm256_add_ps(t, one)), big);
+  const __m256 z =
+      _mm256_blendv_ps(t, _mm256_div_ps(_mm256_sub_ps(t, one), _mm256_add_ps(t, one)), big);
   const __m256 z2 = _mm256_mul_ps(z, z);
-  __m256 p = _mm256_fmsub_ps(_mm256_set1_ps(8.05374449538e-2f), z2, _mm256_set1_ps(1.38776856032e-1f));
+  __m256 p =
+      _mm256_fmsub_ps(_mm256_set1_ps(8.05374449538e-2f), z2, _mm256_set1_ps(1.38776856032e-1f));
   p = _mm256_fmadd_ps(p, z2, _mm256_set1_ps(1.99777106478e-1f));
   p = _mm256_fmsub_ps(p, z2, _mm256_set1_ps(3.33329491539e-1f));
   __m256 r = _mm256_fmadd_ps(_mm256_mul_ps(p, z2), z, z);
@@ -160,7 +170,8 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
     for (int i = 0; i < 2; ++i) {
       float* d = dst.at(y, x + l + i);
 #pragma GCC unroll 4
-      for (int q = 0; q < 4; ++q) _mm256_storeu_ps(d + 8 * q, _mm256_max_ps(a[4 * i + q], zero));  // acc > 0 ? acc : 0
+      for (int q = 0; q < 4; ++q)
+        _mm256_storeu_ps(d + 8 * q, _mm256_max_ps(a[4 * i + q], zero));  // acc > 0 ? acc : 0
     }
   }
   for (; l < n; ++l) {
@@ -187,7 +198,8 @@ void store_indices(const __m256i (&index)[kKnn], std::uint8_t* planes, std::size
 
 /// The neighbour value of each lane: plane[offset[index[l]] + column + l]. Eight scalar loads
 /// rather than vgatherdps, which is microcoded and no faster on many x86 cores.
-inline __m256 gather_lanes(const float* plane, const std::int32_t* offset, __m256i index, int column) noexcept {
+inline __m256 gather_lanes(const float* plane, const std::int32_t* offset, __m256i index,
+                           int column) noexcept {
   alignas(32) std::int32_t lane_index[kLanes];
   _mm256_store_si256(reinterpret_cast<__m256i*>(lane_index), index);
   alignas(32) float value[kLanes];
@@ -231,7 +243,8 @@ void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& p
         index[0] = _mm256_set1_epi32(12);
         select_nine_x8<25, 1, 12>(
             [&](int j) noexcept {
-              return abs_ps(_mm256_sub_ps(_mm256_loadu_ps(range_rows + (j / 5) * kStride + j % 5), rc));
+              return abs_ps(
+                  _mm256_sub_ps(_mm256_loadu_ps(range_rows + (j / 5) * kStride + j % 5), rc));
             },
             best, index);
         if (spatial_index != nullptr) store_indices(index, spatial_index, plane, p, n);
@@ -246,7 +259,8 @@ void knn_rows_x8(const KnnWeights& w, const TensorView& cur, const TensorView& p
         const float* key_rows = key_plane + g;
         select_nine_x8<49, 0, -1>(
             [&](int j) noexcept {
-              return abs_ps(_mm256_sub_ps(_mm256_loadu_ps(key_rows + (j / 7) * kStride + j % 7), rc));
+              return abs_ps(
+                  _mm256_sub_ps(_mm256_loadu_ps(key_rows + (j / 7) * kStride + j % 7), rc));
             },
             best, index);
         if (temporal_index != nullptr) store_indices(index, temporal_index, plane, p, n);
@@ -306,7 +320,8 @@ void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const Tenso
 void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                            std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept {
-  knn_indices_rows(cur, prev, temporal_key_channel, spatial_index, temporal_index, row_begin, row_end);
+  knn_indices_rows(cur, prev, temporal_key_channel, spatial_index, temporal_index, row_begin,
+                   row_end);
 }
 
 #endif

@@ -68,7 +68,8 @@ struct Avx2PairDot {
 
 }  // namespace
 
-std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w,
+                                             ThreadPool& pool) {
   // 8 accumulators, 4 weight vectors and the two operand halves.
   using Tiles = RegisterTiles<8, TileShape{2, 4}, TileShape{2, 4}, TileShape{1, 8}>;
   return std::make_unique<DirectQConv<Avx2Vectors, Avx2PairDot, Tiles>>(spec, h, w, pool);
@@ -78,7 +79,8 @@ std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w
 
 #else  // no AVX2 build support
 
-std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w,
+                                             ThreadPool& pool) {
   return make_ref_qconv(spec, h, w, pool);
 }
 

@@ -31,8 +31,10 @@ struct Avx2Vectors {
     return live == kLanes ? _mm256_loadu_ps(p) : _mm256_maskload_ps(p, first_lanes(live));
   }
   static void store_first(float* p, F v, int live) noexcept {
-    if (live == kLanes) _mm256_storeu_ps(p, v);
-    else _mm256_maskstore_ps(p, first_lanes(live), v);
+    if (live == kLanes)
+      _mm256_storeu_ps(p, v);
+    else
+      _mm256_maskstore_ps(p, first_lanes(live), v);
   }
 
   static I zero_i() noexcept { return _mm256_setzero_si256(); }
@@ -47,16 +49,22 @@ struct Avx2Vectors {
   /// `live` bytes at p, zero-extended to int32 lanes.
   static I load_first_u8(const std::uint8_t* p, int live) noexcept {
     std::uint64_t bytes = 0;
-    if (live == kLanes) std::memcpy(&bytes, p, sizeof bytes);
-    else std::memcpy(&bytes, p, static_cast<std::size_t>(live));
+    if (live == kLanes)
+      std::memcpy(&bytes, p, sizeof bytes);
+    else
+      std::memcpy(&bytes, p, static_cast<std::size_t>(live));
     return _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(static_cast<long long>(bytes)));
   }
   /// The low byte of lanes < live, each lane in 0..255.
   static void store_first_u8(std::uint8_t* p, I v, int live) noexcept {
-    const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
-    const std::uint64_t bytes = static_cast<std::uint64_t>(_mm_cvtsi128_si64(_mm_packus_epi16(words, words)));
-    if (live == kLanes) std::memcpy(p, &bytes, sizeof bytes);
-    else std::memcpy(p, &bytes, static_cast<std::size_t>(live));
+    const __m128i words =
+        _mm_packus_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+    const std::uint64_t bytes =
+        static_cast<std::uint64_t>(_mm_cvtsi128_si64(_mm_packus_epi16(words, words)));
+    if (live == kLanes)
+      std::memcpy(p, &bytes, sizeof bytes);
+    else
+      std::memcpy(p, &bytes, static_cast<std::size_t>(live));
   }
 };
 

@@ -35,8 +35,8 @@ namespace ldn::core::nn::detail {
 namespace {
 
 constexpr int kLanes = 16;
-constexpr int kTile = 128;           // output columns per tile (a multiple of kLanes)
-constexpr int kStride = kTile + 8;   // row stride of the planar tile rows (>= kTile + 2 * 3)
+constexpr int kTile = 128;          // output columns per tile (a multiple of kLanes)
+constexpr int kStride = kTile + 8;  // row stride of the planar tile rows (>= kTile + 2 * 3)
 
 /// Planar copies of the window rows of one tile: [channel][window row][column], column 0 =
 /// image column x0 - radius. Zero outside the image (the network's zero padding).
@@ -46,7 +46,8 @@ struct Tile {
 };
 
 template <int R>
-void load_planar(const TensorView& src, int y, int x0, float (&buf)[4][2 * R + 1][kStride]) noexcept {
+void load_planar(const TensorView& src, int y, int x0,
+                 float (&buf)[4][2 * R + 1][kStride]) noexcept {
   constexpr int kCols = kTile + 2 * R;  // columns any group of the tile can touch
   const int first = x0 - R;             // image column of buffer column 0
   const int c_lo = std::max(0, -first);
@@ -66,14 +67,18 @@ void load_planar(const TensorView& src, int y, int x0, float (&buf)[4][2 * R + 1
     int c = c_lo;
     if (ld == 4) {
       // 16 pixels x 4 channels -> 4 planar vectors (two rounds of 2-source permutes).
-      const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
-      const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+      const __m512i even =
+          _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+      const __m512i odd =
+          _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
       for (; c + kLanes <= c_hi; c += kLanes, p += 4 * kLanes) {
         const __m512 a = _mm512_loadu_ps(p), b = _mm512_loadu_ps(p + 16);
         const __m512 e = _mm512_loadu_ps(p + 32), f = _mm512_loadu_ps(p + 48);
         // Pairs (ch0, ch2) and (ch1, ch3) of 8 pixels each, then split by channel.
-        const __m512 ab_e = _mm512_permutex2var_ps(a, even, b), ab_o = _mm512_permutex2var_ps(a, odd, b);
-        const __m512 ef_e = _mm512_permutex2var_ps(e, even, f), ef_o = _mm512_permutex2var_ps(e, odd, f);
+        const __m512 ab_e = _mm512_permutex2var_ps(a, even, b),
+                     ab_o = _mm512_permutex2var_ps(a, odd, b);
+        const __m512 ef_e = _mm512_permutex2var_ps(e, even, f),
+                     ef_o = _mm512_permutex2var_ps(e, odd, f);
         _mm512_storeu_ps(buf[0][r] + c, _mm512_permutex2var_ps(ab_e, even, ef_e));
         _mm512_storeu_ps(buf[2][r] + c, _mm512_permutex2var_ps(ab_e, odd, ef_e));
         _mm512_storeu_ps(buf[1][r] + c, _mm512_permutex2var_ps(ab_o, even, ef_o));
@@ -111,7 +116,8 @@ inline void select_nine_x16(KeyFn key, __m512 (&best)[kKnn], __m512i (&index)[kK
 #pragma GCC unroll 9
     for (int s = kKnn - 1; s > kFirst; --s) {
       const __mmask16 m_lo = _mm512_cmp_ps_mask(c, best[s - 1], _CMP_LT_OQ);
-      index[s] = _mm512_mask_mov_epi32(_mm512_mask_mov_epi32(index[s], m_hi, ci), m_lo, index[s - 1]);
+      index[s] =
+          _mm512_mask_mov_epi32(_mm512_mask_mov_epi32(index[s], m_hi, ci), m_lo, index[s - 1]);
       best[s] = _mm512_max_ps(best[s - 1], _mm512_min_ps(c, best[s]));
       m_hi = m_lo;
     }
@@ -129,12 +135,14 @@ inline __m512 atan2_nonneg_x16(__m512 y, __m512 x) noexcept {
   const __mmask16 big = _mm512_cmp_ps_mask(t, _mm512_set1_ps(0.414213562373095f), _CMP_GT_OQ);
   const __m512 z = _mm512_mask_div_ps(t, big, _mm512_sub_ps(t, one), _mm512_add_ps(t, one));
   const __m512 z2 = _mm512_mul_ps(z, z);
-  __m512 p = _mm512_fmsub_ps(_mm512_set1_ps(8.05374449538e-2f), z2, _mm512_set1_ps(1.38776856032e-1f));
+  __m512 p =
+      _mm512_fmsub_ps(_mm512_set1_ps(8.05374449538e-2f), z2, _mm512_set1_ps(1.38776856032e-1f));
   p = _mm512_fmadd_ps(p, z2, _mm512_set1_ps(1.99777106478e-1f));
   p = _mm512_fmsub_ps(p, z2, _mm512_set1_ps(3.33329491539e-1f));
   __m512 r = _mm512_fmadd_ps(_mm512_mul_ps(p, z2), z, z);
   r = _mm512_mask_add_ps(r, big, r, _mm512_set1_ps(0.785398163397448f));
-  return _mm512_mask_sub_ps(r, _mm512_cmp_ps_mask(y, x, _CMP_GT_OQ), _mm512_set1_ps(1.570796326794897f), r);
+  return _mm512_mask_sub_ps(r, _mm512_cmp_ps_mask(y, x, _CMP_GT_OQ),
+                            _mm512_set1_ps(1.570796326794897f), r);
 }
 
 /// dst(y, x + l)[o] = ReLU(sum_j v[j][l] * w[j][o]) for l < n, j summed in order (as the
@@ -291,9 +299,9 @@ void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const Ten
                row_begin, row_end);
 }
 
-void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
-                             std::uint8_t* spatial_index, std::uint8_t* temporal_index,
-                             int row_begin, int row_end) noexcept {
+void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,
+                             int temporal_key_channel, std::uint8_t* spatial_index,
+                             std::uint8_t* temporal_index, int row_begin, int row_end) noexcept {
   static const KnnWeights kUnused{};
   knn_rows_x16(kUnused, cur, prev, nullptr, nullptr, temporal_key_channel, spatial_index,
                temporal_index, row_begin, row_end);
@@ -309,10 +317,11 @@ void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const Ten
   knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
 
-void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
-                             std::uint8_t* spatial_index, std::uint8_t* temporal_index,
-                             int row_begin, int row_end) noexcept {
-  knn_indices_rows(cur, prev, temporal_key_channel, spatial_index, temporal_index, row_begin, row_end);
+void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,
+                             int temporal_key_channel, std::uint8_t* spatial_index,
+                             std::uint8_t* temporal_index, int row_begin, int row_end) noexcept {
+  knn_indices_rows(cur, prev, temporal_key_channel, spatial_index, temporal_index, row_begin,
+                   row_end);
 }
 
 #endif

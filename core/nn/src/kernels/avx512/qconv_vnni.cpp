@@ -48,12 +48,15 @@ struct VnniDot {
   }
   static WVec load_weights(const W* w) noexcept { return _mm512_loadu_si512(w); }
   static Operand operand(std::int32_t four) noexcept { return _mm512_set1_epi32(four); }
-  static __m512i dot(__m512i acc, Operand a, WVec w) noexcept { return _mm512_dpbusd_epi32(acc, a, w); }
+  static __m512i dot(__m512i acc, Operand a, WVec w) noexcept {
+    return _mm512_dpbusd_epi32(acc, a, w);
+  }
 };
 
 }  // namespace
 
-std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w,
+                                             ThreadPool& pool) {
   using Tiles = RegisterTiles<16, TileShape{4, 6}, TileShape{2, 12}, TileShape{1, 14}>;
   return std::make_unique<DirectQConv<Avx512Vectors, VnniDot, Tiles>>(spec, h, w, pool);
 }
@@ -62,7 +65,8 @@ std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w
 
 #else  // no VNNI build support
 
-std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w,
+                                             ThreadPool& pool) {
   return make_ref_qconv(spec, h, w, pool);
 }
 

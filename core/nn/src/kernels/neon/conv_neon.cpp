@@ -47,8 +47,11 @@ class ConvNeon final : public ConvKernel {
         for (int ky = 0; ky < spec.kh; ++ky)
           for (int kx = 0; kx < spec.kw; ++kx) {
             const int tap = ky * spec.kw + kx;
-            packed_[((static_cast<std::size_t>(b) * taps_ + tap) * spec.in_c + i) * block_c_ + lane] =
-                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) * spec.kw + kx];
+            packed_[((static_cast<std::size_t>(b) * taps_ + tap) * spec.in_c + i) * block_c_ +
+                    lane] =
+                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) *
+                                spec.kw +
+                            kx];
           }
     }
     auto pad_to = [padded](std::span<const float> v, float fill) {
@@ -98,8 +101,9 @@ class ConvNeon final : public ConvKernel {
           const int ix = first + p;
           in[p] = (p < n && ix >= 0 && ix < w_) ? src_.at(iy, ix) : zeros_.data();
         }
-        const float* wt = packed_.data() +
-                          (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * in_c * kStep;
+        const float* wt =
+            packed_.data() +
+            (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * in_c * kStep;
         for (int g = 0; g < groups; ++g, wt += 4 * kStep) {
           float32x4_t a[P];
 #pragma GCC unroll 16
@@ -127,7 +131,8 @@ class ConvNeon final : public ConvKernel {
   // Inlined before the accumulators are split into registers: called out of line, or inlined
   // late, it leaves them in memory, loaded and stored around every input step.
   template <int V, int P, int Lane>
-  [[gnu::always_inline]] static void fma_lane(float32x4_t (&acc)[P][V], const float32x4_t (&a)[P], const float* wt) noexcept {
+  [[gnu::always_inline]] static void fma_lane(float32x4_t (&acc)[P][V], const float32x4_t (&a)[P],
+                                              const float* wt) noexcept {
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const float32x4_t wv = vld1q_f32(wt + v * kNeonLanes);
@@ -137,7 +142,8 @@ class ConvNeon final : public ConvKernel {
   }
 
   template <int V, int P>
-  [[gnu::always_inline]] void store(const float32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const float32x4_t (&acc)[P][V], int y, int x0, int n,
+                                    int block) const noexcept {
     const float32x4_t slope = vdupq_n_f32(kLeakySlope);
     const int c0 = block * V * kNeonLanes;
 #pragma GCC unroll 4

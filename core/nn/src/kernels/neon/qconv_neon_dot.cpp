@@ -44,9 +44,11 @@ class QConvNeonDot final : public QConvKernel {
       : spec_(spec), h_(h), w_(w), pool_(pool), shape_(NeonTiles::shape(spec.out_c)) {
     if (spec.in_c <= 0 || spec.in_c % 4 != 0 || spec.out_c <= 0 || spec.kh <= 0 || spec.kw <= 0 ||
         spec.dilation <= 0 ||
-        spec.weight.size() != static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
+        spec.weight.size() !=
+            static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
         static_cast<int>(spec.input_zero_point.size()) != spec.in_c)
-      throw std::invalid_argument("qconv neon-dot: inconsistent layer (input channels must be a multiple of 4)");
+      throw std::invalid_argument(
+          "qconv neon-dot: inconsistent layer (input channels must be a multiple of 4)");
     block_c_ = shape_.vectors * kNeonLanes;
     blocks_ = (spec.out_c + block_c_ - 1) / block_c_;
     taps_ = spec.kh * spec.kw;
@@ -58,7 +60,8 @@ class QConvNeonDot final : public QConvKernel {
       const int b = oc / block_c_, lane = oc % block_c_;
       for (int i = 0; i < spec.in_c; ++i)
         for (int t = 0; t < taps_; ++t) {
-          const std::int8_t wq = spec.weight[(static_cast<std::size_t>(oc) * spec.in_c + i) * taps_ + t];
+          const std::int8_t wq =
+              spec.weight[(static_cast<std::size_t>(oc) * spec.in_c + i) * taps_ + t];
           const std::size_t group = (static_cast<std::size_t>(b) * taps_ + t) * groups_ + i / 4;
           packed_[(group * block_c_ + lane) * 4 + i % 4] = wq;
           compensation_[oc] += static_cast<std::int32_t>(wq) * (128 - spec.input_zero_point[i]);
@@ -71,8 +74,10 @@ class QConvNeonDot final : public QConvKernel {
     };
     weight_scale_ = pad_to(spec.weight_scale, 1.0f);
     bias_ = pad_to(spec.bias, 0.0f);
-    bn_scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f) : pad_to(spec.bn_scale, 1.0f);
-    bn_shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f) : pad_to(spec.bn_shift, 0.0f);
+    bn_scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f)
+                                      : pad_to(spec.bn_scale, 1.0f);
+    bn_shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f)
+                                      : pad_to(spec.bn_shift, 0.0f);
     zero_points_ = spec.input_zero_point;
   }
 
@@ -123,16 +128,19 @@ class QConvNeonDot final : public QConvKernel {
                          : -1;
         }
         const std::int8_t* wt =
-            packed_.data() + (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * groups_ * kGroupBytes;
+            packed_.data() +
+            (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * groups_ * kGroupBytes;
         for (int s = 0; s < sources_; ++s) {
           const QTensorView& src = src_[s];
           const std::uint8_t* padding = zero_points_.data() + first_channel_[s];
-          for (int p = 0; p < P; ++p) in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
+          for (int p = 0; p < P; ++p)
+            in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
           const int chunks = src.c / 16;  // 16 channels: one load per pixel, 4 groups
           for (int k = 0; k < chunks; ++k, wt += 4 * kGroupBytes) {
             int8x16_t a[P];
 #pragma GCC unroll 16
-            for (int p = 0; p < P; ++p) a[p] = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(in[p] + 16 * k), flip));
+            for (int p = 0; p < P; ++p)
+              a[p] = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(in[p] + 16 * k), flip));
             dot_lane<V, P, 0>(acc, a, wt);
             dot_lane<V, P, 1>(acc, a, wt + kGroupBytes);
             dot_lane<V, P, 2>(acc, a, wt + 2 * kGroupBytes);
@@ -159,7 +167,8 @@ class QConvNeonDot final : public QConvKernel {
   // Inlined before the accumulators are split into registers: called out of line, or inlined
   // late, it leaves them in memory, loaded and stored around every input step.
   template <int V, int P, int Lane>
-  [[gnu::always_inline]] static void dot_lane(int32x4_t (&acc)[P][V], const int8x16_t (&a)[P], const std::int8_t* wt) noexcept {
+  [[gnu::always_inline]] static void dot_lane(int32x4_t (&acc)[P][V], const int8x16_t (&a)[P],
+                                              const std::int8_t* wt) noexcept {
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int8x16_t wv = vld1q_s8(wt + v * kNeonLanes * 4);
@@ -169,7 +178,8 @@ class QConvNeonDot final : public QConvKernel {
   }
 
   template <int V, int P>
-  [[gnu::always_inline]] void store(const int32x4_t (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const int32x4_t (&acc)[P][V], int y, int x0, int n,
+                                    int block) const noexcept {
     constexpr float kRound = 12582912.0f;  // 1.5 * 2^23, as quantize_value()
     const float32x4_t slope = vdupq_n_f32(kLeakySlope);
     const float32x4_t inv_out = vdupq_n_f32(1.0f / spec_.output.scale);
@@ -243,7 +253,8 @@ class QConvNeonDot final : public QConvKernel {
 
 }  // namespace
 
-std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w,
+                                                 ThreadPool& pool) {
   return std::make_unique<QConvNeonDot>(spec, h, w, pool);
 }
 
@@ -251,7 +262,8 @@ std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, i
 
 #else  // not an AArch64 build
 
-std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {
+std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w,
+                                                 ThreadPool& pool) {
   return make_ref_qconv(spec, h, w, pool);
 }
 

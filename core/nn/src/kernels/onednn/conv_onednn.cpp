@@ -76,8 +76,9 @@ class ConvOnednn final : public ConvKernel {
 
     // Weights: OIHW user copy reordered once into the layout the primitive chose.
     std::vector<float> user(spec.weight.begin(), spec.weight.end());
-    memory user_w({{o, spec.in_c, spec.kh, spec.kw}, memory::data_type::f32, memory::format_tag::oihw},
-                  eng, user.data());
+    memory user_w(
+        {{o, spec.in_c, spec.kh, spec.kw}, memory::data_type::f32, memory::format_tag::oihw}, eng,
+        user.data());
     weights_ = memory(pd_.weights_desc(), eng);
     dnnl::reorder(user_w, weights_).execute(stream_, user_w, weights_);
     stream_.wait();
@@ -105,8 +106,10 @@ class ConvOnednn final : public ConvKernel {
     args_.push_back({DNNL_ARG_DST, dst_.get()});
     args_.push_back({DNNL_ARG_SCRATCHPAD, scratchpad_.get()});
     if (scale_index_ >= 0) {
-      args_.push_back({DNNL_ARG_ATTR_MULTIPLE_POST_OP(scale_index_) | DNNL_ARG_SRC_1, scale_.get()});
-      args_.push_back({DNNL_ARG_ATTR_MULTIPLE_POST_OP(shift_index_) | DNNL_ARG_SRC_1, shift_.get()});
+      args_.push_back(
+          {DNNL_ARG_ATTR_MULTIPLE_POST_OP(scale_index_) | DNNL_ARG_SRC_1, scale_.get()});
+      args_.push_back(
+          {DNNL_ARG_ATTR_MULTIPLE_POST_OP(shift_index_) | DNNL_ARG_SRC_1, shift_.get()});
     }
   }
 

@@ -42,7 +42,6 @@ memory::desc dense_u8_desc(int c, int h, int w) {
   return memory::desc({1, c, h, w}, memory::data_type::u8, memory::format_tag::nhwc);
 }
 
-
 /// Copies `c` channels of every pixel between two views of the same size, rows split over
 /// the OpenMP threads.
 void copy_channels(const std::uint8_t* from, int from_ld, std::uint8_t* to, int to_ld, int pixels,
@@ -56,8 +55,14 @@ void copy_channels(const std::uint8_t* from, int from_ld, std::uint8_t* to, int 
 class QConvOnednn final : public QConvKernel {
  public:
   QConvOnednn(const QConvSpec& spec, int h, int w, int dst_ld, int threads)
-      : in_c_(spec.in_c), out_c_(spec.out_c), h_(h), w_(w), dst_ld_(dst_ld),
-        threads_(threads), accumulate_(spec.accumulate), stream_(onednn_cpu_engine()) {
+      : in_c_(spec.in_c),
+        out_c_(spec.out_c),
+        h_(h),
+        w_(w),
+        dst_ld_(dst_ld),
+        threads_(threads),
+        accumulate_(spec.accumulate),
+        stream_(onednn_cpu_engine()) {
     validate(spec, h, w, dst_ld, threads);
     // oneDNN partitions the work for the OpenMP thread count in force at creation.
     omp_set_num_threads(threads_);
@@ -101,7 +106,8 @@ class QConvOnednn final : public QConvKernel {
     attr.set_output_scales(1 << 1, oscale);
     const int src_zp = spec.input_zero_point[0];
     if (src_zp != 0) attr.set_zero_points(DNNL_ARG_SRC, 0, {src_zp});
-    if (spec.output.zero_point != 0) attr.set_zero_points(DNNL_ARG_DST, 0, {spec.output.zero_point});
+    if (spec.output.zero_point != 0)
+      attr.set_zero_points(DNNL_ARG_DST, 0, {spec.output.zero_point});
     attr.set_post_ops(ops);
     attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
 
@@ -130,8 +136,9 @@ class QConvOnednn final : public QConvKernel {
     dst_buf_bytes_ = copy_dst_ ? arena_align_up(pixels * o) : 0;
 
     std::vector<std::int8_t> user(spec.weight.begin(), spec.weight.end());
-    memory user_w({{o, spec.in_c, spec.kh, spec.kw}, memory::data_type::s8, memory::format_tag::oihw},
-                  eng, user.data());
+    memory user_w(
+        {{o, spec.in_c, spec.kh, spec.kw}, memory::data_type::s8, memory::format_tag::oihw}, eng,
+        user.data());
     weights_ = memory(pd_.weights_desc(), eng);
     dnnl::reorder(user_w, weights_).execute(stream_, user_w, weights_);
     stream_.wait();
@@ -140,10 +147,13 @@ class QConvOnednn final : public QConvKernel {
     if (shift_index_ >= 0) shift_ = memory(channel_md, eng, shift_data_.data());
   }
 
-  std::size_t scratch_bytes() const override { return pad_bytes_ + src_buf_bytes_ + dst_buf_bytes_; }
+  std::size_t scratch_bytes() const override {
+    return pad_bytes_ + src_buf_bytes_ + dst_buf_bytes_;
+  }
 
   using QConvKernel::bind;
-  void bind(std::span<const QTensorView> sources, const QTensorView& dst, std::byte* scratch) override {
+  void bind(std::span<const QTensorView> sources, const QTensorView& dst,
+            std::byte* scratch) override {
     check_sources(sources, in_c_, h_, w_, 1);
     if (dst.c != out_c_ || dst.h != h_ || dst.w != w_ || dst.ld != dst_ld_ || dst.data == nullptr)
       throw std::invalid_argument("onednn qconv: tensor views do not match the layer");
@@ -154,10 +164,11 @@ class QConvOnednn final : public QConvKernel {
     copy_src_ = sources_ > 1 || sources[0].ld != in_c_;
     impl_ = impl_base_ + (copy_src_ || copy_dst_ ? "+dense_copy" : "");
     dst_view_ = dst;
-    std::uint8_t* dense_src =
-        copy_src_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_) : sources[0].data;
+    std::uint8_t* dense_src = copy_src_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_)
+                                        : sources[0].data;
     std::uint8_t* dense_dst =
-        copy_dst_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_ + src_buf_bytes_) : dst.data;
+        copy_dst_ ? reinterpret_cast<std::uint8_t*>(scratch + pad_bytes_ + src_buf_bytes_)
+                  : dst.data;
     dense_src_ = dense_src;
     dense_dst_ = dense_dst;
     src_ = memory(dense_u8_desc(in_c_, h_, w_), eng, dense_src);
@@ -170,9 +181,11 @@ class QConvOnednn final : public QConvKernel {
     args_.push_back({DNNL_ARG_DST, dst_.get()});
     args_.push_back({DNNL_ARG_SCRATCHPAD, scratchpad_.get()});
     if (scale_index_ >= 0)
-      args_.push_back({DNNL_ARG_ATTR_MULTIPLE_POST_OP(scale_index_) | DNNL_ARG_SRC_1, scale_.get()});
+      args_.push_back(
+          {DNNL_ARG_ATTR_MULTIPLE_POST_OP(scale_index_) | DNNL_ARG_SRC_1, scale_.get()});
     if (shift_index_ >= 0)
-      args_.push_back({DNNL_ARG_ATTR_MULTIPLE_POST_OP(shift_index_) | DNNL_ARG_SRC_1, shift_.get()});
+      args_.push_back(
+          {DNNL_ARG_ATTR_MULTIPLE_POST_OP(shift_index_) | DNNL_ARG_SRC_1, shift_.get()});
   }
 
   void run() noexcept override {
@@ -191,7 +204,8 @@ class QConvOnednn final : public QConvKernel {
     // Status deliberately unchecked: every argument was validated when the primitive was made.
     (void)dnnl_primitive_execute(primitive_.get(), stream_.get(), static_cast<int>(args_.size()),
                                  args_.data());
-    if (copy_dst_) copy_channels(dense_dst_, out_c_, dst_view_.data, dst_ld_, pixels, out_c_, threads_);
+    if (copy_dst_)
+      copy_channels(dense_dst_, out_c_, dst_view_.data, dst_ld_, pixels, out_c_, threads_);
   }
 
   const char* implementation() const noexcept override { return impl_.c_str(); }
@@ -217,8 +231,8 @@ class QConvOnednn final : public QConvKernel {
         throw std::runtime_error(
             "onednn qconv: oneDNN supports one source zero point per tensor only, but the input "
             "channels of this layer have different zero points (input channel " +
-            std::to_string(c) + ": " + std::to_string(s.input_zero_point[c]) + ", channel 0: " +
-            std::to_string(s.input_zero_point[0]) + ")");
+            std::to_string(c) + ": " + std::to_string(s.input_zero_point[c]) +
+            ", channel 0: " + std::to_string(s.input_zero_point[0]) + ")");
     for (int c = 0; c < s.out_c; ++c)
       if (!(std::isfinite(s.weight_scale[c]) && s.weight_scale[c] != 0.0f))
         throw std::invalid_argument("onednn qconv: weight scales must be finite and non-zero");

@@ -38,7 +38,9 @@ class ConvRef final : public ConvKernel {
           for (int kx = 0; kx < spec.kw; ++kx) {
             const int k = (ky * spec.kw + kx) * spec.in_c + i;
             packed_[static_cast<std::size_t>(k) * o + oc] =
-                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) * spec.kw + kx];
+                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) *
+                                spec.kw +
+                            kx];
           }
     bias_.assign(spec.bias.begin(), spec.bias.end());
     has_bn_ = !spec.bn_scale.empty();
@@ -72,8 +74,8 @@ class ConvRef final : public ConvKernel {
   void run() noexcept override {
     pool_.parallel_for(h_ * chunks_per_row_, [this](int begin, int end, int thread) noexcept {
       float* scratch = scratch_ + per_thread_floats() * static_cast<std::size_t>(thread);
-      for (int item = begin; item < end; ++item) run_chunk(item / chunks_per_row_,
-                                                           (item % chunks_per_row_) * kChunk, scratch);
+      for (int item = begin; item < end; ++item)
+        run_chunk(item / chunks_per_row_, (item % chunks_per_row_) * kChunk, scratch);
     });
   }
 

@@ -93,9 +93,11 @@ void knn_indices_rows(const TensorView& cur, const TensorView& prev, int tempora
       const std::size_t p = static_cast<std::size_t>(y) * cur.w + x;
       KnnSelection sel;
       select_spatial(cur, y, x, sel);
-      for (int k = 0; k < kKnn; ++k) spatial_index[k * plane + p] = static_cast<std::uint8_t>(sel.index[k]);
+      for (int k = 0; k < kKnn; ++k)
+        spatial_index[k * plane + p] = static_cast<std::uint8_t>(sel.index[k]);
       select_temporal(cur, prev, temporal_key_channel, y, x, sel);
-      for (int k = 0; k < kKnn; ++k) temporal_index[k * plane + p] = static_cast<std::uint8_t>(sel.index[k]);
+      for (int k = 0; k < kKnn; ++k)
+        temporal_index[k * plane + p] = static_cast<std::uint8_t>(sel.index[k]);
     }
   }
 }

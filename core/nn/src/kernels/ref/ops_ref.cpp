@@ -8,7 +8,8 @@
 
 namespace ldn::core::nn::detail {
 
-void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin, int row_end) noexcept {
+void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin,
+                   int row_end) noexcept {
   const int c = src.c;
   for (int oy = row_begin; oy < row_end; ++oy) {
     for (int ox = 0; ox < dst.w; ++ox) {
@@ -96,7 +97,8 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
       }
       const int padding = (9 - inside) * zero_point;
       std::uint8_t* __restrict d = dst.at(oy, ox);
-      for (int ch = 0; ch < c; ++ch) d[ch] = static_cast<std::uint8_t>((2 * (sum[ch] + padding) + 9) / 18);
+      for (int ch = 0; ch < c; ++ch)
+        d[ch] = static_cast<std::uint8_t>((2 * (sum[ch] + padding) + 9) / 18);
     }
   }
 }
@@ -117,7 +119,8 @@ void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQu
     for (int x = 0; x < w; ++x) {
       const std::uint8_t* __restrict s = src.at(y, x);
       float* __restrict d = dst.at(y, x);
-      for (int ch = 0; ch < c; ++ch) d[ch] = static_cast<float>(static_cast<int>(s[ch]) - zero_point) * scale;
+      for (int ch = 0; ch < c; ++ch)
+        d[ch] = static_cast<float>(static_cast<int>(s[ch]) - zero_point) * scale;
     }
 }
 

@@ -80,7 +80,8 @@ class QConvRef final : public QConvKernel {
   QConvRef(const QConvSpec& spec, int h, int w, ThreadPool& pool)
       : spec_(spec), h_(h), w_(w), pool_(pool) {
     if (spec.in_c <= 0 || spec.out_c <= 0 || spec.kh <= 0 || spec.kw <= 0 || spec.dilation <= 0 ||
-        spec.weight.size() != static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
+        spec.weight.size() !=
+            static_cast<std::size_t>(spec.out_c) * spec.in_c * spec.kh * spec.kw ||
         static_cast<int>(spec.input_zero_point.size()) != spec.in_c)
       throw std::invalid_argument("qconv: inconsistent layer");
     taps_ = spec.kh * spec.kw;
@@ -98,7 +99,8 @@ class QConvRef final : public QConvKernel {
   }
 
   using QConvKernel::bind;
-  void bind(std::span<const QTensorView> sources, const QTensorView& dst, std::byte* scratch) override {
+  void bind(std::span<const QTensorView> sources, const QTensorView& dst,
+            std::byte* scratch) override {
     check_sources(sources, spec_.in_c, h_, w_, 1);
     if (dst.c != spec_.out_c || dst.h != h_ || dst.w != w_)
       throw std::invalid_argument("qconv: destination view does not match the layer");
@@ -128,12 +130,14 @@ class QConvRef final : public QConvKernel {
       for (int kx = 0; kx < s.kw; ++kx) {
         const int ix = x - s.pad + kx * s.dilation;
         if (ix < 0 || ix >= w_) continue;
-        const std::int8_t* wt = packed_.data() + static_cast<std::size_t>(ky * s.kw + kx) * s.in_c * s.out_c;
+        const std::int8_t* wt =
+            packed_.data() + static_cast<std::size_t>(ky * s.kw + kx) * s.in_c * s.out_c;
         int i = 0;
         for (int part = 0; part < sources_; ++part) {
           const std::uint8_t* in = src_[part].at(iy, ix);
           for (int k = 0; k < src_[part].c; ++k, ++i, wt += s.out_c)
-            multiply_add(acc, wt, static_cast<std::int32_t>(in[k]) - s.input_zero_point[i], s.out_c);
+            multiply_add(acc, wt, static_cast<std::int32_t>(in[k]) - s.input_zero_point[i],
+                         s.out_c);
         }
       }
     }
@@ -161,17 +165,20 @@ class QConvRef final : public QConvKernel {
 
 }  // namespace
 
-void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w, int channel_multiple) {
+void check_sources(std::span<const QTensorView> sources, int in_c, int h, int w,
+                   int channel_multiple) {
   if (sources.empty() || sources.size() > static_cast<std::size_t>(QConvKernel::kMaxSources))
     throw std::invalid_argument("qconv: 1 to " + std::to_string(QConvKernel::kMaxSources) +
                                 " source tensors supported");
   int channels = 0;
   for (const QTensorView& v : sources) {
-    if (v.h != h || v.w != w || v.c <= 0 || v.c % channel_multiple != 0 || v.ld < v.c || v.data == nullptr)
+    if (v.h != h || v.w != w || v.c <= 0 || v.c % channel_multiple != 0 || v.ld < v.c ||
+        v.data == nullptr)
       throw std::invalid_argument("qconv: a source view does not match the layer");
     channels += v.c;
   }
-  if (channels != in_c) throw std::invalid_argument("qconv: the sources do not add up to the layer's input channels");
+  if (channels != in_c)
+    throw std::invalid_argument("qconv: the sources do not add up to the layer's input channels");
 }
 
 std::unique_ptr<QConvKernel> make_ref_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool) {

@@ -112,9 +112,9 @@ struct EvalOptions {
   /// Classical filters: "KEY=VALUE" parameter overrides, e.g. "dror.min_neighbours=2" (see
   /// filters::apply_setting); literature defaults otherwise.
   std::vector<std::string> filter_settings;
-  std::filesystem::path model;  ///< 4dn: safetensors weights (required)
-  int threads = 1;              ///< 4dn: engine threads
-  float snow_threshold = 0.5f;  ///< 4dn: P(snow) above which a pixel is snow
+  std::filesystem::path model;                     ///< 4dn: safetensors weights (required)
+  int threads = 1;                                 ///< 4dn: engine threads
+  float snow_threshold = 0.5f;                     ///< 4dn: P(snow) above which a pixel is snow
   nn::Precision precision = nn::Precision::kFp32;  ///< 4dn: int8 needs a quantized model
   /// 4dn, fp32: sees the network's activations of every scan (calibration for quantize).
   nn::ActivationObserver activation_observer;
@@ -124,7 +124,7 @@ struct EvalOptions {
   /// Per-class removal counts; on by default for the SemanticKITTI layout, whose labels carry
   /// the SemanticKITTI classes.
   std::optional<bool> per_class;
-  float jitter_m = 0.0f;            ///< 0 = off
+  float jitter_m = 0.0f;  ///< 0 = off
   CollisionRule collisions = CollisionRule::kNearest;
   std::uint64_t jitter_seed = 1;
   nn::ProjectionConfig projection;  ///< defaults: HDL-64E / SnowyKITTI, 64 x 2048, +3 / -25 deg

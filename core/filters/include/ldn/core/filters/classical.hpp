@@ -82,10 +82,10 @@ class DsorFilter final : public SnowFilter {
 /// of the candidates). Its premise is that snow is dim; the intensity threshold depends on the
 /// sensor's intensity scale (here 0..255).
 struct LiorParams {
-  float intensity_threshold = 8.0f;    ///< sensor- and scale-specific; paper derives it per sensor
-  float detection_range_m = 71.235f;   ///< paper: snow is not detected beyond this range
-  float search_radius_m = 0.1f;        ///< radius of the outlier-removal stage
-  std::uint32_t min_neighbours = 3;    ///< k_min of the outlier-removal stage
+  float intensity_threshold = 8.0f;   ///< sensor- and scale-specific; paper derives it per sensor
+  float detection_range_m = 71.235f;  ///< paper: snow is not detected beyond this range
+  float search_radius_m = 0.1f;       ///< radius of the outlier-removal stage
+  std::uint32_t min_neighbours = 3;   ///< k_min of the outlier-removal stage
   Window window{};
 };
 
@@ -129,8 +129,8 @@ enum class PreviousSurface : std::uint8_t {
 };
 
 struct FreeSpaceParams {
-  float margin_m = 0.3f;         ///< fixed part of "well in front"
-  float relative_margin = 0.05f; ///< part proportional to the previous range
+  float margin_m = 0.3f;          ///< fixed part of "well in front"
+  float relative_margin = 0.05f;  ///< part proportional to the previous range
   EmptyPrevious empty_previous = EmptyPrevious::kIgnore;
   PreviousSurface surface = PreviousSurface::kNearest;
   Window window{0, 0, true};
@@ -160,8 +160,7 @@ class FreeSpaceFilter final : public SnowFilter {
 /// snow_score = min of the two scores.
 class FreeSpaceDrorFilter final : public SnowFilter {
  public:
-  explicit FreeSpaceDrorFilter(const FreeSpaceParams& free_space = {},
-                               const DrorParams& dror = {})
+  explicit FreeSpaceDrorFilter(const FreeSpaceParams& free_space = {}, const DrorParams& dror = {})
       : free_space_(free_space), dror_(dror) {}
   [[nodiscard]] std::string_view name() const noexcept override { return "freespace+dror"; }
   void prepare(const RangeImageGeometry& geometry) override;

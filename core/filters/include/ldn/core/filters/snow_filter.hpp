@@ -31,9 +31,9 @@ struct Window {
 
 enum class FilterStatus : std::uint8_t {
   kOk = 0,
-  kNotPrepared = 1,        ///< filter() before prepare()
-  kGeometryMismatch = 2,   ///< an image's geometry differs from the prepared one
-  kOutputSizeMismatch = 3, ///< snow_score / is_snow do not hold geometry.pixels() entries
+  kNotPrepared = 1,         ///< filter() before prepare()
+  kGeometryMismatch = 2,    ///< an image's geometry differs from the prepared one
+  kOutputSizeMismatch = 3,  ///< snow_score / is_snow do not hold geometry.pixels() entries
 };
 
 [[nodiscard]] const char* to_string(FilterStatus status) noexcept;

@@ -65,9 +65,9 @@ struct EngineConfig {
   /// throws std::invalid_argument for a float-only file). kNative runs the AVX-512 VNNI kernel
   /// (the SDOT kernel on ARM64) where the CPU has it, else the portable int8 kernel.
   Precision precision = Precision::kFp32;
-  int threads = 1;                ///< worker threads (>= 1), created once at start-up
-  RangeImageGeometry geometry;    ///< rows x cols of the network input (both even, >= 2)
-  float snow_threshold = 0.5f;    ///< clean(): a pixel is removed when is_snow()
+  int threads = 1;              ///< worker threads (>= 1), created once at start-up
+  RangeImageGeometry geometry;  ///< rows x cols of the network input (both even, >= 2)
+  float snow_threshold = 0.5f;  ///< clean(): a pixel is removed when is_snow()
   /// Keep every intermediate tensor alive after run() (no arena reuse) so tests can compare
   /// them layer by layer via intermediate(). Costs memory; off in production.
   bool keep_intermediates = false;
@@ -75,14 +75,14 @@ struct EngineConfig {
 
 /// Wall time of the stages of the last run(), milliseconds.
 struct StageTimes {
-  double input = 0;         ///< normalisation of the range image
-  double knn = 0;           ///< KNNBlock (spatial + temporal)
+  double input = 0;  ///< normalisation of the range image
+  double knn = 0;    ///< KNNBlock (spatial + temporal)
   double resBlock1 = 0;
   double resBlock_pre = 0;
-  double attention = 0;     ///< attentionBlock (MGA)
+  double attention = 0;  ///< attentionBlock (MGA)
   double resBlock7 = 0;
   double upBlock6 = 0;
-  double head = 0;          ///< logits + softmax + labels
+  double head = 0;  ///< logits + softmax + labels
   double total = 0;
 };
 

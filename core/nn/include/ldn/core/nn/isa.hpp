@@ -19,14 +19,14 @@ namespace ldn::core::nn {
 /// order (an entry includes the ones before it in its chain). Chains do not include each
 /// other: a limit naming another architecture's ISA leaves only the portable kernels.
 enum class Isa : std::uint8_t {
-  kPortable = 0,    ///< plain C++ (and Eigen at the baseline ISA): every CPU
+  kPortable = 0,  ///< plain C++ (and Eigen at the baseline ISA): every CPU
   // x86-64
   kAvx2 = 1,        ///< AVX2 + FMA (Haswell and later)
   kAvx512 = 2,      ///< AVX-512F + FMA
   kAvx512Vnni = 3,  ///< AVX-512F/BW/VL + VNNI (int8 dot products)
   // AArch64
-  kNeon = 4,        ///< Advanced SIMD (every AArch64 CPU): the float kernels
-  kNeonDot = 5,     ///< Advanced SIMD + the dot-product extension (SDOT/UDOT, Armv8.2-A+)
+  kNeon = 4,     ///< Advanced SIMD (every AArch64 CPU): the float kernels
+  kNeonDot = 5,  ///< Advanced SIMD + the dot-product extension (SDOT/UDOT, Armv8.2-A+)
 };
 
 /// "portable", "avx2", "avx512", "avx512-vnni", "neon", "neon-dot".

@@ -20,7 +20,7 @@ void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) no
 /// `weights` with int8 activation scales calibrated on `scans` synthetic scans of `geometry`
 /// (a moving car): for benchmarks and tests with random weights. Real models are calibrated
 /// on real scans by `lidar-denoise quantize`.
-[[nodiscard]] Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry geometry,
-                                                   int scans = 3);
+[[nodiscard]] Weights calibrate_on_synthetic_scans(const Weights& weights,
+                                                   RangeImageGeometry geometry, int scans = 3);
 
 }  // namespace ldn::core::nn

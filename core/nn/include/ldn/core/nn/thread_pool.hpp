@@ -41,7 +41,9 @@ class ThreadPool {
   void parallel_for(int n, F&& f) noexcept {
     parallel_for(
         n,
-        [](void* c, int b, int e, int t) noexcept { (*static_cast<std::remove_reference_t<F>*>(c))(b, e, t); },
+        [](void* c, int b, int e, int t) noexcept {
+          (*static_cast<std::remove_reference_t<F>*>(c))(b, e, t);
+        },
         static_cast<void*>(&f));
   }
 

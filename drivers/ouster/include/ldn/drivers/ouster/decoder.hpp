@@ -40,8 +40,8 @@
 #include "ldn/core/range_image.hpp"
 #include "ldn/drivers/decoder.hpp"
 #include "ldn/drivers/ouster/metadata.hpp"
-#include "ldn/drivers/packet_order.hpp"
 #include "ldn/drivers/ouster/packet_format.hpp"
+#include "ldn/drivers/packet_order.hpp"
 
 namespace ldn::drivers::ouster {
 
@@ -105,7 +105,8 @@ class OusterDecoder final : public Decoder {
  private:
   enum class Placement : std::uint8_t { kCurrent, kFuture, kStale, kReset };
 
-  PacketStatus process(const std::uint8_t* packet, std::int64_t receive_time_ns, FrameSink& sink) noexcept;
+  PacketStatus process(const std::uint8_t* packet, std::int64_t receive_time_ns,
+                       FrameSink& sink) noexcept;
   PacketStatus decode_into_frame(const std::uint8_t* packet) noexcept;
   [[nodiscard]] bool column_times_plausible(const std::uint8_t* packet) const noexcept;
   template <bool kWide>
@@ -139,8 +140,8 @@ class OusterDecoder final : public Decoder {
   std::uint32_t packet_slots_ = 0;  // packets in a full rotation
 
   core::RangeImage frame_;
-  std::vector<std::int64_t> stagger_ts_;  // per measurement_id, this frame
-  std::vector<std::uint8_t> packet_seen_;  // per packet slot (first measurement_id / cpp)
+  std::vector<std::int64_t> stagger_ts_;     // per measurement_id, this frame
+  std::vector<std::uint8_t> packet_seen_;    // per packet slot (first measurement_id / cpp)
   std::vector<std::uint8_t> released_seen_;  // packet_seen_ of the last frame released
   bool open_ = false;
   std::uint32_t frame_id_ = 0;

@@ -49,25 +49,26 @@ enum class ImuProfile : std::uint8_t { kLegacy = 0, kAccel32Gyro32Nmea, kOff };
 /// translations in millimetres, as in the JSON.
 struct SensorMetadata {
   // Identity.
-  std::string prod_line;       ///< e.g. "OS-1-64"; empty in reduced files
-  std::uint64_t serial = 0;    ///< prod_sn; 0 when absent or not a number
-  std::string firmware;        ///< build_rev, e.g. "v2.3.0"
+  std::string prod_line;     ///< e.g. "OS-1-64"; empty in reduced files
+  std::uint64_t serial = 0;  ///< prod_sn; 0 when absent or not a number
+  std::string firmware;      ///< build_rev, e.g. "v2.3.0"
   std::string image_rev;
   std::optional<std::uint32_t> init_id;  ///< initialization_id, when the file has one
   bool legacy_layout = false;            ///< true for the flat pre-2.x layout (or reduced files)
 
   // Configuration.
-  std::string lidar_mode;              ///< e.g. "1024x10"; empty when the file has none
-  std::uint16_t udp_port_lidar = 0;    ///< 0 when absent
+  std::string lidar_mode;            ///< e.g. "1024x10"; empty when the file has none
+  std::uint16_t udp_port_lidar = 0;  ///< 0 when absent
   std::uint16_t udp_port_imu = 0;
-  double fps = 0.0;                    ///< frames per second (lidar_data_format.fps or lidar_mode)
+  double fps = 0.0;  ///< frames per second (lidar_data_format.fps or lidar_mode)
 
   // Data format.
   std::uint32_t columns_per_frame = 0;
   std::uint32_t pixels_per_column = 0;
   std::uint32_t columns_per_packet = 16;
-  std::vector<int> pixel_shift_by_row;          ///< one per beam (packet order)
-  std::array<std::uint32_t, 2> column_window{};  ///< first and last measurement id, inclusive; may wrap
+  std::vector<int> pixel_shift_by_row;  ///< one per beam (packet order)
+  std::array<std::uint32_t, 2>
+      column_window{};  ///< first and last measurement id, inclusive; may wrap
   Profile udp_profile_lidar = Profile::kLegacy;
   std::string udp_profile_lidar_name = "LEGACY";  ///< the string from the file
   HeaderType header_type = HeaderType::kStandard;
@@ -82,7 +83,8 @@ struct SensorMetadata {
   std::array<double, 16> beam_to_lidar_transform{};
   std::array<double, 16> lidar_to_sensor_transform{};
   std::array<double, 16> imu_to_sensor_transform{};
-  std::array<double, 16> extrinsic{};  ///< 'ouster-sdk'.extrinsic (sensor to body); identity default
+  std::array<double, 16>
+      extrinsic{};  ///< 'ouster-sdk'.extrinsic (sensor to body); identity default
 
   /// Number of returns per pixel the profile carries (2 for the dual profiles).
   [[nodiscard]] std::uint32_t returns() const noexcept;
@@ -103,7 +105,8 @@ struct SensorMetadata {
 ///        datagram, fps outside (0, 100], beam angles beyond ±90° / ±180°, pixel shifts beyond the
 ///        frame width, transforms that are not rigid or move more than 10 m); the message names
 ///        the key and the value.
-[[nodiscard]] SensorMetadata parse_metadata(std::string_view json, std::string_view name_for_errors);
+[[nodiscard]] SensorMetadata parse_metadata(std::string_view json,
+                                            std::string_view name_for_errors);
 
 /// Metadata JSON in the current layout (all seven sections), as the sensor serves it, so that
 /// parse_metadata(write_metadata(m)) == m for current-layout metadata. The struct keeps no zone

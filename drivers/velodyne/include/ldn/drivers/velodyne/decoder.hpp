@@ -99,12 +99,12 @@ enum class AzimuthRule : std::uint8_t {
 
 /// Decoder configuration. Defaults are the product defaults.
 struct DecoderConfig {
-  std::optional<Model> model;          ///< overrides detection (needed for HDL-64E S2 vs S3)
-  std::filesystem::path calibration;   ///< empty: built-in table (not allowed for HDL-64E)
-  std::optional<double> rpm;           ///< empty: estimated from the first packet, whole rpm
-  double cut_angle_deg = 0.0;          ///< start of each frame, sensor azimuth in degrees
+  std::optional<Model> model;         ///< overrides detection (needed for HDL-64E S2 vs S3)
+  std::filesystem::path calibration;  ///< empty: built-in table (not allowed for HDL-64E)
+  std::optional<double> rpm;          ///< empty: estimated from the first packet, whole rpm
+  double cut_angle_deg = 0.0;         ///< start of each frame, sensor azimuth in degrees
   DualReturnPolicy dual = DualReturnPolicy::kBothLayers;
-  double gap_timeout_s = 0.2;          ///< receive-time silence after which poll() releases
+  double gap_timeout_s = 0.2;  ///< receive-time silence after which poll() releases
   /// Closer returns are dropped. 0 (the default) keeps every return with a non-zero distance,
   /// as the sensor reports them and VeloView counts them; nebula's configs use 0.3 m.
   float min_range_m = 0.0f;
@@ -187,7 +187,7 @@ class VelodyneDecoder final : public Decoder {
 
 /// What a few consecutive packets say about the rotation.
 struct StreamEstimate {
-  double rpm = 0.0;              ///< rounded to a whole number
+  double rpm = 0.0;                ///< rounded to a whole number
   double packet_spacing_us = 0.0;  ///< mean spacing of consecutive packets
 };
 /// Estimate from consecutive data packets (azimuth advance over timestamp difference; pairs
@@ -199,6 +199,7 @@ struct StreamEstimate {
 
 /// Column count the decoder uses for `model` at `rpm`: round(360° / azimuth per firing cycle).
 /// `cycle_us` > 0 overrides the model's firing cycle.
-[[nodiscard]] std::uint32_t default_columns(Model model, double rpm, double cycle_us = 0.0) noexcept;
+[[nodiscard]] std::uint32_t default_columns(Model model, double rpm,
+                                            double cycle_us = 0.0) noexcept;
 
 }  // namespace ldn::drivers::velodyne

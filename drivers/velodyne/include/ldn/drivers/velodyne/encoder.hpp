@@ -29,14 +29,14 @@ namespace ldn::drivers::velodyne {
 
 struct EncoderConfig {
   Model model = Model::kVlp16;
-  Calibration calibration;       ///< empty lasers: the built-in table of the model
+  Calibration calibration;  ///< empty lasers: the built-in table of the model
   double rpm = 600.0;
   ReturnMode return_mode = ReturnMode::kStrongest;
-  double cut_angle_deg = 0.0;    ///< must match the decoder's for encode_frames()
-  std::optional<std::uint32_t> columns;  ///< must match the decoder's for encode_frames()
+  double cut_angle_deg = 0.0;             ///< must match the decoder's for encode_frames()
+  std::optional<std::uint32_t> columns;   ///< must match the decoder's for encode_frames()
   std::optional<double> firing_cycle_us;  ///< as DecoderConfig::firing_cycle_us
-  std::uint8_t product_byte = 0;         ///< 0: the model's own byte
-  std::int64_t start_time_ns = 0;        ///< absolute time of the first packet
+  std::uint8_t product_byte = 0;          ///< 0: the model's own byte
+  std::int64_t start_time_ns = 0;         ///< absolute time of the first packet
   /// Azimuth of the first packet's first block. The default starts just before the cut angle,
   /// far enough that the first frame's first columns are covered.
   std::optional<double> start_azimuth_deg;

@@ -24,10 +24,10 @@ constexpr std::size_t kReturnModeOffset = 1204;
 constexpr std::size_t kProductOffset = 1205;
 
 /// Block flags as read little-endian (the wire carries FF EE for 0xEEFF).
-constexpr std::uint16_t kFlagUpper = 0xEEFF;   ///< lasers 0-31
-constexpr std::uint16_t kFlagLower = 0xDDFF;   ///< lasers 32-63
-constexpr std::uint16_t kFlagBank2 = 0xCCFF;   ///< lasers 64-95 (VLS-128)
-constexpr std::uint16_t kFlagBank3 = 0xBBFF;   ///< lasers 96-127 (VLS-128)
+constexpr std::uint16_t kFlagUpper = 0xEEFF;  ///< lasers 0-31
+constexpr std::uint16_t kFlagLower = 0xDDFF;  ///< lasers 32-63
+constexpr std::uint16_t kFlagBank2 = 0xCCFF;  ///< lasers 64-95 (VLS-128)
+constexpr std::uint16_t kFlagBank3 = 0xBBFF;  ///< lasers 96-127 (VLS-128)
 
 namespace detail {
 [[nodiscard]] inline std::uint16_t load_u16(const std::uint8_t* p) noexcept {
@@ -76,8 +76,8 @@ inline void store_u32(std::uint8_t* p, std::uint32_t v) noexcept {
 
 /// Return mode from byte 1204, or for HDL-64E from the layout (blocks 0 and 2 share an azimuth
 /// in dual mode). nullopt for an unknown byte or a packet of the wrong size.
-[[nodiscard]] std::optional<ReturnMode> detect_return_mode(std::span<const std::uint8_t> data_packet,
-                                                           Model model) noexcept;
+[[nodiscard]] std::optional<ReturnMode> detect_return_mode(
+    std::span<const std::uint8_t> data_packet, Model model) noexcept;
 
 /// PPS status byte of a position packet.
 enum class PpsStatus : std::uint8_t { kAbsent = 0, kSynchronizing = 1, kLocked = 2, kError = 3 };
@@ -86,14 +86,14 @@ enum class PpsStatus : std::uint8_t { kAbsent = 0, kSynchronizing = 1, kLocked =
 struct PositionFix {
   enum class Sentence : std::uint8_t { kGprmc, kGpgga };
   Sentence sentence = Sentence::kGprmc;
-  bool valid = false;                 ///< RMC status 'A', or GGA fix quality > 0
-  bool has_date = false;              ///< RMC carries the date; GGA only the time of day
-  std::int64_t time_utc_ns = 0;       ///< Unix time (RMC) or time since UTC midnight (GGA)
-  double latitude_deg = 0.0;          ///< north positive
-  double longitude_deg = 0.0;         ///< east positive
-  std::optional<double> altitude_m;   ///< GGA only
+  bool valid = false;                ///< RMC status 'A', or GGA fix quality > 0
+  bool has_date = false;             ///< RMC carries the date; GGA only the time of day
+  std::int64_t time_utc_ns = 0;      ///< Unix time (RMC) or time since UTC midnight (GGA)
+  double latitude_deg = 0.0;         ///< north positive
+  double longitude_deg = 0.0;        ///< east positive
+  std::optional<double> altitude_m;  ///< GGA only
   PpsStatus pps = PpsStatus::kAbsent;
-  std::uint32_t timestamp_us = 0;     ///< sensor µs since the top of the hour (bytes 198-201)
+  std::uint32_t timestamp_us = 0;  ///< sensor µs since the top of the hour (bytes 198-201)
 };
 
 /// Parses a position packet: finds the "$GPRMC" or "$GPGGA" sentence (normally at byte 206),
