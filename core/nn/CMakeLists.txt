@@ -38,6 +38,7 @@ add_library(ldn_nn
   src/kernels/avx512/conv_avx512.cpp
   src/kernels/ref/ops_ref.cpp
   src/kernels/cpu_features.cpp
+  src/kernels/direct_layout.cpp
   src/kernels/ref/qconv_ref.cpp
   src/kernels/avx512/qconv_vnni.cpp
   src/kernels/avx2/conv_avx2.cpp

@@ -40,28 +40,10 @@ class DirectConv final : public ConvKernel {
     blocks_ = (spec.out_c + block_c_ - 1) / block_c_;
     taps_ = spec.kh * spec.kw;
     const int padded = blocks_ * block_c_;
-    packed_.assign(static_cast<std::size_t>(padded) * taps_ * spec.in_c, 0.0f);
-    for (int oc = 0; oc < spec.out_c; ++oc) {
-      const int b = oc / block_c_, lane = oc % block_c_;
-      for (int i = 0; i < spec.in_c; ++i)
-        for (int ky = 0; ky < spec.kh; ++ky)
-          for (int kx = 0; kx < spec.kw; ++kx) {
-            const int tap = ky * spec.kw + kx;
-            packed_[((static_cast<std::size_t>(b) * taps_ + tap) * spec.in_c + i) * block_c_ +
-                    lane] =
-                spec.weight[((static_cast<std::size_t>(oc) * spec.in_c + i) * spec.kh + ky) *
-                                spec.kw +
-                            kx];
-          }
-    }
-    auto pad_to = [padded](std::span<const float> v, float fill) {
-      std::vector<float> out(padded, fill);
-      std::copy(v.begin(), v.end(), out.begin());
-      return out;
-    };
-    bias_ = pad_to(spec.bias, 0.0f);
-    scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f) : pad_to(spec.bn_scale, 1.0f);
-    shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f) : pad_to(spec.bn_shift, 0.0f);
+    packed_ = pack_direct_conv_weights(spec, block_c_, blocks_);
+    bias_ = padded_channels(spec.bias, padded, 0.0f);
+    scale_ = padded_channels(spec.bn_scale, padded, 1.0f);
+    shift_ = padded_channels(spec.bn_shift, padded, 0.0f);
     zeros_.assign(static_cast<std::size_t>(spec.in_c), 0.0f);
   }
 

@@ -64,6 +64,13 @@ class ConvKernel {
   [[nodiscard]] virtual Isa isa() const noexcept { return Isa::kPortable; }
 };
 
+/// Start-up work shared by the direct convolutions of every ISA (direct_layout.cpp, compiled for
+/// the baseline ISA). OIHW weights repacked to [oc block][tap][ic][block_c]: per (tap, input
+/// channel) the block's block_c output channels are contiguous, zero beyond out_c.
+std::vector<float> pack_direct_conv_weights(const ConvSpec& spec, int block_c, int blocks);
+/// `values` followed by `fill` up to `padded` entries (all `fill` when `values` is empty).
+std::vector<float> padded_channels(std::span<const float> values, int padded, float fill);
+
 /// Portable implementation (im2col per row chunk + Eigen GEMM), split by rows over `pool`.
 std::unique_ptr<ConvKernel> make_ref_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
 /// AVX-512 direct convolution (register-tiled, weights repacked here), split by rows over

@@ -67,17 +67,10 @@ class QConvNeonDot final : public QConvKernel {
           compensation_[oc] += static_cast<std::int32_t>(wq) * (128 - spec.input_zero_point[i]);
         }
     }
-    auto pad_to = [padded](const std::vector<float>& v, float fill) {
-      std::vector<float> out(padded, fill);
-      std::copy(v.begin(), v.end(), out.begin());
-      return out;
-    };
-    weight_scale_ = pad_to(spec.weight_scale, 1.0f);
-    bias_ = pad_to(spec.bias, 0.0f);
-    bn_scale_ = spec.bn_scale.empty() ? std::vector<float>(padded, 1.0f)
-                                      : pad_to(spec.bn_scale, 1.0f);
-    bn_shift_ = spec.bn_shift.empty() ? std::vector<float>(padded, 0.0f)
-                                      : pad_to(spec.bn_shift, 0.0f);
+    weight_scale_ = padded_channels(spec.weight_scale, padded, 1.0f);
+    bias_ = padded_channels(spec.bias, padded, 0.0f);
+    bn_scale_ = padded_channels(spec.bn_scale, padded, 1.0f);
+    bn_shift_ = padded_channels(spec.bn_shift, padded, 0.0f);
     zero_points_ = spec.input_zero_point;
   }
 
