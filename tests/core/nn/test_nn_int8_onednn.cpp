@@ -136,9 +136,10 @@ void check(const Shape& sh, const Variant& v, int h, int w, int threads, std::ui
       ++stats.elements;
       if (d != 0) ++stats.mismatches;
       stats.max_diff = std::max(stats.max_diff, d);
-      if (onednn_int8_exact_here())
+      if (onednn_int8_exact_here()) {
         ASSERT_LE(d, 1) << where << " pixel " << p << " channel " << c - dst_first << ": onednn "
                         << int(got[i]) << " reference " << int(want[i]);
+      }
     }
 }
 
