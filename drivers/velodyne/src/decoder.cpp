@@ -50,6 +50,120 @@ struct Frame {
   }
 };
 
+/// Marks `col` of the frame as fired at `fire_ns`, and counts the packet once per frame.
+inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t fire_ns,
+                  std::uint64_t packet_seq) noexcept {
+  if (!f.has_base) {
+    f.base_time_ns = packet_ns;
+    f.has_base = true;
+  }
+  if (f.last_packet_seq != packet_seq) {
+    f.last_packet_seq = packet_seq;
+    ++f.packets;
+  }
+  if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
+  f.any_column = true;
+}
+
+/// The layer and return type of a dual-return firing (`ch`, its echo partner `other`) under
+/// `policy`; false when the policy leaves it out.
+inline bool select_return(DualReturnPolicy policy, const std::uint8_t* ch,
+                          const std::uint8_t* other, bool strongest, std::uint32_t& layer,
+                          ReturnType& type) noexcept {
+  const bool identical = std::memcmp(ch, other, 3) == 0;
+  switch (policy) {
+    case DualReturnPolicy::kBothLayers:
+      if (strongest) {
+        type = identical ? ReturnType::kBoth : ReturnType::kStrongest;
+        return true;
+      }
+      if (identical) return false;
+      layer = 1;
+      type = ReturnType::kLast;
+      return true;
+    case DualReturnPolicy::kStrongestOnly:
+      if (!strongest) return false;
+      type = identical ? ReturnType::kBoth : ReturnType::kStrongest;
+      return true;
+    case DualReturnPolicy::kLastOnly:
+      if (strongest) return false;
+      type = identical ? ReturnType::kBoth : ReturnType::kLast;
+      return true;
+  }
+  return true;
+}
+
+/// A return in the Velodyne frame (x right, y forward).
+struct FiringPoint {
+  float x_v;
+  float y_v;
+  float z;
+};
+
+/// The point of a return at `range` from laser `g`, fired `advance_deg` after its block's
+/// azimuth (given by its sin and cos).
+inline FiringPoint firing_point(float range, double advance_deg, double sin_b, double cos_b,
+                                const detail::LaserGeometry& g) noexcept {
+  // alpha = az_b - rot + e, with e = rate·dt below 0.01 rad: a short series is exact to double
+  // precision there.
+  const double e = advance_deg * kDegToRad;
+  const double e2 = e * e;
+  const double sin_e = e * (1.0 - e2 * (1.0 / 6.0));
+  const double cos_e = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0));
+  const double s1 = sin_b * g.cos_rot - cos_b * g.sin_rot;  // sin(az_b - rot)
+  const double c1 = cos_b * g.cos_rot + sin_b * g.sin_rot;  // cos(az_b - rot)
+  const auto sin_a = static_cast<float>(s1 * cos_e + c1 * sin_e);
+  const auto cos_a = static_cast<float>(c1 * cos_e - s1 * sin_e);
+  const float xy = range * g.cos_vert - g.vert_offset_m * g.sin_vert;
+  if (!g.two_pt) {
+    return {xy * sin_a - g.horiz_offset_m * cos_a, xy * cos_a + g.horiz_offset_m * sin_a,
+            range * g.sin_vert + g.vert_offset_m * g.cos_vert};
+  }
+  // HDL-64E two-point correction: the x and y distance corrections are interpolated between
+  // their near calibration points (2.4 m / 1.93 m) and 25.04 m.
+  const float xx = std::abs(xy * sin_a - g.horiz_offset_m * cos_a);
+  const float yy = std::abs(xy * cos_a + g.horiz_offset_m * sin_a);
+  const float dc = static_cast<float>(g.dist_correction_m);
+  const float corr_x =
+      (dc - g.dist_correction_x_m) * (xx - 2.4f) / (25.04f - 2.4f) + g.dist_correction_x_m - dc;
+  const float corr_y =
+      (dc - g.dist_correction_y_m) * (yy - 1.93f) / (25.04f - 1.93f) + g.dist_correction_y_m - dc;
+  const float dist_x = range + corr_x;
+  const float dist_y = range + corr_y;
+  const float xy_x = dist_x * g.cos_vert - g.vert_offset_m * g.sin_vert;
+  const float xy_y = dist_y * g.cos_vert - g.vert_offset_m * g.sin_vert;
+  return {xy_x * sin_a - g.horiz_offset_m * cos_a, xy_y * cos_a + g.horiz_offset_m * sin_a,
+          dist_y * g.sin_vert + g.vert_offset_m * g.cos_vert};
+}
+
+/// Finds the pixel of a return in column `col` (updated when it moves one column on); false,
+/// counted in `collided`, when it finds none.
+///
+/// Azimuth jitter (0.01° quantisation, motor speed) lets two consecutive firings of a laser
+/// fall into one column when the grid is as fine as the firing rate; the later return then
+/// takes the next column if that is free instead of overwriting the earlier one. A displaced
+/// return yields to the firing whose own column that is, so displacement never chains: what a
+/// packet writes does not depend on earlier packets beyond one column (which keeps encode ->
+/// decode a fixed point and packet loss local).
+inline bool place_return(Frame& f, std::uint32_t layer, std::uint32_t row, std::uint32_t cols,
+                         std::uint32_t& col, std::uint64_t& collided) noexcept {
+  RangeImage& im = f.image;
+  const std::size_t own_px = im.index(layer, row, col);
+  if (im.range_m[own_px] > 0.0f && !f.displaced[own_px]) {
+    if (col + 1 >= cols || im.range_m[im.index(layer, row, col + 1)] > 0.0f) {
+      ++collided;
+      return false;
+    }
+    ++col;
+    f.displaced[im.index(layer, row, col)] = 1;
+  } else if (im.range_m[own_px] > 0.0f) {
+    // The displaced return gives way to the firing whose own column this is.
+    ++collided;
+    f.displaced[own_px] = 0;
+  }
+  return true;
+}
+
 }  // namespace
 
 struct VelodyneDecoder::Impl {
@@ -166,6 +280,44 @@ struct VelodyneDecoder::Impl {
   /// Decodes a packet that is later than every packet decoded so far.
   void decode_at(Packet p, std::int64_t packet_ns, std::int64_t receive_time_ns,
                  FrameSink& sink) noexcept;
+  /// Azimuth unwrapping and loss inference: moves the stream on to the packet and returns the
+  /// unwrapped azimuth (0.01°) of its first block.
+  std::int64_t follow_stream(Packet p, std::int64_t packet_ns,
+                             std::int64_t receive_time_ns) noexcept;
+  /// Counts the packets lost in a time gap of `dt_us` in front of the packet at `packet_ns`.
+  void count_gap(double dt_us, std::int64_t packet_ns) noexcept;
+  /// The stream's first packet: the rotation its first block starts in, and both frames empty.
+  void start_rotations(std::int64_t u0, std::int64_t receive_time_ns) noexcept;
+  /// Per block, what AzimuthRule::kNebulaReference takes from a packet.
+  struct NebulaBlocks {
+    std::array<double, kBlocksPerPacket> base_cdeg{};  ///< base azimuth minus block azimuth
+    std::array<double, kBlocksPerPacket> step_cdeg{};
+  };
+  [[nodiscard]] NebulaBlocks nebula_blocks(Packet p) const noexcept;
+  /// What the firings of one block share.
+  struct BlockFirings {
+    Packet p;
+    std::size_t b = 0;
+    std::int64_t packet_ns = 0;
+    double rate = 0.0;                        ///< °/µs
+    const NebulaBlocks* reference = nullptr;  ///< set for AzimuthRule::kNebulaReference only
+    std::uint16_t az = 0;                     ///< block azimuth, 0.01°
+    std::int64_t u = 0;                       ///< the same, unwrapped across the stream
+    double sin_az = 0.0;
+    double cos_az = 0.0;
+    const std::uint8_t* bytes = nullptr;    ///< the block's first channel
+    const std::uint8_t* partner = nullptr;  ///< its echo partner's, in dual mode
+    bool strongest = false;                 ///< the strongest-return block of a pair
+  };
+  /// Releases the frames that no firing of the block at unwrapped azimuth `u_b` can reach.
+  void release_before(std::int64_t u_b, FrameSink& sink) noexcept;
+  void decode_block(Packet p, std::size_t b, std::int64_t u0, double rate, std::int64_t packet_ns,
+                    const NebulaBlocks* reference, FrameSink& sink) noexcept;
+  void decode_firing(const BlockFirings& block, std::size_t c) noexcept;
+  /// AzimuthRule::kNebulaReference: the advance (°) of channel `c` of the block over its
+  /// azimuth, for x/y/z.
+  [[nodiscard]] double nebula_advance_deg(const BlockFirings& block, std::size_t c,
+                                          double rot_deg) const noexcept;
   void decode_held(std::uint32_t slot, FrameSink& sink) noexcept;
   /// Decodes the held packets that now follow the last one without a gap.
   void decode_successors(FrameSink& sink) noexcept;
@@ -433,17 +585,14 @@ void VelodyneDecoder::Impl::drain_early(FrameSink& sink) noexcept {
   while (!early.empty()) decode_held(early.oldest(), sink);
 }
 
-void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
-                                      std::int64_t receive_time_ns, FrameSink& sink) noexcept {
+std::int64_t VelodyneDecoder::Impl::follow_stream(Packet p, std::int64_t packet_ns,
+                                                  std::int64_t receive_time_ns) noexcept {
   const std::uint32_t ts_us = packet_timestamp_us(p);
-  const std::int64_t dt_ns = started ? packet_ns - last_packet_ns : 0;
-
-  // --- Azimuth unwrapping and loss inference.
   const std::uint16_t az0 = block_azimuth(p, 0);
   std::int64_t u0 = az0;
   bool lost_here = false;
   if (started) {
-    const double dt_us = static_cast<double>(dt_ns) * 1e-3;
+    const double dt_us = static_cast<double>(packet_ns - last_packet_ns) * 1e-3;
     const std::int64_t d = detail::forward_cdeg(prev_az0, az0);
     // Whole rotations hidden in a long gap come from the timestamps.
     const double expected_cdeg = nominal_rate * dt_us * 100.0;
@@ -451,27 +600,10 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
         static_cast<std::int64_t>(std::llround((expected_cdeg - static_cast<double>(d)) / 36000.0));
     if (extra < 0) extra = 0;
     u0 = prev_u0 + d + 36000 * extra;
-    if (dt_us > 1.5 * layout.packet_us) {
-      // A gap longer than a rotation is an outage or a corrupted or stepped clock, whose length
-      // says nothing about packets: it costs at most one rotation's worth.
-      const auto gap = static_cast<std::uint64_t>(
-          std::clamp<double>(std::round(dt_us / layout.packet_us) - 1.0, 1.0,
-                             std::max<double>(packets_per_rotation, 1.0)));
-      const std::uint64_t lost = gap - std::min(gap, rejected_since_decoded);
-      stats.packets_lost += lost;
-      recent_gaps[next_gap] = LossGap{last_packet_ns, packet_ns, lost};
-      next_gap = (next_gap + 1) % recent_gaps.size();
-      lost_here = true;
-    }
+    lost_here = dt_us > 1.5 * layout.packet_us;
+    if (lost_here) count_gap(dt_us, packet_ns);
   } else {
-    rotation = static_cast<std::int64_t>(
-        std::floor(((static_cast<double>(u0) - cut_cdeg) * 0.01 - max_rot_deg) / 360.0));
-    first_v_hi = (static_cast<double>(u0) - cut_cdeg) * 0.01 - min_rot_deg;
-    current().reset();
-    next().reset();
-    current().clean_start = 360.0 * static_cast<double>(rotation) >= first_v_hi;
-    next().clean_start = 360.0 * static_cast<double>(rotation + 1) >= first_v_hi;
-    last_arrival_ns = receive_time_ns;
+    start_rotations(u0, receive_time_ns);
   }
   rejected_since_decoded = 0;
   gap_before_packet = lost_here;
@@ -486,213 +618,176 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
   prev_az0 = az0;
   prev_u0 = u0;
   ++packet_seq;
+  return u0;
+}
 
+void VelodyneDecoder::Impl::count_gap(double dt_us, std::int64_t packet_ns) noexcept {
+  // A gap longer than a rotation is an outage or a corrupted or stepped clock, whose length
+  // says nothing about packets: it costs at most one rotation's worth.
+  const auto gap =
+      static_cast<std::uint64_t>(std::clamp<double>(std::round(dt_us / layout.packet_us) - 1.0, 1.0,
+                                                    std::max<double>(packets_per_rotation, 1.0)));
+  const std::uint64_t lost = gap - std::min(gap, rejected_since_decoded);
+  stats.packets_lost += lost;
+  recent_gaps[next_gap] = LossGap{last_packet_ns, packet_ns, lost};
+  next_gap = (next_gap + 1) % recent_gaps.size();
+}
+
+void VelodyneDecoder::Impl::start_rotations(std::int64_t u0,
+                                            std::int64_t receive_time_ns) noexcept {
+  rotation = static_cast<std::int64_t>(
+      std::floor(((static_cast<double>(u0) - cut_cdeg) * 0.01 - max_rot_deg) / 360.0));
+  first_v_hi = (static_cast<double>(u0) - cut_cdeg) * 0.01 - min_rot_deg;
+  current().reset();
+  next().reset();
+  current().clean_start = 360.0 * static_cast<double>(rotation) >= first_v_hi;
+  next().clean_start = 360.0 * static_cast<double>(rotation + 1) >= first_v_hi;
+  last_arrival_ns = receive_time_ns;
+}
+
+VelodyneDecoder::Impl::NebulaBlocks VelodyneDecoder::Impl::nebula_blocks(Packet p) const noexcept {
+  // Replayed block by block as nebula walks the packet: the block's base azimuth is the "next"
+  // azimuth it fetched at the previous block (in dual mode that is the next pair's, for the
+  // second block of each pair), and its step to the block `step` ahead; the last block gets a
+  // step of 0, blocks without a block ahead reuse the last.
+  NebulaBlocks ref;
+  const std::size_t step = dual ? 2 : 1;
+  const bool vls = model == Model::kVls128;
+  const std::size_t blocks = (vls && dual) ? 8 : kBlocksPerPacket;
+  const std::size_t last = (model == Model::kVlp16 || model == Model::kVlp16HiRes)
+                               ? kBlocksPerPacket - step
+                               : blocks - 1;
+  std::uint16_t next_az = 0;
+  double previous = 0.0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::uint16_t own = block_azimuth(p, b);
+    const std::uint16_t base = b == 0 ? own : next_az;
+    std::int64_t rel = static_cast<std::int64_t>(base) - own;
+    if (rel > 18000) rel -= 36000;
+    if (rel <= -18000) rel += 36000;
+    ref.base_cdeg[b] = static_cast<double>(rel);
+    if (b + step < kBlocksPerPacket) {
+      next_az = block_azimuth(p, b + step);
+      previous = static_cast<double>(detail::forward_cdeg(base, next_az));
+      ref.step_cdeg[b] = previous;
+    } else {
+      ref.step_cdeg[b] = b == last ? 0.0 : previous;
+    }
+  }
+  return ref;
+}
+
+double VelodyneDecoder::Impl::nebula_advance_deg(const BlockFirings& block, std::size_t c,
+                                                 double rot_deg) const noexcept {
+  // Only x/y/z follow the reference rule; the pixel stays the one of the firing's own azimuth.
+  // nebula emits an echo pair with equal distances from the first block of the pair, so that
+  // block's azimuth is the one to reproduce.
+  std::size_t ref_b = block.b;
+  if (dual && block.partner != nullptr && block.b % 2 == 1 &&
+      std::memcmp(block.bytes + c * 3, block.partner + c * 3, 2) == 0) {
+    ref_b = static_cast<std::size_t>(layout.blocks[block.b].partner);
+  }
+  const NebulaBlocks& ref = *block.reference;
+  return reference_advance_deg(ref.base_cdeg[ref_b], ref.step_cdeg[ref_b], ref_b, c, rot_deg) +
+         0.01 * static_cast<double>(detail::forward_cdeg(block.az, block_azimuth(block.p, ref_b)));
+}
+
+void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
+                                      std::int64_t receive_time_ns, FrameSink& sink) noexcept {
+  const std::int64_t u0 = follow_stream(p, packet_ns, receive_time_ns);
   const double rate = detail::packet_rate(p, layout, nominal_rate);
-  const std::uint8_t* bytes = p.data();
-  const bool nebula_rule = config.azimuth_rule == AzimuthRule::kNebulaReference;
-  // AzimuthRule::kNebulaReference, replayed block by block as nebula walks the packet: the
-  // block's base azimuth is the "next" azimuth it fetched at the previous block (in dual mode
-  // that is the next pair's, for the second block of each pair), and its step to the block
-  // `step` ahead; the last block gets a step of 0, blocks without a block ahead reuse the last.
-  std::array<double, kBlocksPerPacket> ref_base{};  // base azimuth minus block azimuth, 0.01°
-  std::array<double, kBlocksPerPacket> ref_step{};  // 0.01°
-  if (nebula_rule) {
-    const std::size_t step = dual ? 2 : 1;
-    const bool vls = model == Model::kVls128;
-    const std::size_t blocks = (vls && dual) ? 8 : kBlocksPerPacket;
-    const std::size_t last = (model == Model::kVlp16 || model == Model::kVlp16HiRes)
-                                 ? kBlocksPerPacket - step
-                                 : blocks - 1;
-    std::uint16_t next_az = 0;
-    double previous = 0.0;
-    for (std::size_t b = 0; b < blocks; ++b) {
-      const std::uint16_t own = block_azimuth(p, b);
-      const std::uint16_t base = b == 0 ? own : next_az;
-      std::int64_t rel = static_cast<std::int64_t>(base) - own;
-      if (rel > 18000) rel -= 36000;
-      if (rel <= -18000) rel += 36000;
-      ref_base[b] = static_cast<double>(rel);
-      if (b + step < kBlocksPerPacket) {
-        next_az = block_azimuth(p, b + step);
-        previous = static_cast<double>(detail::forward_cdeg(base, next_az));
-        ref_step[b] = previous;
-      } else {
-        ref_step[b] = b == last ? 0.0 : previous;
-      }
+  if (config.azimuth_rule == AzimuthRule::kNebulaReference) {
+    const NebulaBlocks reference = nebula_blocks(p);
+    for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
+      decode_block(p, b, u0, rate, packet_ns, &reference, sink);
+    }
+  } else {
+    for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
+      decode_block(p, b, u0, rate, packet_ns, nullptr, sink);
     }
   }
-  for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
-    const detail::BlockLayout& bl = layout.blocks[b];
-    if (!bl.used) continue;
-    const std::uint16_t az_b = block_azimuth(p, b);
-    const std::int64_t u_b = u0 + detail::forward_cdeg(az0, az_b);
-    last_block_v_deg = (static_cast<double>(u_b) - cut_cdeg) * 0.01;
-    // Release the current frame once no firing of this block can still belong to it.
-    const double v_lo = (static_cast<double>(u_b) - cut_cdeg) * 0.01 - max_rot_deg;
-    if (v_lo >= 360.0 * static_cast<double>(rotation + 3)) {
-      // A jump over more than two rotations: drop both frames in progress and restart there.
-      release(current(), false, sink);
-      release(next(), false, sink);
-      rotation = static_cast<std::int64_t>(std::floor(v_lo / 360.0));
-      current().lossy = true;
-      next().lossy = true;
-    }
-    while (v_lo >= 360.0 * static_cast<double>(rotation + 1)) advance(sink);
+}
 
-    // sin/cos of the block azimuth once per block; each firing adds its laser's rotation
-    // correction (precomputed) and its small time-advance angle by angle addition.
-    const double az_b_rad = static_cast<double>(az_b) * 0.01 * kDegToRad;
-    const double sin_b = std::sin(az_b_rad);
-    const double cos_b = std::cos(az_b_rad);
-    const std::uint8_t* block = bytes + b * kBlockSize + 4;
-    const std::uint8_t* partner =
-        bl.partner >= 0 ? bytes + static_cast<std::size_t>(bl.partner) * kBlockSize + 4 : nullptr;
-    for (std::size_t c = 0; c < kChannelsPerBlock; ++c) {
-      const std::uint16_t laser_id = layout.laser[b][c];
-      const detail::LaserGeometry& g = lasers[laser_id];
-      const float dt_us = layout.dt_us[b][c];
-      double advance_deg = rate * dt_us;
-      const double v = (static_cast<double>(u_b) - cut_cdeg) * 0.01 + advance_deg - g.rot_deg;
-      const detail::GridPosition gp = detail::grid_position(v, cols);
-      Frame* f = nullptr;
-      if (gp.rotation == rotation) {
-        f = &current();
-      } else if (gp.rotation == rotation + 1) {
-        f = &next();
-      } else {
-        continue;  // cannot happen for in-order packets: the release rule keeps it out
-      }
-      const std::int64_t fire_ns =
-          packet_ns + static_cast<std::int64_t>(std::llround(layout.time_us[b][c] * 1000.0));
-      auto touch = [&](Frame& fr, std::uint32_t col) noexcept {
-        if (!fr.has_base) {
-          fr.base_time_ns = packet_ns;
-          fr.has_base = true;
-        }
-        if (fr.last_packet_seq != packet_seq) {
-          fr.last_packet_seq = packet_seq;
-          ++fr.packets;
-        }
-        if (!fr.image.column_valid[col]) fr.image.set_column(col, fire_ns);
-        fr.any_column = true;
-      };
-      touch(*f, gp.col);
-
-      const std::uint8_t* ch = block + c * 3;
-      const std::uint16_t raw = detail::load_u16(ch);
-      const std::uint8_t raw_i = ch[2];
-      std::uint32_t layer = 0;
-      ReturnType type = ReturnType::kSingle;
-      if (dual) {
-        const std::uint8_t* other = partner + c * 3;
-        const bool identical = std::memcmp(ch, other, 3) == 0;
-        const bool strongest = bl.ret == 0;
-        switch (config.dual) {
-          case DualReturnPolicy::kBothLayers:
-            if (strongest) {
-              type = identical ? ReturnType::kBoth : ReturnType::kStrongest;
-            } else {
-              if (identical) continue;
-              layer = 1;
-              type = ReturnType::kLast;
-            }
-            break;
-          case DualReturnPolicy::kStrongestOnly:
-            if (!strongest) continue;
-            type = identical ? ReturnType::kBoth : ReturnType::kStrongest;
-            break;
-          case DualReturnPolicy::kLastOnly:
-            if (strongest) continue;
-            type = identical ? ReturnType::kBoth : ReturnType::kLast;
-            break;
-        }
-      }
-      if (raw == 0) continue;
-      const float range = detail::range_of(raw, unit_m, g);
-      if (!(range > 0.0f) || range < config.min_range_m || range > config.max_range_m) continue;
-
-      if (nebula_rule) {
-        // Only x/y/z follow the reference rule; the pixel stays the one of the firing's own
-        // azimuth. nebula emits an echo pair with equal distances from the first block of the
-        // pair, so that block's azimuth is the one to reproduce.
-        std::size_t ref_b = b;
-        if (dual && bl.partner >= 0 && b % 2 == 1 && std::memcmp(ch, partner + c * 3, 2) == 0) {
-          ref_b = static_cast<std::size_t>(bl.partner);
-        }
-        advance_deg =
-            reference_advance_deg(ref_base[ref_b], ref_step[ref_b], ref_b, c, g.rot_deg) +
-            0.01 * static_cast<double>(detail::forward_cdeg(az_b, block_azimuth(p, ref_b)));
-      }
-      // alpha = az_b - rot + e, with e = rate·dt below 0.01 rad: a short series is exact to
-      // double precision there.
-      const double e = advance_deg * kDegToRad;
-      const double e2 = e * e;
-      const double sin_e = e * (1.0 - e2 * (1.0 / 6.0));
-      const double cos_e = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0));
-      const double s1 = sin_b * g.cos_rot - cos_b * g.sin_rot;  // sin(az_b - rot)
-      const double c1 = cos_b * g.cos_rot + sin_b * g.sin_rot;  // cos(az_b - rot)
-      const auto sin_a = static_cast<float>(s1 * cos_e + c1 * sin_e);
-      const auto cos_a = static_cast<float>(c1 * cos_e - s1 * sin_e);
-      float x_v, y_v, z;
-      float xy = range * g.cos_vert - g.vert_offset_m * g.sin_vert;
-      if (!g.two_pt) {
-        x_v = xy * sin_a - g.horiz_offset_m * cos_a;
-        y_v = xy * cos_a + g.horiz_offset_m * sin_a;
-        z = range * g.sin_vert + g.vert_offset_m * g.cos_vert;
-      } else {
-        // HDL-64E two-point correction: the x and y distance corrections are interpolated
-        // between their near calibration points (2.4 m / 1.93 m) and 25.04 m.
-        const float xx = std::abs(xy * sin_a - g.horiz_offset_m * cos_a);
-        const float yy = std::abs(xy * cos_a + g.horiz_offset_m * sin_a);
-        const float dc = static_cast<float>(g.dist_correction_m);
-        const float corr_x = (dc - g.dist_correction_x_m) * (xx - 2.4f) / (25.04f - 2.4f) +
-                             g.dist_correction_x_m - dc;
-        const float corr_y = (dc - g.dist_correction_y_m) * (yy - 1.93f) / (25.04f - 1.93f) +
-                             g.dist_correction_y_m - dc;
-        const float dist_x = range + corr_x;
-        const float dist_y = range + corr_y;
-        const float xy_x = dist_x * g.cos_vert - g.vert_offset_m * g.sin_vert;
-        const float xy_y = dist_y * g.cos_vert - g.vert_offset_m * g.sin_vert;
-        x_v = xy_x * sin_a - g.horiz_offset_m * cos_a;
-        y_v = xy_y * cos_a + g.horiz_offset_m * sin_a;
-        z = dist_y * g.sin_vert + g.vert_offset_m * g.cos_vert;
-      }
-      const float intensity = detail::intensity_of(raw_i, raw, g);
-      // Azimuth jitter (0.01° quantisation, motor speed) lets two consecutive firings of a laser
-      // fall into one column when the grid is as fine as the firing rate; the later return then
-      // takes the next column if that is free instead of overwriting the earlier one.
-      // A displaced return yields to the firing whose own column that is, so displacement never
-      // chains: what a packet writes does not depend on earlier packets beyond one column (which
-      // keeps encode -> decode a fixed point and packet loss local). Every return that finds no
-      // pixel this way is counted in DecoderStats::returns_collided.
-      std::uint32_t col = gp.col;
-      {
-        RangeImage& im = f->image;
-        const std::size_t own_px = im.index(layer, g.row, col);
-        if (im.range_m[own_px] > 0.0f && !f->displaced[own_px]) {
-          if (col + 1 >= cols || im.range_m[im.index(layer, g.row, col + 1)] > 0.0f) {
-            ++stats.returns_collided;
-            continue;
-          }
-          ++col;
-          f->displaced[im.index(layer, g.row, col)] = 1;
-        } else if (im.range_m[own_px] > 0.0f) {
-          // The displaced return gives way to the firing whose own column this is.
-          ++stats.returns_collided;
-          f->displaced[own_px] = 0;
-        }
-      }
-      touch(*f, col);
-      RangeImage& img = f->image;
-      const std::size_t px = img.index(layer, g.row, col);
-      const std::int64_t off = fire_ns - f->base_time_ns;
-      const std::uint32_t off32 = off <= 0 ? 0u
-                                           : static_cast<std::uint32_t>(std::min<std::int64_t>(
-                                                 off, std::numeric_limits<std::uint32_t>::max()));
-      // Velodyne frame (x right, y forward) to ROS (x forward, y left).
-      img.set_pixel(px, range, y_v, -x_v, z, intensity, type, off32);
-    }
+void VelodyneDecoder::Impl::release_before(std::int64_t u_b, FrameSink& sink) noexcept {
+  last_block_v_deg = (static_cast<double>(u_b) - cut_cdeg) * 0.01;
+  // Release the current frame once no firing of this block can still belong to it.
+  const double v_lo = (static_cast<double>(u_b) - cut_cdeg) * 0.01 - max_rot_deg;
+  if (v_lo >= 360.0 * static_cast<double>(rotation + 3)) {
+    // A jump over more than two rotations: drop both frames in progress and restart there.
+    release(current(), false, sink);
+    release(next(), false, sink);
+    rotation = static_cast<std::int64_t>(std::floor(v_lo / 360.0));
+    current().lossy = true;
+    next().lossy = true;
   }
+  while (v_lo >= 360.0 * static_cast<double>(rotation + 1)) advance(sink);
+}
+
+void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u0, double rate,
+                                         std::int64_t packet_ns, const NebulaBlocks* reference,
+                                         FrameSink& sink) noexcept {
+  const detail::BlockLayout& bl = layout.blocks[b];
+  if (!bl.used) return;
+  BlockFirings block{p, b, packet_ns, rate, reference};
+  block.az = block_azimuth(p, b);
+  block.u = u0 + detail::forward_cdeg(block_azimuth(p, 0), block.az);
+  release_before(block.u, sink);
+  // sin/cos of the block azimuth once per block; each firing adds its laser's rotation
+  // correction (precomputed) and its small time-advance angle by angle addition.
+  const double az_rad = static_cast<double>(block.az) * 0.01 * kDegToRad;
+  block.sin_az = std::sin(az_rad);
+  block.cos_az = std::cos(az_rad);
+  block.bytes = p.data() + b * kBlockSize + 4;
+  block.partner = bl.partner >= 0 ? p.data() + static_cast<std::size_t>(bl.partner) * kBlockSize + 4
+                                  : nullptr;
+  block.strongest = bl.ret == 0;
+  for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);
+}
+
+void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block, std::size_t c) noexcept {
+  const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
+  const float dt_us = layout.dt_us[block.b][c];
+  double advance_deg = block.rate * dt_us;
+  const double v = (static_cast<double>(block.u) - cut_cdeg) * 0.01 + advance_deg - g.rot_deg;
+  const detail::GridPosition gp = detail::grid_position(v, cols);
+  Frame* f = nullptr;
+  if (gp.rotation == rotation) {
+    f = &current();
+  } else if (gp.rotation == rotation + 1) {
+    f = &next();
+  } else {
+    return;  // cannot happen for in-order packets: the release rule keeps it out
+  }
+  const std::int64_t fire_ns =
+      block.packet_ns +
+      static_cast<std::int64_t>(std::llround(layout.time_us[block.b][c] * 1000.0));
+  touch(*f, gp.col, block.packet_ns, fire_ns, packet_seq);
+
+  const std::uint8_t* ch = block.bytes + c * 3;
+  const std::uint16_t raw = detail::load_u16(ch);
+  const std::uint8_t raw_i = ch[2];
+  std::uint32_t layer = 0;
+  ReturnType type = ReturnType::kSingle;
+  if (dual && !select_return(config.dual, ch, block.partner + c * 3, block.strongest, layer, type))
+    return;
+  if (raw == 0) return;
+  const float range = detail::range_of(raw, unit_m, g);
+  if (!(range > 0.0f) || range < config.min_range_m || range > config.max_range_m) return;
+
+  if (block.reference != nullptr) advance_deg = nebula_advance_deg(block, c, g.rot_deg);
+  const FiringPoint point = firing_point(range, advance_deg, block.sin_az, block.cos_az, g);
+  const float intensity = detail::intensity_of(raw_i, raw, g);
+  std::uint32_t col = gp.col;
+  if (!place_return(*f, layer, g.row, cols, col, stats.returns_collided)) return;
+  touch(*f, col, block.packet_ns, fire_ns, packet_seq);
+  RangeImage& img = f->image;
+  const std::size_t px = img.index(layer, g.row, col);
+  const std::int64_t off = fire_ns - f->base_time_ns;
+  const std::uint32_t off32 = off <= 0 ? 0u
+                                       : static_cast<std::uint32_t>(std::min<std::int64_t>(
+                                             off, std::numeric_limits<std::uint32_t>::max()));
+  // Velodyne frame (x right, y forward) to ROS (x forward, y left).
+  img.set_pixel(px, range, point.y_v, -point.x_v, point.z, intensity, type, off32);
 }
 
 VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, ReturnMode mode,
