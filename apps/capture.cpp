@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "ldn/drivers/vendor_registry.hpp"
 #include "progress.hpp"
 
 namespace ldn::apps {
@@ -10,8 +11,8 @@ namespace ldn::apps {
 void add_capture_options(CLI::App& command, CaptureArgs& args) {
   command.add_option("pcap", args.pcap, "Capture file (pcap or pcapng)")->required();
   command.add_option("--model", args.model,
-                     "Velodyne model override: VLP-16, VLP-16-HiRes, VLP-32C, HDL-32E, "
-                     "HDL-64E-S2, HDL-64E-S3, VLS-128 (default: detected from the packets)");
+                     "Sensor model override: " + drivers::model_names() +
+                         " (default: detected from the packets)");
   command.add_option("--calibration", args.calibration,
                      "Velodyne calibration (db.xml or ros-drivers YAML); required for HDL-64E");
   command.add_option("--metadata", args.metadata,
@@ -29,16 +30,16 @@ void add_capture_options(CLI::App& command, CaptureArgs& args) {
 
 drivers::RouterOptions router_options(const CaptureArgs& args) {
   drivers::RouterOptions options;
-  options.velodyne_model = args.model;
-  options.velodyne_calibration = args.calibration;
-  options.velodyne_rpm = args.rpm;
+  options.model = args.model;
+  options.calibration = args.calibration;
+  options.rpm = args.rpm;
   options.cut_angle_deg = args.cut_angle_deg;
   options.keep_second_return = !args.first_return_only;
-  for (const auto& path : args.metadata) options.ouster_metadata.emplace_back(path);
-  if (options.ouster_metadata.empty()) {
+  for (const auto& path : args.metadata) options.metadata.emplace_back(path);
+  if (options.metadata.empty()) {
     std::filesystem::path beside(args.pcap);
     beside.replace_extension(".json");
-    if (std::filesystem::exists(beside)) options.ouster_metadata.push_back(beside);
+    if (std::filesystem::exists(beside)) options.metadata.push_back(beside);
   }
   return options;
 }

@@ -9,5 +9,5 @@ add_subdirectory(ouster)    # ldn_ouster
 
 # The drivers module as one target: every vendor decoder, every packet source, and the router
 # that binds datagrams to sensors.
-add_library(ldn_drivers src/stream_router.cpp)
+add_library(ldn_drivers src/stream_router.cpp src/vendor_registry.cpp)
 target_link_libraries(ldn_drivers PUBLIC ldn_drivers_common ldn_io ldn_velodyne ldn_ouster)

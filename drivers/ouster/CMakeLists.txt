@@ -4,6 +4,7 @@ add_library(ldn_ouster
   src/packet_format.cpp
   src/decoder.cpp
   src/encoder.cpp
+  src/vendor.cpp
 )
 target_include_directories(ldn_ouster PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ldn_ouster

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "ldn/drivers/io/udp_packet.hpp"
+#include "ldn/drivers/vendor_registry.hpp"
 
 namespace ldn::rt {
 namespace {
@@ -265,17 +266,25 @@ void read_stage(const Section& parent, std::string_view name, StageConfig& stage
   s.read_int("priority", stage.priority, 0, 99);
 }
 
+/// The side file the vendor cannot decode the configured model without.
+void require_side_file(const Section& s, const drivers::VendorDescription& vendor,
+                       const SensorConfig& c) {
+  const std::string reason = vendor.side_file_required(c.model);
+  if (reason.empty()) return;
+  const bool given = vendor.side_file == drivers::SideFile::kCalibration ? !c.calibration.empty()
+                     : vendor.side_file == drivers::SideFile::kMetadata  ? !c.metadata.empty()
+                                                                         : true;
+  if (!given) s.fail(s.key_path(drivers::side_file_key(vendor.side_file)), reason);
+}
+
 void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path& base) {
   s.allow({"model", "calibration", "metadata", "address", "port", "source_address", "cut_angle_deg",
            "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s"});
   s.read_string("model", c.model);
-  static constexpr std::string_view kModels[] = {
-      "auto",     "VLP-16",  "VLP-32C", "HDL-32E",  "HDL-64E",  "HDL-64E-S2", "HDL-64E-S3",
-      "VLS-128",  "OS-0-32", "OS-0-64", "OS-0-128", "OS-1-16",  "OS-1-32",    "OS-1-64",
-      "OS-1-128", "OS-2-32", "OS-2-64", "OS-2-128", "OS-1-32-G"};
-  bool known = false;
-  for (const auto m : kModels) known = known || m == c.model;
-  if (!known) s.fail(s.key_path("model"), "unknown sensor model " + in_quotes(c.model));
+  const drivers::VendorDescription* vendor = drivers::vendor_of_model(c.model);
+  if (vendor == nullptr && c.model != "auto") {
+    s.fail(s.key_path("model"), "unknown sensor model " + in_quotes(c.model));
+  }
   s.read_path("calibration", c.calibration, base);
   s.read_path("metadata", c.metadata, base);
   s.read_string("address", c.address);
@@ -303,13 +312,7 @@ void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path
   }
   s.read_int("receive_buffer_bytes", c.receive_buffer_bytes, 65536, 1ll << 30);
   s.read_double("gap_timeout_s", c.gap_timeout_s, 0.001, 10.0);
-  const bool ouster = c.model.rfind("OS-", 0) == 0;
-  if (ouster && c.metadata.empty()) {
-    s.fail(s.key_path("metadata"), "required for Ouster sensors (" + c.model + ")");
-  }
-  if (c.model.rfind("HDL-64E", 0) == 0 && c.calibration.empty()) {
-    s.fail(s.key_path("calibration"), "required for HDL-64E (every unit has its own table)");
-  }
+  if (vendor != nullptr) require_side_file(s, *vendor, c);
 }
 
 /// The core params are float; the Section helpers read doubles.

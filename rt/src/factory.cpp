@@ -8,21 +8,18 @@
 #include "ldn/core/filters/classical.hpp"
 
 #include "ldn/drivers/io/udp_packet.hpp"
-#include "ldn/drivers/ouster/decoder.hpp"
-#include "ldn/drivers/ouster/metadata.hpp"
-#include "ldn/drivers/velodyne/decoder.hpp"
+#include "ldn/drivers/vendor_registry.hpp"
 #include "ldn/rt/engine_filter.hpp"
 
 namespace ldn::rt {
 
 drivers::RouterOptions router_options(const SensorConfig& sensor) {
   drivers::RouterOptions options;
-  const bool ouster = sensor.model.rfind("OS-", 0) == 0;
-  if (!ouster && sensor.model != "auto") options.velodyne_model = sensor.model;
-  options.velodyne_calibration = sensor.calibration;
-  options.velodyne_rpm = sensor.rpm;
+  if (sensor.model != "auto") options.model = sensor.model;
+  options.calibration = sensor.calibration;
+  options.rpm = sensor.rpm;
   options.cut_angle_deg = sensor.cut_angle_deg;
-  if (!sensor.metadata.empty()) options.ouster_metadata.push_back(sensor.metadata);
+  if (!sensor.metadata.empty()) options.metadata.push_back(sensor.metadata);
   // A single-return configuration drops the second layer; "auto" keeps what the sensor sends.
   options.keep_second_return = sensor.return_mode == "auto" || sensor.return_mode == "dual";
   options.gap_timeout_s = sensor.gap_timeout_s;
@@ -30,28 +27,12 @@ drivers::RouterOptions router_options(const SensorConfig& sensor) {
 }
 
 std::optional<core::RangeImageGeometry> expected_geometry(const SensorConfig& sensor) noexcept {
-  const drivers::RouterOptions options = router_options(sensor);
   try {
-    if (!sensor.metadata.empty()) {
-      drivers::ouster::DecoderConfig config;
-      config.keep_second_return = options.keep_second_return;
-      return drivers::ouster::make_decoder(drivers::ouster::load_metadata(sensor.metadata), config)
-          ->sensor()
-          .geometry;
+    const drivers::RouterOptions options = router_options(sensor);
+    for (const auto& vendor : drivers::vendors()) {
+      if (auto geometry = vendor.expected_geometry(options, sensor.return_mode)) return geometry;
     }
-    namespace velodyne = drivers::velodyne;
-    const auto model = velodyne::model_from_name(sensor.model);
-    if (!model || !sensor.rpm || sensor.return_mode == "auto") return std::nullopt;
-    const velodyne::ReturnMode mode = sensor.return_mode == "dual" ? velodyne::ReturnMode::kDual
-                                      : sensor.return_mode == "last"
-                                          ? velodyne::ReturnMode::kLast
-                                          : velodyne::ReturnMode::kStrongest;
-    velodyne::DecoderConfig config;
-    config.model = model;
-    config.calibration = sensor.calibration;
-    config.rpm = sensor.rpm;
-    config.cut_angle_deg = sensor.cut_angle_deg;
-    return velodyne::VelodyneDecoder(config, *model, mode, *sensor.rpm).sensor().geometry;
+    return std::nullopt;
   } catch (...) {
     // Whatever is wrong with the file is reported, with its name, when the stream starts.
     return std::nullopt;

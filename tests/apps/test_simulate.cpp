@@ -73,10 +73,10 @@ ldn::drivers::RouterOptions router_options(const BundledCapture& capture,
                                            const std::filesystem::path& path) {
   ldn::drivers::RouterOptions options;
   if (capture.model == "HDL-64E-S3") {
-    options.velodyne_calibration = ldn::test::source_file("config/calibration/hdl64e-ideal.yaml");
+    options.calibration = ldn::test::source_file("config/calibration/hdl64e-ideal.yaml");
   }
   if (capture.model == "OS-1-64") {
-    options.ouster_metadata = {std::filesystem::path(path).replace_extension(".json")};
+    options.metadata = {std::filesystem::path(path).replace_extension(".json")};
   }
   return options;
 }

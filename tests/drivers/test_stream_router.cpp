@@ -62,7 +62,7 @@ TEST_P(RouterTimeJump, CaptureReplayedTwiceInARowResynchronisesAtOnce) {
   if (c.metadata != nullptr) {
     const auto metadata = shared_data(c.metadata);
     LDN_REQUIRE_SHARED_DATA(metadata);
-    options.ouster_metadata.push_back(metadata);
+    options.metadata.push_back(metadata);
   }
   const auto once = read_datagrams(path);
   ASSERT_FALSE(once.empty());

@@ -403,10 +403,10 @@ TEST(ConfigFactory, ConfigMapsOntoDriverAndSocketOptions) {
       " return_mode: strongest, rpm: 1200}\n",
       "f.yaml");
   const auto ro = router_options(c.sensor);
-  EXPECT_EQ(ro.velodyne_model, "VLP-32C");
+  EXPECT_EQ(ro.model, "VLP-32C");
   EXPECT_DOUBLE_EQ(ro.cut_angle_deg, 90.0);
   EXPECT_FALSE(ro.keep_second_return);
-  ASSERT_TRUE(ro.velodyne_rpm.has_value());
+  ASSERT_TRUE(ro.rpm.has_value());
   const auto f = udp_filter(c.sensor);
   EXPECT_EQ(f.dst_port, 2370);
   EXPECT_EQ(f.src_ip, 0xC0A801C9u);

@@ -4,16 +4,15 @@
 ///
 /// A capture (or a socket) can carry several sensors, on one port or several, and each sensor
 /// sends more than lidar data (Velodyne position packets, Ouster IMU packets). The router keys
-/// sensors by source address, recognises what each datagram is from its size (and, for Ouster,
-/// from the metadata it was given), creates the sensor's decoder on its first lidar packet, and
-/// routes every later datagram of that source to it. Nothing is silently discarded: datagrams
-/// that belong to no sensor are counted per source.
+/// sensors by source address, asks the registered vendors (vendor_registry.hpp), in order,
+/// which of them claims the first lidar packet of a new source, creates the sensor's decoder
+/// through that vendor, and routes every later datagram of that source to it. Nothing is
+/// silently discarded: datagrams that belong to no sensor are counted per source.
 ///
-/// A Velodyne stream without a configured rpm is held back for its first kRpmProbePackets data
-/// packets (about 20 ms of a VLP-16): the rotation rate, and hence the column grid, is measured
-/// from their azimuth advance over time, far more precisely than one packet allows. The held
-/// packets are then decoded in order; nothing is lost. A stream that ends (flush) or goes quiet
-/// (poll) before that is decoded with what arrived.
+/// A vendor may need several lidar packets to build a decoder (a Velodyne stream without a
+/// configured rpm measures its rotation rate from its first packets): the stream is then held
+/// back until they arrived, and the held packets are decoded in order; nothing is lost. A
+/// stream that ends (flush) or goes quiet (poll) before that is decoded with what arrived.
 ///
 /// Creating a decoder allocates (once per sensor, when its geometry becomes known); routing
 /// afterwards does not. Not thread-safe: one thread routes.
@@ -28,21 +27,9 @@
 
 #include "ldn/drivers/decoder.hpp"
 #include "ldn/drivers/io/pcap.hpp"
+#include "ldn/drivers/vendor.hpp"
 
 namespace ldn::drivers {
-
-struct RouterOptions {
-  /// Velodyne model name ("VLP-16", "HDL-64E-S3", ...); empty = detect from the packets.
-  std::string velodyne_model;
-  /// db.xml or ros-drivers YAML; empty = the built-in table of the detected model.
-  std::filesystem::path velodyne_calibration;
-  std::optional<double> velodyne_rpm;  ///< empty = estimated from the first packets
-  double cut_angle_deg = 0.0;
-  /// Ouster sensor metadata, one file per Ouster sensor in the stream.
-  std::vector<std::filesystem::path> ouster_metadata;
-  bool keep_second_return = true;
-  double gap_timeout_s = 0.2;
-};
 
 /// One sensor found in the stream.
 struct SensorStream {
@@ -62,9 +49,8 @@ struct UnroutedSource {
 
 class StreamRouter {
  public:
-  static constexpr std::size_t kRpmProbePackets = 32;
-
-  /// Loads the Ouster metadata and validates the options.
+  /// Makes every vendor's part of the router (the Ouster one loads its metadata) and validates
+  /// the options: a model no vendor accepts is an error.
   /// @throw std::runtime_error naming the file or option at fault.
   explicit StreamRouter(RouterOptions options);
   ~StreamRouter();
@@ -90,22 +76,21 @@ class StreamRouter {
   [[nodiscard]] const std::vector<std::string>& warnings() const noexcept { return warnings_; }
 
  private:
-  struct OusterCandidate;
-  struct PendingVelodyne;
+  struct PendingStream;
   SensorStream* find_sensor(std::uint32_t address, std::uint16_t port) noexcept;
-  PendingVelodyne* find_pending(std::uint32_t address, std::uint16_t port) noexcept;
-  [[nodiscard]] bool starts_new_sensor(const io::UdpPacket& packet) const noexcept;
-  SensorStream* add_sensor(const io::UdpPacket& first, std::unique_ptr<Decoder> decoder);
-  SensorStream* create_ouster(const io::UdpPacket& packet);
-  std::unique_ptr<Decoder> create_velodyne(
-      std::span<const std::span<const std::uint8_t>> first_data_packets);
-  /// Builds the decoder of a held-back Velodyne stream and decodes what it held.
+  PendingStream* find_pending(std::uint32_t address, std::uint16_t port) noexcept;
+  /// The vendor that claims `packet` as the first lidar packet of a new sensor, or null.
+  [[nodiscard]] VendorStreams* claiming_vendor(const io::UdpPacket& packet) const noexcept;
+  /// Creates the sensor through `vendor`; null when the vendor finds no sensor that fits.
+  SensorStream* add_sensor(std::uint32_t address, std::uint16_t port, VendorStreams& vendor,
+                           std::span<const std::span<const std::uint8_t>> lidar_packets);
+  /// Builds the decoder of a held-back stream and decodes what it held.
   void release_pending(std::size_t index, FrameSink& sink);
   void count_unrouted(const io::UdpPacket& packet);
 
   RouterOptions options_;
-  std::vector<OusterCandidate> ouster_candidates_;
-  std::vector<PendingVelodyne> pending_;
+  std::vector<std::unique_ptr<VendorStreams>> vendors_;  ///< in registry order
+  std::vector<PendingStream> pending_;
   std::vector<SensorStream> sensors_;
   std::vector<UnroutedSource> unrouted_;
   std::vector<std::string> warnings_;
