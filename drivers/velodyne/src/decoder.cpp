@@ -313,7 +313,8 @@ struct VelodyneDecoder::Impl {
   void release_before(std::int64_t u_b, FrameSink& sink) noexcept;
   void decode_block(Packet p, std::size_t b, std::int64_t u0, double rate, std::int64_t packet_ns,
                     const NebulaBlocks* reference, FrameSink& sink) noexcept;
-  void decode_firing(const BlockFirings& block, std::size_t c) noexcept;
+  /// Inlined: it runs for every firing, and a call there costs measurably.
+  [[gnu::always_inline]] void decode_firing(const BlockFirings& block, std::size_t c) noexcept;
   /// AzimuthRule::kNebulaReference: the advance (°) of channel `c` of the block over its
   /// azimuth, for x/y/z.
   [[nodiscard]] double nebula_advance_deg(const BlockFirings& block, std::size_t c,
@@ -723,28 +724,8 @@ void VelodyneDecoder::Impl::release_before(std::int64_t u_b, FrameSink& sink) no
   while (v_lo >= 360.0 * static_cast<double>(rotation + 1)) advance(sink);
 }
 
-void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u0, double rate,
-                                         std::int64_t packet_ns, const NebulaBlocks* reference,
-                                         FrameSink& sink) noexcept {
-  const detail::BlockLayout& bl = layout.blocks[b];
-  if (!bl.used) return;
-  BlockFirings block{p, b, packet_ns, rate, reference};
-  block.az = block_azimuth(p, b);
-  block.u = u0 + detail::forward_cdeg(block_azimuth(p, 0), block.az);
-  release_before(block.u, sink);
-  // sin/cos of the block azimuth once per block; each firing adds its laser's rotation
-  // correction (precomputed) and its small time-advance angle by angle addition.
-  const double az_rad = static_cast<double>(block.az) * 0.01 * kDegToRad;
-  block.sin_az = std::sin(az_rad);
-  block.cos_az = std::cos(az_rad);
-  block.bytes = p.data() + b * kBlockSize + 4;
-  block.partner = bl.partner >= 0 ? p.data() + static_cast<std::size_t>(bl.partner) * kBlockSize + 4
-                                  : nullptr;
-  block.strongest = bl.ret == 0;
-  for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);
-}
-
-void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block, std::size_t c) noexcept {
+inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
+                                                 std::size_t c) noexcept {
   const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
   const float dt_us = layout.dt_us[block.b][c];
   double advance_deg = block.rate * dt_us;
@@ -788,6 +769,27 @@ void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block, std::size_t
                                              off, std::numeric_limits<std::uint32_t>::max()));
   // Velodyne frame (x right, y forward) to ROS (x forward, y left).
   img.set_pixel(px, range, point.y_v, -point.x_v, point.z, intensity, type, off32);
+}
+
+void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u0, double rate,
+                                         std::int64_t packet_ns, const NebulaBlocks* reference,
+                                         FrameSink& sink) noexcept {
+  const detail::BlockLayout& bl = layout.blocks[b];
+  if (!bl.used) return;
+  BlockFirings block{p, b, packet_ns, rate, reference};
+  block.az = block_azimuth(p, b);
+  block.u = u0 + detail::forward_cdeg(block_azimuth(p, 0), block.az);
+  release_before(block.u, sink);
+  // sin/cos of the block azimuth once per block; each firing adds its laser's rotation
+  // correction (precomputed) and its small time-advance angle by angle addition.
+  const double az_rad = static_cast<double>(block.az) * 0.01 * kDegToRad;
+  block.sin_az = std::sin(az_rad);
+  block.cos_az = std::cos(az_rad);
+  block.bytes = p.data() + b * kBlockSize + 4;
+  block.partner = bl.partner >= 0 ? p.data() + static_cast<std::size_t>(bl.partner) * kBlockSize + 4
+                                  : nullptr;
+  block.strongest = bl.ret == 0;
+  for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);
 }
 
 VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, ReturnMode mode,
