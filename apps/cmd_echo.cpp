@@ -271,9 +271,11 @@ void add_echo_command(CLI::App& app) {
                 "Print one JSON object: frames, points, bytes, rate_hz, latency_ms_p50, "
                 "latency_ms_p99");
   cmd->footer(
-      "Latency is receive time minus header.stamp (the frame start), so it is meaningful for a "
-      "live sensor or a paced replay (which restamps), not for --rate max. Exit status 1 when "
-      "nothing arrived.");
+      "Latency is receive time minus header.stamp. With sensor.time_source receive (the "
+      "default) the stamp is the host receive time of the frame's first packet: latency is then "
+      "the rotation plus filtering and DDS, for a live sensor or a paced replay (which "
+      "restamps), not for --rate max. With time_source sensor it is wall time only for a "
+      "PTP/GPS-synchronised sensor. Exit status 1 when nothing arrived.");
   cmd->callback([args] { run_echo(*args); });
 }
 

@@ -11,6 +11,9 @@ sensor:
   rpm: 600                   # 300..1200; remove to estimate from the packets
   receive_buffer_bytes: 8388608  # SO_RCVBUF request (capped by net.core.rmem_max)
   gap_timeout_s: 0.2         # release a frame when the sensor goes quiet this long
+  time_source: receive       # header stamps: receive (host time of the frame's first packet,
+                             #   as ROS drivers without PTP/GPS) | sensor (the packet time:
+                             #   wall time only with a GPS/PTP-synchronised sensor)
 
 filter:
   type: dror                 # passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn

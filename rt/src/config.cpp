@@ -42,6 +42,10 @@ constexpr std::array<EnumName<OverloadPolicy>, 2> kOverloadPolicyNames{{
     {OverloadPolicy::kDropOldest, "drop_oldest"},
     {OverloadPolicy::kBlock, "block"},
 }};
+constexpr std::array<EnumName<TimeSource>, 2> kTimeSourceNames{{
+    {TimeSource::kReceive, "receive"},
+    {TimeSource::kSensor, "sensor"},
+}};
 constexpr std::array<EnumName<CloudLayout>, 2> kCloudLayoutNames{{
     {CloudLayout::kOrganized, "organized"},
     {CloudLayout::kDense, "dense"},
@@ -267,7 +271,7 @@ void read_stage(const Section& parent, std::string_view name, StageConfig& stage
 
 void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path& base) {
   s.allow({"model", "calibration", "metadata", "address", "port", "source_address", "cut_angle_deg",
-           "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s"});
+           "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s", "time_source"});
   s.read_string("model", c.model);
   static constexpr std::string_view kModels[] = {
       "auto",     "VLP-16",  "VLP-32C", "HDL-32E",  "HDL-64E",  "HDL-64E-S2", "HDL-64E-S3",
@@ -303,6 +307,7 @@ void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path
   }
   s.read_int("receive_buffer_bytes", c.receive_buffer_bytes, 65536, 1ll << 30);
   s.read_double("gap_timeout_s", c.gap_timeout_s, 0.001, 10.0);
+  if (const auto source = s.read_enum("time_source", kTimeSourceNames)) c.time_source = *source;
   const bool ouster = c.model.rfind("OS-", 0) == 0;
   if (ouster && c.metadata.empty()) {
     s.fail(s.key_path("metadata"), "required for Ouster sensors (" + c.model + ")");
@@ -549,6 +554,20 @@ const char* to_string(FilterType type) noexcept { return name_in(kFilterTypeName
 
 const char* to_string(OverloadPolicy policy) noexcept {
   return name_in(kOverloadPolicyNames, policy);
+}
+
+const char* to_string(TimeSource source) noexcept { return name_in(kTimeSourceNames, source); }
+
+std::optional<FilterType> filter_type_from_name(std::string_view name) noexcept {
+  for (const auto& entry : kFilterTypeNames)
+    if (name == entry.name) return entry.value;
+  return std::nullopt;
+}
+
+std::optional<TimeSource> time_source_from_name(std::string_view name) noexcept {
+  for (const auto& entry : kTimeSourceNames)
+    if (name == entry.name) return entry.value;
+  return std::nullopt;
 }
 
 }  // namespace ldn::rt

@@ -62,8 +62,8 @@ struct DdsPublisher::Impl {
   }
 };
 
-DdsPublisher::DdsPublisher(const DdsConfig& config)
-    : config_(config), impl_(std::make_unique<Impl>()) {
+DdsPublisher::DdsPublisher(const DdsConfig& config, TimeSource time_source)
+    : config_(config), time_source_(time_source), impl_(std::make_unique<Impl>()) {
   Impl& impl = *impl_;
   impl.frame_id = config.frame_id;
   impl.layout = config.layout;
@@ -159,7 +159,7 @@ void DdsPublisher::prepare(const core::RangeImageGeometry& geometry) {
 PublishStatus DdsPublisher::publish(const core::RangeImage& frame,
                                     const FilterResult& result) noexcept {
   PublishStatus status = PublishStatus::kOk;
-  const std::int64_t stamp = frame.info.start_time_ns;
+  const std::int64_t stamp = frame_stamp_ns(frame.info, time_source_);
   // Time_ is {int32 sec, uint32 nanosec} with nanosec in [0, 1e9) also for times before 1970.
   std::int64_t sec = stamp / 1'000'000'000;
   std::int64_t nsec = stamp % 1'000'000'000;

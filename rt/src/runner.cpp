@@ -45,7 +45,7 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
                         const RunOptions& options) {
   RunSummary summary;
   check_files(config);
-  DdsPublisher publisher(config.dds);
+  DdsPublisher publisher(config.dds, config.sensor.time_source);
   PipelineParts parts;
   parts.source = std::move(source);
   parts.assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));

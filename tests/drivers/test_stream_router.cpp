@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "common/datagrams.hpp"
@@ -40,6 +42,49 @@ std::size_t complete(const std::vector<core::RangeImage>& frames) {
   std::size_t n = 0;
   for (const auto& f : frames) n += f.info.complete ? 1 : 0;
   return n;
+}
+
+// sensor.time_source receive stamps clouds with FrameInfo::receive_time_ns: the receive time of
+// the frame's first packet, whatever the sensor's clock says. Receive times here run 7 s ahead
+// of the sensor's, as a host clock does next to a sensor without PTP/GPS.
+// `captured_at_sensor_time`: the capture's times are the sensor's (Velodyne: µs past the hour);
+// the simulated Ouster's clock counts from its boot instead.
+void expect_first_packet_receive_times(const std::filesystem::path& pcap,
+                                       const drivers::RouterOptions& options,
+                                       bool captured_at_sensor_time) {
+  constexpr std::int64_t kHostAhead = 7'000'000'000;
+  auto datagrams = read_datagrams(pcap);
+  ASSERT_FALSE(datagrams.empty());
+  std::set<std::int64_t> received;
+  for (auto& d : datagrams) received.insert(d.time_ns += kHostAhead);
+  const Routed r = route(datagrams, options);
+  ASSERT_GE(complete(r.frames.frames), 5u);
+  std::int64_t previous = 0;
+  for (const auto& f : r.frames.frames) {
+    SCOPED_TRACE("frame " + std::to_string(f.info.frame_id));
+    EXPECT_EQ(received.count(f.info.receive_time_ns), 1u) << "not the time of a packet";
+    // Non-decreasing: the packet at the cut starts the next frame while it ends this one.
+    EXPECT_GE(f.info.receive_time_ns, previous);
+    previous = f.info.receive_time_ns;
+    if (!f.info.complete || !captured_at_sensor_time) continue;
+    // The first packet carries the first firing: captured within a packet's span of it.
+    const std::int64_t after_first_firing =
+        f.info.receive_time_ns - kHostAhead - f.info.start_time_ns;
+    EXPECT_GE(after_first_firing, -2'000'000) << "before the rotation started";
+    EXPECT_LE(after_first_firing, 2'000'000) << "later than the first packet";
+  }
+}
+
+TEST(RouterReceiveTime, VelodyneFramesCarryTheirFirstPacketsReceiveTime) {
+  const auto pcap = source_file("pcaps/snowy_vlp32c.pcap");
+  drivers::RouterOptions options;
+  expect_first_packet_receive_times(pcap, options, true);
+}
+
+TEST(RouterReceiveTime, OusterFramesCarryTheirFirstPacketsReceiveTime) {
+  drivers::RouterOptions options;
+  options.ouster_metadata.push_back(source_file("pcaps/snowy_os1-64.json"));
+  expect_first_packet_receive_times(source_file("pcaps/snowy_os1-64.pcap"), options, false);
 }
 
 struct ReplayCase {

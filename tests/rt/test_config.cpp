@@ -77,6 +77,28 @@ TEST(ConfigExamples, MinimalConfigTakesDefaults) {
   EXPECT_TRUE(c.dds.status);
 }
 
+TEST(ConfigSensor, TimeSourceIsReceiveUnlessSensorIsAsked) {
+  EXPECT_EQ(parse_config("sensor: {model: VLP-16}\n", "t.yaml").sensor.time_source,
+            TimeSource::kReceive);
+  EXPECT_EQ(parse_config("sensor: {time_source: sensor}\n", "t.yaml").sensor.time_source,
+            TimeSource::kSensor);
+  EXPECT_EQ(load_config(ldn::test::source_file("config/vlp16.yaml")).sensor.time_source,
+            TimeSource::kReceive);
+  const std::string error = error_of("sensor: {time_source: gps}\n");
+  EXPECT_NE(error.find("sensor.time_source"), std::string::npos) << error;
+  EXPECT_NE(error.find("receive, sensor"), std::string::npos) << error;
+  EXPECT_EQ(time_source_from_name("sensor"), TimeSource::kSensor);
+  EXPECT_FALSE(time_source_from_name("ptp").has_value());
+}
+
+TEST(ConfigSensor, HeaderStampFollowsTheTimeSource) {
+  core::FrameInfo info;
+  info.start_time_ns = 1'234;
+  info.receive_time_ns = 5'678;
+  EXPECT_EQ(frame_stamp_ns(info, TimeSource::kReceive), 5'678);
+  EXPECT_EQ(frame_stamp_ns(info, TimeSource::kSensor), 1'234);
+}
+
 TEST(ConfigErrors, UnknownKeyIsNamedWithItsPath) {
   const auto e = error_of("sensor: {model: VLP-16}\npipeline:\n  deadline_ms: 50\n  dedline: 3\n");
   EXPECT_NE(e.find("test.yaml"), std::string::npos) << e;

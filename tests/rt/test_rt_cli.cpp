@@ -1,6 +1,13 @@
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -9,6 +16,12 @@
 #include <sstream>
 #include <string>
 
+#include "common/datagrams.hpp"
+#include "common/packet_faults.hpp"
+#include "dds_test_support.hpp"
+#include "ldn/drivers/frame_collector.hpp"
+#include "ldn/drivers/stream_router.hpp"
+#include "ldn/msg/PipelineStatus.h"
 #include "ldn/rt/sources.hpp"
 #include "rt_test_support.hpp"
 
@@ -150,6 +163,160 @@ TEST(RtCliEndToEnd, ReplayToEchoAcrossProcesses) {
   EXPECT_TRUE(e.contains("latency_ms_p99"));
   EXPECT_TRUE(std::filesystem::exists(out_dir / "000000.bin"));
   EXPECT_TRUE(std::filesystem::exists(out_dir / "000000.pcd"));
+}
+
+/// The CLI in the background (stdout and stderr to files) until stop() sends it SIGINT, as a
+/// user's Ctrl-C.
+class Background {
+ public:
+  explicit Background(const std::string& args) {
+    static int n = 0;
+    const std::string stem = (temp_dir() / ("bg_" + std::to_string(n++))).string();
+    out_ = stem + ".out";
+    err_ = stem + ".err";
+    const std::string command =
+        "exec " + std::string(LDN_RT_CLI) + " " + args + " >" + out_ + " 2>" + err_;
+    pid_ = fork();
+    if (pid_ == 0) {
+      execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+  }
+  ~Background() {
+    if (pid_ > 0 && !stopped_) (void)stop();
+  }
+  Background(const Background&) = delete;
+  Background& operator=(const Background&) = delete;
+
+  Result stop() {
+    Result r;
+    if (pid_ <= 0) return r;
+    kill(pid_, SIGINT);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    stopped_ = true;
+    r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = read_text(out_);
+    r.err = read_text(err_);
+    return r;
+  }
+
+ private:
+  static std::string read_text(const std::string& path) {
+    std::ifstream in(path);
+    std::ostringstream text;
+    text << in.rdbuf();
+    return text.str();
+  }
+  pid_t pid_ = -1;
+  bool stopped_ = false;
+  std::string out_, err_;
+};
+
+/// A UDP port on loopback that nothing is bound to at the moment.
+std::uint16_t free_udp_port() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t size = sizeof(addr);
+  if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &size) != 0) {
+    throw std::runtime_error("no free UDP port");
+  }
+  close(fd);
+  return ntohs(addr.sin_port);
+}
+
+/// Sends the payloads to 127.0.0.1:`port` at their recorded pace, as a sensor would.
+void send_at_recorded_pace(const std::vector<ldn::test::Datagram>& datagrams, std::uint16_t port) {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(port);
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const auto start = std::chrono::steady_clock::now();
+  for (const auto& d : datagrams) {
+    std::this_thread::sleep_until(start +
+                                  std::chrono::nanoseconds(d.time_ns - datagrams.front().time_ns));
+    ASSERT_EQ(sendto(fd, d.payload.data(), d.payload.size(), 0, reinterpret_cast<sockaddr*>(&to),
+                     sizeof(to)),
+              static_cast<ssize_t>(d.payload.size()));
+  }
+  close(fd);
+}
+
+/// Frames the router releases from `datagrams` that are complete (what `run` must publish).
+std::size_t complete_frames(const std::vector<ldn::test::Datagram>& datagrams) {
+  drivers::StreamRouter router({});
+  drivers::FrameCollector frames;
+  for (const auto& d : datagrams) {
+    router.poll(d.time_ns, frames);
+    (void)router.route(d.packet(), frames);
+  }
+  router.flush(frames);
+  std::size_t n = 0;
+  for (const auto& f : frames.frames) n += f.info.complete ? 1 : 0;
+  return n;
+}
+
+// A live sensor over UDP, end to end: the bundled capture's payloads sent twice in a row to
+// loopback at recorded pace (the sensor's clock jumps back at the seam, as a looping sender's
+// does), `run` receiving and publishing, `echo` subscribed. Every complete frame of both passes
+// arrives, and the header stamps are receive times: each lies between the first datagram
+// sent and the echo that reports it, so the echo latency is never negative.
+TEST(RtCliEndToEnd, LiveUdpSensorIntoRunAndEcho) {
+  const auto pcap = ldn::test::source_file("pcaps/snowy_vlp32c.pcap");
+  const auto once = ldn::test::read_datagrams(pcap);
+  ASSERT_FALSE(once.empty());
+  const auto twice = ldn::test::fed_twice(once, 1'000'000);
+  const std::size_t expected_complete = complete_frames(twice);
+  ASSERT_EQ(expected_complete, 2 * complete_frames(once));
+  test::use_loopback_dds();
+  const std::string prefix = test::unique_prefix("ldn_live");
+  const std::string domain = std::to_string(test::test_domain());
+  const std::uint16_t port = free_udp_port();
+  const auto config = write_config(
+      "live.yaml", "sensor: {model: VLP-32C, address: 127.0.0.1, port: " + std::to_string(port) +
+                       ", time_source: receive}\nfilter: {type: passthrough}\n"
+                       "pipeline: {stats_period_s: 0, queue_depth: 4}\n"
+                       "dds: {domain: " +
+                       domain + ", prefix: " + prefix + ", layout: dense}\n");
+  test::RawReader status(test::test_domain(), dds_topic_name(prefix, "status"),
+                         &ldn_msg_dds__PipelineStatus__desc);
+  Background echo("echo --topic " + prefix + "/points --timeout 120 --json --domain " + domain);
+  Background run("run --config " + config.string() + " --wait-subscribers 1 --json");
+  // The status topic runs once the pipeline does: from then on no datagram is missed.
+  ASSERT_FALSE(status.collect(1, std::chrono::seconds(30)).empty()) << "run never started";
+  const auto sent_from = std::chrono::system_clock::now();
+  send_at_recorded_pace(twice, port);
+  // The last frame is released when the sensor falls silent (gap_timeout_s, 0.2 s).
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const Result ran = run.stop();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the last samples on the wire
+  const Result echoed = echo.stop();
+  const double elapsed_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::system_clock::now() - sent_from)
+          .count();
+  ASSERT_EQ(ran.status, 0) << ran.err;
+  ASSERT_EQ(echoed.status, 0) << echoed.err;
+  std::printf("[ live     ] run: %s[ live     ] echo: %s", ran.out.c_str(), echoed.out.c_str());
+  const auto r = nlohmann::json::parse(ran.out);
+  const auto e = nlohmann::json::parse(echoed.out);
+  EXPECT_EQ(r["packets"], twice.size());
+  EXPECT_EQ(r["kernel_drops"], 0);
+  EXPECT_EQ(r["packets_decoded"], twice.size()) << "the second pass must be decoded too";
+  EXPECT_EQ(r["packets_rejected"], 0);
+  EXPECT_EQ(r["frames_dropped"], 0);
+  EXPECT_EQ(r["frames_assembled"].get<std::size_t>() - r["frames_partial"].get<std::size_t>(),
+            expected_complete);
+  EXPECT_EQ(r["frames_published"], r["frames_assembled"]);
+  EXPECT_EQ(e["frames"], r["frames_published"]);
+  EXPECT_EQ(e["points"], r["points_published"]);
+  EXPECT_GE(e["latency_ms_p50"].get<double>(), 0.0);
+  EXPECT_LE(e["latency_ms_p50"].get<double>(), e["latency_ms_p99"].get<double>());
+  EXPECT_LE(e["latency_ms_p99"].get<double>(), elapsed_ms) << "a stamp from before the sender";
 }
 
 }  // namespace

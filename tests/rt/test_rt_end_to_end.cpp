@@ -54,7 +54,7 @@ class TapFilter final : public FrameFilter {
       dst[3 * p + 1] = keep ? in.y_m[p] : std::nanf("");
       dst[3 * p + 2] = keep ? in.z_m[p] : std::nanf("");
     }
-    stamps_[n] = in.info.start_time_ns;
+    stamps_[n] = frame_stamp_ns(in.info, TimeSource::kReceive);  // the publisher's default
     kept_[n] = out.kept;
     complete_[n] = in.info.complete ? 1 : 0;
     frames_ = n + 1;

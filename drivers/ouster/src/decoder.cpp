@@ -191,7 +191,7 @@ PacketStatus OusterDecoder::process(const std::uint8_t* packet, std::int64_t t,
       return PacketStatus::kOk;
     }
   }
-  if (!open_) start_frame(fid, init);
+  if (!open_) start_frame(fid, init, t);
   last_receive_ns_ = t;
   const PacketStatus status = decode_into_frame(packet);
   if (status == PacketStatus::kOk && frame_packets_ >= packets_per_frame_) {
@@ -284,7 +284,8 @@ bool OusterDecoder::column_times_plausible(const std::uint8_t* packet) const noe
   return latest < earliest || latest - earliest <= kMaxSpreadNs;
 }
 
-void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init) noexcept {
+void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init,
+                                std::int64_t receive_ns) noexcept {
   if (!have_unwrapped_) {
     unwrapped_frame_id_ = fid;
     have_unwrapped_ = true;
@@ -296,6 +297,7 @@ void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init) noexcept 
   frame_id_ = fid;
   init_id_ = init;
   frame_packets_ = 0;
+  first_receive_ns_ = receive_ns;
 }
 
 template <bool kWide>
@@ -419,6 +421,7 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
     fi.frame_id = unwrapped_frame_id_;
     fi.start_time_ns = start;
     fi.end_time_ns = end;
+    fi.receive_time_ns = first_receive_ns_;
     fi.packets_received = frame_packets_;
     fi.packets_expected = packets_per_frame_;
     fi.columns_missing = missing_in_window;
@@ -461,7 +464,7 @@ void OusterDecoder::drain_cache(FrameSink& sink) noexcept {
       ++stats_.packets_stale;
       continue;
     }
-    if (!open_) start_frame(fid, init_id_);
+    if (!open_) start_frame(fid, init_id_, t);
     last_receive_ns_ = std::max(last_receive_ns_, t);
     if (decode_into_frame(packet) == PacketStatus::kDuplicate) {
       ++stats_.packets_stale;

@@ -30,6 +30,7 @@ struct Frame {
   RangeImage image;
   std::vector<std::uint8_t> displaced;  ///< per pixel: the return sits one column late
   std::int64_t base_time_ns = 0;        ///< time offsets are relative to this until release
+  std::int64_t first_receive_ns = 0;    ///< receive time of the packet that set base_time_ns
   bool has_base = false;
   bool any_column = false;
   bool lossy = false;
@@ -41,6 +42,7 @@ struct Frame {
     image.clear();
     std::fill(displaced.begin(), displaced.end(), std::uint8_t{0});
     base_time_ns = 0;
+    first_receive_ns = 0;
     has_base = false;
     any_column = false;
     lossy = false;
@@ -244,6 +246,7 @@ void VelodyneDecoder::Impl::release(Frame& f, bool whole_rotation, FrameSink& si
   fi.frame_id = next_frame_id++;
   fi.start_time_ns = start;
   fi.end_time_ns = end;
+  fi.receive_time_ns = f.first_receive_ns;
   fi.packets_received = f.packets;
   fi.packets_expected = packets_per_rotation;
   fi.columns_missing = img.count_missing_columns();
@@ -567,6 +570,7 @@ void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
       auto touch = [&](Frame& fr, std::uint32_t col) noexcept {
         if (!fr.has_base) {
           fr.base_time_ns = packet_ns;
+          fr.first_receive_ns = receive_time_ns;
           fr.has_base = true;
         }
         if (fr.last_packet_seq != packet_seq) {

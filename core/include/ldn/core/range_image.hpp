@@ -46,6 +46,10 @@ struct FrameInfo {
   std::uint64_t frame_id = 0;      ///< monotonically increasing per stream
   std::int64_t start_time_ns = 0;  ///< time of the first firing in the frame
   std::int64_t end_time_ns = 0;    ///< time of the last firing in the frame
+  /// Host receive time of the first packet decoded into the frame (the receive stage's clock:
+  /// the wall clock live, the capture or replay clock otherwise). ROS drivers stamp clouds
+  /// with it when the sensor clock is not synchronised (no PTP/GPS).
+  std::int64_t receive_time_ns = 0;
   std::uint32_t packets_received = 0;
   std::uint32_t packets_expected = 0;
   std::uint32_t columns_missing = 0;  ///< columns with no data at release time

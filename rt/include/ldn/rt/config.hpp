@@ -11,12 +11,25 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "ldn/core/filters/classical.hpp"
 #include "ldn/core/nn/engine.hpp"
+#include "ldn/core/range_image.hpp"
 #include "ldn/rt/filter.hpp"
 
 namespace ldn::rt {
+
+/// sensor.time_source: which clock header stamps follow.
+enum class TimeSource : std::uint8_t {
+  /// Host receive time of the frame's first packet (FrameInfo::receive_time_ns), as
+  /// ros-drivers/velodyne and ouster-ros stamp without PTP/GPS: live it is wall time.
+  kReceive,
+  /// The sensor's own packet time (FrameInfo::start_time_ns): Velodyne µs past the hour with
+  /// the hour from the receive time, Ouster nanosecond timestamps. Wall time only when the
+  /// sensor is synchronised (PTP, GPS/PPS).
+  kSensor,
+};
 
 struct SensorConfig {
   std::string model = "auto";                   ///< "auto" or a model name ("VLP-16", "OS-1-64")
@@ -30,6 +43,7 @@ struct SensorConfig {
   std::optional<double> rpm;                      ///< Velodyne only; empty = estimated
   std::uint32_t receive_buffer_bytes = 8u << 20;  ///< SO_RCVBUF request
   double gap_timeout_s = 0.2;
+  TimeSource time_source = TimeSource::kReceive;
 };
 
 /// filter.type. The classical types (dror .. freespace+dror) are core::filters filters run
@@ -120,5 +134,16 @@ void check_files(const Config& config);
 
 [[nodiscard]] const char* to_string(FilterType type) noexcept;
 [[nodiscard]] const char* to_string(OverloadPolicy policy) noexcept;
+[[nodiscard]] const char* to_string(TimeSource source) noexcept;
+/// filter.type names ("passthrough", "dror", ..., "4dn"); empty for anything else.
+[[nodiscard]] std::optional<FilterType> filter_type_from_name(std::string_view name) noexcept;
+/// "receive" or "sensor"; empty for anything else.
+[[nodiscard]] std::optional<TimeSource> time_source_from_name(std::string_view name) noexcept;
+
+/// The header stamp of a frame under `source`.
+[[nodiscard]] inline std::int64_t frame_stamp_ns(const core::FrameInfo& info,
+                                                 TimeSource source) noexcept {
+  return source == TimeSource::kReceive ? info.receive_time_ns : info.start_time_ns;
+}
 
 }  // namespace ldn::rt

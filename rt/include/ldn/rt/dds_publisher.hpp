@@ -9,8 +9,9 @@
 /// reported as PublishStatus::kTimeout and counted as a dropped publish. The participant
 /// carries USER_DATA "enclave=/;" as rmw_cyclonedds does.
 ///
-/// header.stamp is the frame's start time (FrameInfo::start_time_ns: the first firing of the
-/// rotation), header.frame_id the configured frame_id.
+/// header.stamp follows sensor.time_source (frame_stamp_ns()): the receive time of the frame's
+/// first packet (default), or the sensor's time of its first firing; header.frame_id is the
+/// configured frame_id.
 ///
 /// Samples are built in place in pre-allocated buffers sized once in prepare(); publish()
 /// allocates nothing itself (Cyclone allocates its serialised copy internally, with malloc).
@@ -43,7 +44,7 @@ class DdsPublisher final : public FramePublisher {
   /// Creates the participant (in config.domain, with config.cyclone_config when set, else
   /// CYCLONEDDS_URI), the topics and the writers.
   /// @throw std::runtime_error naming the DDS call and its return code.
-  explicit DdsPublisher(const DdsConfig& config);
+  explicit DdsPublisher(const DdsConfig& config, TimeSource time_source = TimeSource::kReceive);
   ~DdsPublisher() override;
   DdsPublisher(const DdsPublisher&) = delete;
   DdsPublisher& operator=(const DdsPublisher&) = delete;
@@ -68,6 +69,7 @@ class DdsPublisher final : public FramePublisher {
  private:
   struct Impl;
   DdsConfig config_;
+  TimeSource time_source_;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -111,7 +111,7 @@ class OusterDecoder final : public Decoder {
   [[nodiscard]] bool column_times_plausible(const std::uint8_t* packet) const noexcept;
   template <bool kWide>
   void decode_columns(const std::uint8_t* packet) noexcept;
-  void start_frame(std::uint32_t frame_id, std::uint32_t init_id) noexcept;
+  void start_frame(std::uint32_t frame_id, std::uint32_t init_id, std::int64_t receive_ns) noexcept;
   void release(FrameSink& sink) noexcept;
   void drain_cache(FrameSink& sink) noexcept;
   /// The sensor started over: releases the frame, drops the cache, forgets the frame ids.
@@ -156,6 +156,7 @@ class OusterDecoder final : public Decoder {
   /// some of its missing packets, which are then counted rejected and not also lost.
   std::uint32_t rejected_in_frame_ = 0;
   std::int64_t last_receive_ns_ = 0;
+  std::int64_t first_receive_ns_ = 0;  ///< receive time of the open frame's first packet
 
   // Future-frame cache: packets of later frames, keyed by frame id.
   HeldPackets cache_;
