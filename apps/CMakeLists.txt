@@ -3,11 +3,11 @@
 add_library(ldn_cli STATIC
   cli.cpp capture.cpp
   cmd_info.cpp cmd_decode.cpp cmd_bench.cpp cmd_simulate.cpp cmd_eval.cpp
-  cmd_run.cpp cmd_replay.cpp cmd_echo.cpp cmd_quantize.cpp cmd_snow_stats.cpp)
+  cmd_run.cpp cmd_replay.cpp cmd_echo.cpp cmd_quantize.cpp cmd_snow_stats.cpp cmd_render.cpp)
 target_include_directories(ldn_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ldn_cli
   PUBLIC CLI11::CLI11 ldn_dataset
-  PRIVATE ldn_drivers ldn_nn ldn_sim ldn_rt nlohmann_json::nlohmann_json)
+  PRIVATE ldn_drivers ldn_nn ldn_sim ldn_rt ldn_viz nlohmann_json::nlohmann_json)
 
 add_executable(lidar-denoise main.cpp)
 target_link_libraries(lidar-denoise PRIVATE ldn_cli)

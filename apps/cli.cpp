@@ -41,6 +41,7 @@ int run_cli(int argc, char** argv) {
   ldn::apps::add_echo_command(app);
   ldn::apps::add_quantize_command(app);
   ldn::apps::add_snow_stats_command(app);
+  ldn::apps::add_render_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

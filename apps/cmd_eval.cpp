@@ -22,6 +22,7 @@
 #include "ldn/drivers/ouster/metadata.hpp"
 #include "ldn/drivers/velodyne/calibration.hpp"
 #include "ldn/drivers/velodyne/model.hpp"
+#include "ldn/viz/pictures.hpp"
 #include "progress.hpp"
 
 namespace ldn::apps {
@@ -132,6 +133,7 @@ struct EvalArgs {
   int snow_label = -1;
   bool per_class = false, no_per_class = false;
   bool json = false;
+  std::string render;  ///< directory for the pictures of every scan; empty = none
 };
 
 // "30-39" or "30": an inclusive range of frame numbers.
@@ -284,6 +286,9 @@ void add_eval_command(CLI::App& app) {
       "Report points removed per semantic class (default for the SemanticKITTI layout)");
   cmd->add_flag("--no-per-class", args->no_per_class, "No per-class report")->excludes(per_class);
   cmd->add_flag("--json", args->json, "Print the result as JSON on stdout");
+  cmd->add_option("--render", args->render,
+                  "Write PNG pictures of every scan to this directory (created): before/after, "
+                  "bird's-eye view and TP/FP/FN (see `render --help`)");
   cmd->callback([args, width] {
     ds::EvalOptions options = args->options;
     if (args->rings != "uniform")
@@ -296,16 +301,32 @@ void add_eval_command(CLI::App& app) {
     if (args->layout == "snowykitti") options.layout = ds::Layout::kSnowyKitti;
     options.collisions = args->collision_rule == "pixel" ? ds::CollisionRule::kPixel
                                                          : ds::CollisionRule::kNearest;
+    std::vector<std::filesystem::path> pictures;
+    if (!args->render.empty()) {
+      std::filesystem::create_directories(args->render);
+      options.scan_observer = [&](const ds::ScoredScan& scan) {
+        (void)viz::write_scan_pictures(scan, args->render,
+                                       viz::scan_stem(scan.sequence, scan.frame), {}, pictures);
+      };
+    }
     std::unique_ptr<ProgressBar> progress;
     const ds::EvalResult result = ds::evaluate(options, [&](std::size_t done, std::size_t total) {
       if (!progress) progress = std::make_unique<ProgressBar>("eval " + options.filter, total);
       progress->update(done);
     });
     if (progress) progress->finish();
-    if (args->json)
-      std::cout << ds::to_json(result).dump(2) << "\n";
-    else
+    if (args->json) {
+      nlohmann::json j = ds::to_json(result);
+      if (!args->render.empty()) {
+        j["render"] = nlohmann::json::array();
+        for (const auto& p : pictures) j["render"].push_back(p.string());
+      }
+      std::cout << j.dump(2) << "\n";
+    } else {
       print_text(result);
+      if (!args->render.empty())
+        std::cout << "  wrote " << pictures.size() << " pictures to " << args->render << "\n";
+    }
     std::cout.flush();
   });
 }

@@ -22,6 +22,7 @@ void add_replay_command(CLI::App& app);
 void add_echo_command(CLI::App& app);
 void add_quantize_command(CLI::App& app);
 void add_snow_stats_command(CLI::App& app);
+void add_render_command(CLI::App& app);
 
 /// "30-39" or "30": an inclusive range of frame numbers. Throws std::invalid_argument naming
 /// `what` (e.g. "eval: --frames") for anything else.

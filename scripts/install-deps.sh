@@ -12,6 +12,7 @@ packages=(
   libdnnl-dev ocl-icd-opencl-dev
   cyclonedds-dev cyclonedds-tools
   libssl-dev  # MD5 for the Ouster digest tests (ouster-sdk hashes decoded fields)
+  libpng-dev  # lidar-denoise render / eval --render (viz/)
   python3 python3-numpy
   qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test) and ARM64 tests
   # ARM64 cross build of core/ (scripts/test-arm64.sh): the cross compiler and C library, and

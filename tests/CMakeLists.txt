@@ -34,6 +34,7 @@ if(LDN_CORE_ONLY)
 endif()
 add_subdirectory(drivers)
 add_subdirectory(sim)
+add_subdirectory(viz)
 add_subdirectory(rt)
 add_subdirectory(apps)
 

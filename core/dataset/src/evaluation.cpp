@@ -43,6 +43,8 @@ class Predictor {
                        std::span<std::uint8_t> pixel_snow) = 0;
   // Sees a scan that is only context for the next one (the network keeps its own history).
   virtual void observe(const RangeImage& /*scan*/) {}
+  // Per pixel of the last predict(): P(snow) or the filter's snow score.
+  [[nodiscard]] virtual std::span<const float> scores() const = 0;
 };
 
 class ClassicalPredictor final : public Predictor {
@@ -58,6 +60,7 @@ class ClassicalPredictor final : public Predictor {
       throw std::runtime_error(std::string("eval: filter ") + std::string(filter_->name()) +
                                " failed: " + filters::to_string(s));
   }
+  [[nodiscard]] std::span<const float> scores() const override { return score_; }
 
  private:
   std::unique_ptr<filters::SnowFilter> filter_;
@@ -85,6 +88,9 @@ class NetworkPredictor final : public Predictor {
     const std::span<const float> p = engine_->snow_probability();
     const std::size_t n = std::min(p.size(), pixel_snow.size());
     for (std::size_t i = 0; i < n; ++i) pixel_snow[i] = nn::is_snow(p[i], threshold_) ? 1 : 0;
+  }
+  [[nodiscard]] std::span<const float> scores() const override {
+    return engine_->snow_probability();
   }
 
  private:
@@ -323,6 +329,52 @@ nn::ProjectionConfig network_rows(nn::ProjectionConfig pc, const EvalOptions& op
 
 }  // namespace
 
+namespace {
+
+// The filter or network that decides per pixel.
+std::unique_ptr<Predictor> make_predictor(const EvalOptions& options,
+                                          const RangeImageGeometry& geometry) {
+  if (options.filter == "4dn") {
+    if (options.model.empty())
+      throw std::invalid_argument("eval: --filter 4dn needs --model FILE (safetensors weights)");
+    return std::make_unique<NetworkPredictor>(options, geometry);
+  }
+  filters::FilterSettings settings;
+  for (const std::string& assignment : options.filter_settings)
+    filters::apply_setting(settings, assignment);
+  auto filter = filters::make_filter(options.filter, settings);
+  if (!filter)
+    throw std::invalid_argument("eval: unknown filter '" + options.filter +
+                                "' (expected 4dn, dror, dsor, lior, freespace or "
+                                "freespace+dror)");
+  return std::make_unique<ClassicalPredictor>(std::move(filter), geometry);
+}
+
+// The result before any scan is scored: the settings, and empty range bins.
+EvalResult empty_result(const EvalOptions& options, const Dataset& ds,
+                        const nn::ProjectionConfig& pc) {
+  EvalResult result;
+  result.filter = options.filter;
+  result.filter_settings = options.filter_settings;
+  result.layout = ds.layout();
+  result.snow_label = options.snow_label.value_or(default_snow_label(ds.layout()));
+  result.jitter_m = options.jitter_m;
+  result.collisions = options.collisions;
+  result.per_class = options.per_class.value_or(ds.layout() == Layout::kSemanticKitti);
+  result.projection = pc;
+  result.rings_from_data = options.rings_from_data;
+  result.columns_from_data = options.columns_from_data;
+  float lo = 0.0f;
+  for (const float edge : options.range_bin_edges) {
+    result.range_bins.push_back({lo, edge, {}});
+    lo = edge;
+  }
+  result.range_bins.push_back({lo, std::numeric_limits<float>::infinity(), {}});
+  return result;
+}
+
+}  // namespace
+
 EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   const Dataset ds = Dataset::open(options.dataset, options.layout);
   if (!(options.jitter_m >= 0.0f) || !std::isfinite(options.jitter_m))
@@ -347,40 +399,8 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   }
 
   const RangeImageGeometry geometry{pc.rows, pc.cols, 1};
-  std::unique_ptr<Predictor> predictor;
-  if (options.filter == "4dn") {
-    if (options.model.empty())
-      throw std::invalid_argument("eval: --filter 4dn needs --model FILE (safetensors weights)");
-    predictor = std::make_unique<NetworkPredictor>(options, geometry);
-  } else {
-    filters::FilterSettings settings;
-    for (const std::string& assignment : options.filter_settings)
-      filters::apply_setting(settings, assignment);
-    auto filter = filters::make_filter(options.filter, settings);
-    if (!filter)
-      throw std::invalid_argument("eval: unknown filter '" + options.filter +
-                                  "' (expected 4dn, dror, dsor, lior, freespace or "
-                                  "freespace+dror)");
-    predictor = std::make_unique<ClassicalPredictor>(std::move(filter), geometry);
-  }
-
-  EvalResult result;
-  result.filter = options.filter;
-  result.filter_settings = options.filter_settings;
-  result.layout = ds.layout();
-  result.snow_label = options.snow_label.value_or(default_snow_label(ds.layout()));
-  result.jitter_m = options.jitter_m;
-  result.collisions = options.collisions;
-  result.per_class = options.per_class.value_or(ds.layout() == Layout::kSemanticKitti);
-  result.projection = pc;
-  result.rings_from_data = options.rings_from_data;
-  result.columns_from_data = options.columns_from_data;
-  float lo = 0.0f;
-  for (const float edge : options.range_bin_edges) {
-    result.range_bins.push_back({lo, edge, {}});
-    lo = edge;
-  }
-  result.range_bins.push_back({lo, std::numeric_limits<float>::infinity(), {}});
+  const std::unique_ptr<Predictor> predictor = make_predictor(options, geometry);
+  EvalResult result = empty_result(options, ds, pc);
 
   ScanLoader loader(ds, options, pc);
   RangeImage current(geometry), previous(geometry);
@@ -390,6 +410,7 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   std::vector<float> ranges;
   std::vector<std::int32_t> pixel_winner(geometry.pixels_per_layer());
   std::vector<std::uint32_t> points_in_pixel(geometry.pixels_per_layer());
+  std::vector<std::uint8_t> truth_of_point, predicted_of_point;
   const FrameRef* last = nullptr;  // frame whose image `previous` holds
   double total_ms = 0.0;
   double iou_sum = 0.0;
@@ -432,6 +453,8 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
     sr.has_previous = has_previous;
     sr.ms = projection_ms + std::chrono::duration<double, std::milli>(t1 - t0).count();
     mark_pixel_winners(current, cur.scan.points, cur.pixel_of_point, pixel_winner, points_in_pixel);
+    truth_of_point.resize(cur.scan.points.size());
+    predicted_of_point.resize(cur.scan.points.size());
     for (std::size_t i = 0; i < cur.scan.points.size(); ++i) {
       const std::int32_t own = cur.pixel_of_point[i];
       std::int32_t px = own;
@@ -441,6 +464,8 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
       const std::uint32_t label = cur.scan.labels[i];
       const bool truth = is_snow(label, result.snow_label);
       sr.confusion.add(truth, predicted);
+      truth_of_point[i] = truth ? 1 : 0;
+      predicted_of_point[i] = predicted ? 1 : 0;
       result.range_bins[bin_of_point[i]].confusion.add(truth, predicted);
       if (result.per_class) result.classes_all.add(label, predicted);
       if (own < 0) continue;
@@ -454,6 +479,10 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
       result.classes_by_return[static_cast<std::size_t>(group)].add(label, predicted);
       if (decided) result.classes_decided.add(label, predicted);
     }
+    if (options.scan_observer)
+      options.scan_observer({frame.sequence, frame.index, current, cur.scan.points,
+                             cur.pixel_of_point, pixel_winner, truth_of_point, predicted_of_point,
+                             pixel_snow, predictor->scores()});
     result.total += sr.confusion;
     total_ms += sr.ms;
     if (const auto iou = sr.confusion.iou()) {

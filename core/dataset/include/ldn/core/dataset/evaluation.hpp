@@ -104,6 +104,23 @@ enum class CollisionRule : std::uint8_t { kNearest, kPixel };
 
 [[nodiscard]] const char* to_string(CollisionRule rule) noexcept;
 
+/// One scored scan as evaluate() saw it, for pictures of it (`eval --render`, `render`).
+/// Valid only during the ScanObserver call.
+struct ScoredScan {
+  const std::string& sequence;
+  std::uint32_t frame = 0;
+  const RangeImage& image;                       ///< the projected scan the filter ran on
+  std::span<const Point> points;                 ///< every scored point
+  std::span<const std::int32_t> pixel_of_point;  ///< layer-0 pixel per point, -1 = dropped
+  /// Per layer-0 pixel: the point the filter saw there (the nearest), -1 = none.
+  std::span<const std::int32_t> pixel_winner;
+  std::span<const std::uint8_t> truth;       ///< per point: 1 = labelled snow
+  std::span<const std::uint8_t> predicted;   ///< per point: 1 = removed (collision rule)
+  std::span<const std::uint8_t> pixel_snow;  ///< per pixel: the filter's decision
+  std::span<const float> pixel_score;  ///< per pixel: P(snow) (4dn) or the filter's snow score
+};
+using ScanObserver = std::function<void(const ScoredScan&)>;
+
 struct EvalOptions {
   std::filesystem::path dataset;
   std::optional<Layout> layout;  ///< detected from the folders when not set
@@ -138,6 +155,8 @@ struct EvalOptions {
   bool columns_from_data = false;
   /// Inclusive frame-number range; every frame when not set.
   std::optional<std::pair<std::uint32_t, std::uint32_t>> frames;
+  /// Called after each scan is scored.
+  ScanObserver scan_observer;
   /// Upper edges of the range bins (metres, ascending); a last bin to infinity is added.
   std::vector<float> range_bin_edges = {2.0f, 5.0f, 10.0f, 20.0f, 40.0f};
 };
