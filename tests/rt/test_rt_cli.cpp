@@ -22,6 +22,7 @@
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/stream_router.hpp"
 #include "ldn/msg/PipelineStatus.h"
+#include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/sources.hpp"
 #include "rt_test_support.hpp"
 
