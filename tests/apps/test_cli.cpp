@@ -28,8 +28,8 @@ std::string quoted(const std::filesystem::path& p) { return "'" + p.string() + "
 }  // namespace
 
 TEST(CliHelp, EverySubcommandHasHelp) {
-  for (const char* sub :
-       {"", "info", "decode", "bench", "simulate", "eval", "run", "replay", "echo", "quantize"}) {
+  for (const char* sub : {"", "info", "decode", "bench", "simulate", "eval", "run", "replay",
+                          "echo", "quantize", "snow-stats", "render"}) {
     const Result r = run_cli(std::string(sub) + " --help");
     EXPECT_EQ(r.exit_code, 0) << sub << ": " << r.out;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub;
