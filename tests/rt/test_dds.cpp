@@ -31,6 +31,7 @@ struct Frame {
     }
     result.recount(image);
     image.info.start_time_ns = 1'700'000'123'456'789'012LL;
+    image.info.receive_time_ns = 1'700'000'124'000'000'500LL;  // host clock, ahead of the sensor's
     image.info.frame_id = 42;
     image.info.complete = true;
   }
@@ -72,7 +73,7 @@ TEST(DdsNames, RosConventions) {
 TEST(DdsPublisher, OrganizedCloudDecodesFieldByFieldPerTheRosDefinition) {
   test::use_loopback_dds();
   const std::string prefix = test::unique_prefix("ldn_dds_org");
-  DdsPublisher publisher(test_config(prefix));
+  DdsPublisher publisher(test_config(prefix), TimeSource::kSensor);  // stamps: the sensor's clock
   test::RawReader points(test::test_domain(), dds_topic_name(prefix, "points"));
   test::RawReader raw(test::test_domain(), dds_topic_name(prefix, "points_raw"));
   test::RawReader snow(test::test_domain(), dds_topic_name(prefix, "points_snow"));
@@ -144,13 +145,13 @@ TEST(DdsPublisher, DenseCloudHoldsOnlyKeptPoints) {
   config.layout = CloudLayout::kDense;
   config.points_raw = false;
   config.points_snow = false;
-  DdsPublisher publisher(config);
+  DdsPublisher publisher(config);  // stamps: the receive time (the default)
   test::RawReader points(test::test_domain(), dds_topic_name(prefix, "points"));
   ASSERT_TRUE(publisher.wait_for_readers(1, 10s));
   Frame f;
   publisher.prepare(f.image.geometry());
   ASSERT_EQ(publisher.publish(f.image, f.result), PublishStatus::kOk);
-  f.image.info.start_time_ns += 100'000'000;
+  f.image.info.receive_time_ns += 100'000'000;
   ASSERT_EQ(publisher.publish(f.image, f.result), PublishStatus::kOk);
   const auto samples = points.collect(2, 10s);
   ASSERT_EQ(samples.size(), 2u);
@@ -159,7 +160,8 @@ TEST(DdsPublisher, DenseCloudHoldsOnlyKeptPoints) {
   EXPECT_EQ(c.width, f.result.kept);
   EXPECT_TRUE(c.is_dense);
   expect_fields(c);
-  EXPECT_EQ(c.nanosec, 556'789'012u);
+  EXPECT_EQ(c.sec, 1'700'000'124);
+  EXPECT_EQ(c.nanosec, 100'000'500u);
   for (std::size_t i = 0; i < c.data.size(); i += c.point_step) {
     EXPECT_FALSE(std::isnan(test::le_f32(c.data.data() + i)));
   }
