@@ -43,6 +43,10 @@ constexpr std::array<EnumName<OverloadPolicy>, 2> kOverloadPolicyNames{{
     {OverloadPolicy::kDropOldest, "drop_oldest"},
     {OverloadPolicy::kBlock, "block"},
 }};
+constexpr std::array<EnumName<TimeSource>, 2> kTimeSourceNames{{
+    {TimeSource::kReceive, "receive"},
+    {TimeSource::kSensor, "sensor"},
+}};
 constexpr std::array<EnumName<CloudLayout>, 2> kCloudLayoutNames{{
     {CloudLayout::kOrganized, "organized"},
     {CloudLayout::kDense, "dense"},
@@ -279,7 +283,7 @@ void require_side_file(const Section& s, const drivers::VendorDescription& vendo
 
 void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path& base) {
   s.allow({"model", "calibration", "metadata", "address", "port", "source_address", "cut_angle_deg",
-           "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s"});
+           "return_mode", "rpm", "receive_buffer_bytes", "gap_timeout_s", "time_source"});
   s.read_string("model", c.model);
   const drivers::VendorDescription* vendor = drivers::vendor_of_model(c.model);
   if (vendor == nullptr && c.model != "auto") {
@@ -312,6 +316,7 @@ void parse_sensor(const Section& s, SensorConfig& c, const std::filesystem::path
   }
   s.read_int("receive_buffer_bytes", c.receive_buffer_bytes, 65536, 1ll << 30);
   s.read_double("gap_timeout_s", c.gap_timeout_s, 0.001, 10.0);
+  if (const auto source = s.read_enum("time_source", kTimeSourceNames)) c.time_source = *source;
   if (vendor != nullptr) require_side_file(s, *vendor, c);
 }
 
@@ -552,6 +557,20 @@ const char* to_string(FilterType type) noexcept { return name_in(kFilterTypeName
 
 const char* to_string(OverloadPolicy policy) noexcept {
   return name_in(kOverloadPolicyNames, policy);
+}
+
+const char* to_string(TimeSource source) noexcept { return name_in(kTimeSourceNames, source); }
+
+std::optional<FilterType> filter_type_from_name(std::string_view name) noexcept {
+  for (const auto& entry : kFilterTypeNames)
+    if (name == entry.name) return entry.value;
+  return std::nullopt;
+}
+
+std::optional<TimeSource> time_source_from_name(std::string_view name) noexcept {
+  for (const auto& entry : kTimeSourceNames)
+    if (name == entry.name) return entry.value;
+  return std::nullopt;
 }
 
 }  // namespace ldn::rt

@@ -30,6 +30,7 @@ struct Frame {
   RangeImage image;
   std::vector<std::uint8_t> displaced;  ///< per pixel: the return sits one column late
   std::int64_t base_time_ns = 0;        ///< time offsets are relative to this until release
+  std::int64_t first_receive_ns = 0;    ///< receive time of the packet that set base_time_ns
   bool has_base = false;
   bool any_column = false;
   bool lossy = false;
@@ -41,6 +42,7 @@ struct Frame {
     image.clear();
     std::fill(displaced.begin(), displaced.end(), std::uint8_t{0});
     base_time_ns = 0;
+    first_receive_ns = 0;
     has_base = false;
     any_column = false;
     lossy = false;
@@ -51,10 +53,11 @@ struct Frame {
 };
 
 /// Marks `col` of the frame as fired at `fire_ns`, and counts the packet once per frame.
-inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t fire_ns,
-                  std::uint64_t packet_seq) noexcept {
+inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t receive_ns,
+                  std::int64_t fire_ns, std::uint64_t packet_seq) noexcept {
   if (!f.has_base) {
     f.base_time_ns = packet_ns;
+    f.first_receive_ns = receive_ns;
     f.has_base = true;
   }
   if (f.last_packet_seq != packet_seq) {
@@ -203,6 +206,7 @@ struct VelodyneDecoder::Impl {
   std::int64_t last_packet_ns = 0;   ///< sensor time of the last packet decoded
   std::int64_t last_arrival_ns = 0;  ///< receive time of the last packet decoded or held
   std::uint64_t packet_seq = 0;
+  std::int64_t packet_receive_ns = 0;  ///< receive time of the packet being decoded
   double first_v_hi = 0.0;    ///< highest firing azimuth of the stream's first packet start
   std::int64_t rotation = 0;  ///< rotation index of frames[cur]
   std::array<Frame, 2> frames;
@@ -397,6 +401,7 @@ void VelodyneDecoder::Impl::release(Frame& f, bool whole_rotation, FrameSink& si
   fi.frame_id = next_frame_id++;
   fi.start_time_ns = start;
   fi.end_time_ns = end;
+  fi.receive_time_ns = f.first_receive_ns;
   fi.packets_received = f.packets;
   fi.packets_expected = packets_per_rotation;
   fi.columns_missing = img.count_missing_columns();
@@ -696,6 +701,7 @@ double VelodyneDecoder::Impl::nebula_advance_deg(const BlockFirings& block, std:
 void VelodyneDecoder::Impl::decode_at(Packet p, std::int64_t packet_ns,
                                       std::int64_t receive_time_ns, FrameSink& sink) noexcept {
   const std::int64_t u0 = follow_stream(p, packet_ns, receive_time_ns);
+  packet_receive_ns = receive_time_ns;
   const double rate = detail::packet_rate(p, layout, nominal_rate);
   if (config.azimuth_rule == AzimuthRule::kNebulaReference) {
     const NebulaBlocks reference = nebula_blocks(p);
@@ -742,7 +748,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const std::int64_t fire_ns =
       block.packet_ns +
       static_cast<std::int64_t>(std::llround(layout.time_us[block.b][c] * 1000.0));
-  touch(*f, gp.col, block.packet_ns, fire_ns, packet_seq);
+  touch(*f, gp.col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
 
   const std::uint8_t* ch = block.bytes + c * 3;
   const std::uint16_t raw = detail::load_u16(ch);
@@ -760,7 +766,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const float intensity = detail::intensity_of(raw_i, raw, g);
   std::uint32_t col = gp.col;
   if (!place_return(*f, layer, g.row, cols, col, stats.returns_collided)) return;
-  touch(*f, col, block.packet_ns, fire_ns, packet_seq);
+  touch(*f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
   RangeImage& img = f->image;
   const std::size_t px = img.index(layer, g.row, col);
   const std::int64_t off = fire_ns - f->base_time_ns;
