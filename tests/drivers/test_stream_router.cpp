@@ -83,7 +83,7 @@ TEST(RouterReceiveTime, VelodyneFramesCarryTheirFirstPacketsReceiveTime) {
 
 TEST(RouterReceiveTime, OusterFramesCarryTheirFirstPacketsReceiveTime) {
   drivers::RouterOptions options;
-  options.ouster_metadata.push_back(source_file("pcaps/snowy_os1-64.json"));
+  options.metadata.push_back(source_file("pcaps/snowy_os1-64.json"));
   expect_first_packet_receive_times(source_file("pcaps/snowy_os1-64.pcap"), options, false);
 }
 
