@@ -3,7 +3,7 @@
 add_library(ldn_cli STATIC
   cli.cpp capture.cpp
   cmd_info.cpp cmd_decode.cpp cmd_bench.cpp cmd_simulate.cpp cmd_eval.cpp
-  cmd_run.cpp cmd_replay.cpp cmd_echo.cpp cmd_quantize.cpp cmd_snow_stats.cpp)
+  cmd_run.cpp cmd_replay.cpp cmd_echo.cpp cmd_quantize.cpp cmd_snow_stats.cpp record_options.cpp)
 target_include_directories(ldn_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ldn_cli
   PUBLIC CLI11::CLI11 ldn_dataset

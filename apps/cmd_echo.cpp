@@ -1,7 +1,10 @@
 // lidar-denoise echo: subscribe to a sensor_msgs/PointCloud2 topic, decode each sample's point
 // bytes per the ROS message definition (field list, offsets, strides), report what arrived.
+// --raw keeps each sample's serialized payload exactly as it came off DDS, with the command's
+// own decoding of it beside (for checks by other decoders).
 
 #include <dds/dds.h>
+#include <dds/ddsi/ddsi_serdata.h>
 
 #include <algorithm>
 #include <chrono>
@@ -20,6 +23,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "ldn/msg/PipelineStatus.h"
 #include "sensor_msgs/msg/PointCloud2.h"
 
 namespace ldn::apps {
@@ -30,6 +34,8 @@ struct EchoArgs {
   std::uint64_t count = 0;
   double timeout_s = 10.0;
   std::string out;
+  std::string raw;
+  std::string type = "sensor_msgs/msg/PointCloud2";
   bool json = false;
   std::uint32_t domain = 0;
   bool domain_set = false;
@@ -138,26 +144,168 @@ std::string dds_name(const std::string& topic) {
   return "rt/" + t;
 }
 
-void run_echo(const EchoArgs& args) {
-  const std::string topic_name = dds_name(args.topic);
-  std::uint32_t domain = args.domain;
-  if (!args.domain_set) {
-    if (const char* env = std::getenv("ROS_DOMAIN_ID"); env != nullptr && *env != '\0') {
-      domain = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
-    }
+constexpr const char* kCloudType = "sensor_msgs/msg/PointCloud2";
+constexpr const char* kStatusType = "ldn/msg/PipelineStatus";
+
+void write_file(const std::filesystem::path& path, const void* data, std::size_t size) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
+  if (!out) throw std::runtime_error(path.string() + ": cannot write");
+}
+
+void write_json(const std::filesystem::path& path, const nlohmann::json& j) {
+  const std::string text = j.dump(1) + "\n";
+  write_file(path, text.data(), text.size());
+}
+
+/// The command's own decoding of a cloud (every field; the point bytes go to .bin / .cdr).
+nlohmann::json cloud_view(const sensor_msgs_msg_dds__PointCloud2_& m) {
+  nlohmann::json fields = nlohmann::json::array();
+  for (std::uint32_t i = 0; i < m.fields._length; ++i) {
+    const auto& f = m.fields._buffer[i];
+    fields.push_back({{"name", f.name != nullptr ? f.name : ""},
+                      {"offset", f.offset},
+                      {"datatype", f.datatype},
+                      {"count", f.count}});
   }
-  if (!args.out.empty()) std::filesystem::create_directories(args.out);
-  const dds_entity_t participant = dds_create_participant(domain, nullptr, nullptr);
-  if (participant < 0) {
-    throw std::runtime_error(std::string("DDS: cannot create a participant in domain ") +
-                             std::to_string(domain) + ": " + dds_strretcode(participant));
+  return {{"stamp", {{"sec", m.header.stamp.sec}, {"nanosec", m.header.stamp.nanosec}}},
+          {"frame_id", m.header.frame_id != nullptr ? m.header.frame_id : ""},
+          {"height", m.height},
+          {"width", m.width},
+          {"fields", fields},
+          {"is_bigendian", m.is_bigendian},
+          {"point_step", m.point_step},
+          {"row_step", m.row_step},
+          {"data_length", m.data._length},
+          {"is_dense", m.is_dense}};
+}
+
+nlohmann::json status_view(const ldn_msg_dds__PipelineStatus_& s) {
+  nlohmann::json latencies = nlohmann::json::array();
+  for (std::uint32_t i = 0; i < s.latencies._length; ++i) {
+    const auto& l = s.latencies._buffer[i];
+    latencies.push_back({{"stage", l.stage != nullptr ? l.stage : ""},
+                         {"samples", l.samples},
+                         {"p50_ms", l.p50_ms},
+                         {"p99_ms", l.p99_ms},
+                         {"max_ms", l.max_ms}});
   }
-  struct Guard {
-    dds_entity_t e;
-    ~Guard() { dds_delete(e); }
-  } guard{participant};
-  const dds_entity_t topic = dds_create_topic(participant, &sensor_msgs_msg_dds__PointCloud2__desc,
-                                              topic_name.c_str(), nullptr, nullptr);
+  return {{"stamp", {{"sec", s.stamp.sec}, {"nanosec", s.stamp.nanosec}}},
+          {"frame_id", s.frame_id != nullptr ? s.frame_id : ""},
+          {"packets", s.packets},
+          {"kernel_drops", s.kernel_drops},
+          {"ring_drops", s.ring_drops},
+          {"packets_lost", s.packets_lost},
+          {"packets_rejected", s.packets_rejected},
+          {"frames_assembled", s.frames_assembled},
+          {"frames_partial", s.frames_partial},
+          {"frames_dropped", s.frames_dropped},
+          {"frames_filtered", s.frames_filtered},
+          {"frames_published", s.frames_published},
+          {"publish_timeouts", s.publish_timeouts},
+          {"deadline_misses", s.deadline_misses},
+          {"consecutive_misses", s.consecutive_misses},
+          {"degraded", s.degraded},
+          {"degraded_switches", s.degraded_switches},
+          {"latencies", latencies}};
+}
+
+struct EchoTotals {
+  std::uint64_t frames = 0, points = 0, bytes = 0;
+  std::uint32_t last_height = 0, last_width = 0;
+  std::vector<double> latencies_ms;
+  double first_s = 0.0, last_s = 0.0;
+};
+
+/// Frees a sample's contents however the handling below ends.
+template <typename T>
+struct SampleGuard {
+  T sample{};
+  const dds_topic_descriptor_t* descriptor;
+  explicit SampleGuard(const dds_topic_descriptor_t* d) : descriptor(d) {}
+  ~SampleGuard() { dds_sample_free(&sample, descriptor, DDS_FREE_CONTENTS); }
+  SampleGuard(const SampleGuard&) = delete;
+  SampleGuard& operator=(const SampleGuard&) = delete;
+};
+
+void on_cloud(const ddsi_serdata* sd, const EchoArgs& args, const std::string& stem,
+              EchoTotals& t) {
+  SampleGuard<sensor_msgs_msg_dds__PointCloud2_> guard(&sensor_msgs_msg_dds__PointCloud2__desc);
+  if (!ddsi_serdata_to_sample(sd, &guard.sample, nullptr, nullptr)) {
+    throw std::runtime_error("a PointCloud2 sample could not be deserialized");
+  }
+  const auto& msg = guard.sample;
+  const auto now_wall = std::chrono::system_clock::now().time_since_epoch();
+  const double stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9;
+  t.latencies_ms.push_back((std::chrono::duration<double>(now_wall).count() - stamp_s) * 1000.0);
+  const std::vector<Point> points = decode_points(msg);
+  if (!args.out.empty()) {
+    write_bin(std::filesystem::path(args.out) / (stem + ".bin"), points);
+    write_pcd(std::filesystem::path(args.out) / (stem + ".pcd"), points);
+  }
+  if (!args.raw.empty())
+    write_json(std::filesystem::path(args.raw) / (stem + ".json"), cloud_view(msg));
+  t.points += points.size();
+  t.bytes += msg.data._length;
+  t.last_height = msg.height;
+  t.last_width = msg.width;
+  if (!args.json) {
+    std::printf("frame %llu: %zu points (%ux%u), stamp %d.%09u\n",
+                static_cast<unsigned long long>(t.frames + 1), points.size(), msg.height, msg.width,
+                msg.header.stamp.sec, msg.header.stamp.nanosec);
+  }
+}
+
+void on_status(const ddsi_serdata* sd, const EchoArgs& args, const std::string& stem,
+               EchoTotals& t) {
+  SampleGuard<ldn_msg_dds__PipelineStatus_> guard(&ldn_msg_dds__PipelineStatus__desc);
+  if (!ddsi_serdata_to_sample(sd, &guard.sample, nullptr, nullptr)) {
+    throw std::runtime_error("a PipelineStatus sample could not be deserialized");
+  }
+  const nlohmann::json view = status_view(guard.sample);
+  if (!args.raw.empty()) write_json(std::filesystem::path(args.raw) / (stem + ".json"), view);
+  if (!args.json)
+    std::printf("status %llu: %s\n", static_cast<unsigned long long>(t.frames + 1),
+                view.dump().c_str());
+}
+
+/// Takes one sample if there is one: keeps its bytes (--raw) and hands it to its decoder.
+bool take_one(dds_entity_t reader, const EchoArgs& args, bool status, EchoTotals& t,
+              std::chrono::steady_clock::time_point start) {
+  ddsi_serdata* sd = nullptr;
+  dds_sample_info_t info;
+  if (dds_takecdr(reader, &sd, 1, &info, DDS_ANY_STATE) <= 0) return false;
+  struct Unref {
+    ddsi_serdata* sd;
+    ~Unref() { ddsi_serdata_unref(sd); }
+  } unref{sd};
+  if (!info.valid_data) return true;
+  char stem[32];
+  std::snprintf(stem, sizeof(stem), "%06llu", static_cast<unsigned long long>(t.frames));
+  if (!args.raw.empty()) {
+    std::vector<std::uint8_t> bytes(ddsi_serdata_size(sd));
+    ddsi_serdata_to_ser(sd, 0, bytes.size(), bytes.data());
+    write_file(std::filesystem::path(args.raw) / (std::string(stem) + ".cdr"), bytes.data(),
+               bytes.size());
+  }
+  if (status) {
+    on_status(sd, args, stem, t);
+  } else {
+    on_cloud(sd, args, stem, t);
+  }
+  const double now_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (t.frames == 0) t.first_s = now_s;
+  t.last_s = now_s;
+  ++t.frames;
+  return true;
+}
+
+dds_entity_t create_reader(dds_entity_t participant, const std::string& topic_name, bool status) {
+  const dds_topic_descriptor_t* descriptor = status ? &ldn_msg_dds__PipelineStatus__desc
+                                                    : &sensor_msgs_msg_dds__PointCloud2__desc;
+  const dds_entity_t topic =
+      dds_create_topic(participant, descriptor, topic_name.c_str(), nullptr, nullptr);
   if (topic < 0) {
     throw std::runtime_error("DDS: cannot create topic " + topic_name + ": " +
                              dds_strretcode(topic));
@@ -171,6 +319,60 @@ void run_echo(const EchoArgs& args) {
   dds_delete_qos(qos);
   if (reader < 0)
     throw std::runtime_error("DDS: cannot create reader: " + std::string(dds_strretcode(reader)));
+  return reader;
+}
+
+void print_totals(const EchoArgs& args, const std::string& topic_name, std::uint32_t domain,
+                  const EchoTotals& t) {
+  const double rate = t.frames > 1 && t.last_s > t.first_s ? (t.frames - 1) / (t.last_s - t.first_s)
+                                                           : 0.0;
+  nlohmann::json j = {{"topic", topic_name},
+                      {"type", args.type},
+                      {"domain", domain},
+                      {"frames", t.frames},
+                      {"points", t.points},
+                      {"bytes", t.bytes},
+                      {"rate_hz", rate},
+                      {"latency_ms_p50", percentile(t.latencies_ms, 0.50)},
+                      {"latency_ms_p99", percentile(t.latencies_ms, 0.99)},
+                      {"last_height", t.last_height},
+                      {"last_width", t.last_width}};
+  if (args.json) {
+    std::cout << j.dump() << "\n";
+  } else {
+    std::printf("%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms\n",
+                static_cast<unsigned long long>(t.frames),
+                static_cast<unsigned long long>(t.points), rate, percentile(t.latencies_ms, 0.50),
+                percentile(t.latencies_ms, 0.99));
+  }
+}
+
+void run_echo(const EchoArgs& args) {
+  if (args.type != kCloudType && args.type != kStatusType) {
+    throw std::runtime_error("--type: expected " + std::string(kCloudType) + " or " + kStatusType +
+                             ", got '" + args.type + "'");
+  }
+  const bool status = args.type == kStatusType;
+  if (status && !args.out.empty()) throw std::runtime_error("--out: clouds only");
+  const std::string topic_name = dds_name(args.topic);
+  std::uint32_t domain = args.domain;
+  if (!args.domain_set) {
+    if (const char* env = std::getenv("ROS_DOMAIN_ID"); env != nullptr && *env != '\0') {
+      domain = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
+    }
+  }
+  if (!args.out.empty()) std::filesystem::create_directories(args.out);
+  if (!args.raw.empty()) std::filesystem::create_directories(args.raw);
+  const dds_entity_t participant = dds_create_participant(domain, nullptr, nullptr);
+  if (participant < 0) {
+    throw std::runtime_error(std::string("DDS: cannot create a participant in domain ") +
+                             std::to_string(domain) + ": " + dds_strretcode(participant));
+  }
+  struct Guard {
+    dds_entity_t e;
+    ~Guard() { dds_delete(e); }
+  } guard{participant};
+  const dds_entity_t reader = create_reader(participant, topic_name, status);
 
   struct sigaction action {};
   action.sa_handler = on_echo_signal;
@@ -178,76 +380,17 @@ void run_echo(const EchoArgs& args) {
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
 
-  std::uint64_t frames = 0, points_total = 0, bytes_total = 0;
-  std::uint32_t last_height = 0, last_width = 0;
-  std::vector<double> latencies_ms;
-  double first_s = 0.0, last_s = 0.0;
+  EchoTotals totals;
   const auto start = std::chrono::steady_clock::now();
   const auto deadline = start + std::chrono::milliseconds(static_cast<long>(args.timeout_s * 1000));
-  while (g_stop == 0 && (args.count == 0 || frames < args.count) &&
+  while (g_stop == 0 && (args.count == 0 || totals.frames < args.count) &&
          std::chrono::steady_clock::now() < deadline) {
-    void* samples[1] = {nullptr};
-    dds_sample_info_t info[1];
-    const dds_return_t n = dds_take(reader, samples, info, 1, 1);
-    if (n <= 0) {
+    if (!take_one(reader, args, status, totals, start)) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      continue;
     }
-    if (info[0].valid_data) {
-      const auto* msg = static_cast<const sensor_msgs_msg_dds__PointCloud2_*>(samples[0]);
-      const auto now_wall = std::chrono::system_clock::now().time_since_epoch();
-      const double now_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      const double stamp_s = msg->header.stamp.sec + msg->header.stamp.nanosec * 1e-9;
-      latencies_ms.push_back((std::chrono::duration<double>(now_wall).count() - stamp_s) * 1000.0);
-      std::vector<Point> points;
-      try {
-        points = decode_points(*msg);
-      } catch (...) {
-        dds_return_loan(reader, samples, n);
-        throw;
-      }
-      if (!args.out.empty()) {
-        char stem[32];
-        std::snprintf(stem, sizeof(stem), "%06llu", static_cast<unsigned long long>(frames));
-        write_bin(std::filesystem::path(args.out) / (std::string(stem) + ".bin"), points);
-        write_pcd(std::filesystem::path(args.out) / (std::string(stem) + ".pcd"), points);
-      }
-      if (frames == 0) first_s = now_s;
-      last_s = now_s;
-      ++frames;
-      points_total += points.size();
-      bytes_total += msg->data._length;
-      last_height = msg->height;
-      last_width = msg->width;
-      if (!args.json) {
-        std::printf("frame %llu: %zu points (%ux%u), stamp %d.%09u\n",
-                    static_cast<unsigned long long>(frames), points.size(), msg->height, msg->width,
-                    msg->header.stamp.sec, msg->header.stamp.nanosec);
-      }
-    }
-    dds_return_loan(reader, samples, n);
   }
-  const double rate = frames > 1 && last_s > first_s ? (frames - 1) / (last_s - first_s) : 0.0;
-  nlohmann::json j = {{"topic", topic_name},
-                      {"domain", domain},
-                      {"frames", frames},
-                      {"points", points_total},
-                      {"bytes", bytes_total},
-                      {"rate_hz", rate},
-                      {"latency_ms_p50", percentile(latencies_ms, 0.50)},
-                      {"latency_ms_p99", percentile(latencies_ms, 0.99)},
-                      {"last_height", last_height},
-                      {"last_width", last_width}};
-  if (args.json) {
-    std::cout << j.dump() << "\n";
-  } else {
-    std::printf("%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms\n",
-                static_cast<unsigned long long>(frames),
-                static_cast<unsigned long long>(points_total), rate, percentile(latencies_ms, 0.50),
-                percentile(latencies_ms, 0.99));
-  }
-  if (frames == 0) {
+  print_totals(args, topic_name, domain, totals);
+  if (totals.frames == 0) {
     throw std::runtime_error("no samples on " + topic_name + " (domain " + std::to_string(domain) +
                              ") within " + std::to_string(args.timeout_s) + " s");
   }
@@ -265,6 +408,13 @@ void add_echo_command(CLI::App& app) {
       ->default_val(0);
   cmd->add_option("--timeout", args->timeout_s, "Stop after S seconds")->default_val(10.0);
   cmd->add_option("--out", args->out, "Write every cloud as NNNNNN.bin (KITTI) and NNNNNN.pcd");
+  cmd->add_option("--raw", args->raw,
+                  "Write every sample's serialized payload as received (NNNNNN.cdr: CDR with its "
+                  "encapsulation header) and the command's own decoding of it (NNNNNN.json)");
+  cmd->add_option("--type", args->type,
+                  "Message type: sensor_msgs/msg/PointCloud2 or "
+                  "ldn/msg/PipelineStatus (the <prefix>/status topic)")
+      ->default_val("sensor_msgs/msg/PointCloud2");
   cmd->add_option("--domain", args->domain, "DDS domain (default: ROS_DOMAIN_ID or 0)")
       ->each([args](const std::string&) { args->domain_set = true; });
   cmd->add_flag("--json", args->json,

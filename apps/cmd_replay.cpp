@@ -12,6 +12,7 @@
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/factory.hpp"
+#include "ldn/rt/recorder.hpp"
 #include "ldn/rt/runner.hpp"
 #include "ldn/rt/sources.hpp"
 #include "progress.hpp"
@@ -26,6 +27,7 @@ struct ReplayArgs {
   bool loop = false;
   bool json = false;
   std::uint32_t wait_subscribers = 0;
+  RecordArgs record;
   double wait_timeout_s = 10.0;
 };
 
@@ -64,6 +66,7 @@ void add_replay_command(CLI::App& app) {
   cmd->add_option("--wait-timeout", args->wait_timeout_s, "Seconds to wait for subscribers")
       ->default_val(10.0);
   cmd->add_flag("--json", args->json, "Print the totals as JSON on stdout at the end");
+  add_record_options(*cmd, args->record);
   cmd->footer(
       "Paced replay restamps packets with the wall clock (frame stamps look live, echo latencies "
       "are meaningful); --rate max keeps the capture's timestamps.");
@@ -84,6 +87,7 @@ void add_replay_command(CLI::App& app) {
     }
     rt::keep_dds_samples_in_heap();
     rt::RunOptions options;
+    options.record = recorder_options(args->record);
     options.wait_for_readers = args->wait_subscribers;
     options.wait_timeout_s = args->wait_timeout_s;
     options.geometry =
@@ -98,6 +102,8 @@ void add_replay_command(CLI::App& app) {
     } else {
       std::printf("%s%s\n",
                   summary.interrupted ? "stopped: " : "done: ", summary.totals.to_line().c_str());
+      if (summary.record) std::printf("%s\n", rt::record_line(*summary.record).c_str());
+      if (summary.record) std::printf("%s\n", rt::record_line(*summary.record).c_str());
     }
     if (!summary.error.empty()) throw std::runtime_error(summary.error);
     if (summary.totals.frames_assembled == 0 && !summary.interrupted) {

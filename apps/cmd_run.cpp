@@ -10,6 +10,7 @@
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/factory.hpp"
+#include "ldn/rt/recorder.hpp"
 #include "ldn/rt/runner.hpp"
 #include "ldn/rt/sources.hpp"
 
@@ -20,6 +21,7 @@ struct RunArgs {
   std::string config;
   bool json = false;
   std::uint32_t wait_subscribers = 0;
+  RecordArgs record;
 };
 
 void print_summary(const rt::RunSummary& summary, bool json) {
@@ -28,6 +30,7 @@ void print_summary(const rt::RunSummary& summary, bool json) {
   } else {
     std::printf("%s%s\n",
                 summary.interrupted ? "stopped: " : "done: ", summary.totals.to_line().c_str());
+    if (summary.record) std::printf("%s\n", rt::record_line(*summary.record).c_str());
   }
 }
 
@@ -41,6 +44,7 @@ void add_run_command(CLI::App& app) {
   cmd->add_option("--wait-subscribers", args->wait_subscribers,
                   "Wait up to 10 s for this many subscribers before starting");
   cmd->add_flag("--json", args->json, "Print the totals as JSON on stdout at the end");
+  add_record_options(*cmd, args->record);
   cmd->footer(
       "Topics: <prefix>/points (cleaned), optional <prefix>/points_raw and <prefix>/points_snow, "
       "<prefix>/status at 1 Hz. DDS settings come from dds.cyclone_config or CYCLONEDDS_URI.");
@@ -57,6 +61,7 @@ void add_run_command(CLI::App& app) {
                  config.dds.prefix.c_str(), config.dds.domain);
     rt::keep_dds_samples_in_heap();
     rt::RunOptions options;
+    options.record = recorder_options(args->record);
     options.wait_for_readers = args->wait_subscribers;
     options.geometry = rt::expected_geometry(config.sensor);
     const rt::RunSummary summary = rt::run_pipeline(config, std::move(source), options);

@@ -3,11 +3,16 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 
 namespace ldn::core::dataset {
 struct EvalOptions;
+}
+
+namespace ldn::rt {
+struct RecorderOptions;
 }
 
 namespace ldn::apps {
@@ -22,6 +27,16 @@ void add_replay_command(CLI::App& app);
 void add_echo_command(CLI::App& app);
 void add_quantize_command(CLI::App& app);
 void add_snow_stats_command(CLI::App& app);
+
+/// `--record FILE.mcap` and `--record-compression` of run and replay.
+struct RecordArgs {
+  std::string path;
+  std::string compression = "zstd";
+};
+void add_record_options(CLI::App& command, RecordArgs& args);
+/// The recorder's options, or nothing without --record. Throws std::runtime_error naming the
+/// option for a bad value.
+std::optional<rt::RecorderOptions> recorder_options(const RecordArgs& args);
 
 /// "30-39" or "30": an inclusive range of frame numbers. Throws std::invalid_argument naming
 /// `what` (e.g. "eval: --frames") for anything else.

@@ -11,6 +11,7 @@
 
 #include "ldn/msg/PipelineStatus.h"
 #include "ldn/rt/cloud.hpp"
+#include "ldn/rt/message_definitions.hpp"
 #include "sensor_msgs/msg/PointCloud2.h"
 
 namespace ldn::rt {
@@ -27,6 +28,8 @@ void check(dds_return_t rc, const std::string& what) {
 /// the data buffer is sized once in prepare().
 struct CloudWriter {
   CloudSelection selection = CloudSelection::kKept;
+  const char* name = "";
+  std::uint16_t record_channel = 0;
   dds_entity_t topic = 0;
   dds_entity_t writer = 0;
   sensor_msgs_msg_dds__PointCloud2_ sample{};
@@ -54,6 +57,8 @@ struct DdsPublisher::Impl {
   std::vector<CloudWriter> clouds;  // reserved up front: samples point into their own members
   dds_entity_t status_topic = 0;
   dds_entity_t status_writer = 0;
+  Recorder* recorder = nullptr;
+  std::uint16_t status_channel = 0;
   std::string frame_id;
   CloudLayout layout = CloudLayout::kOrganized;
 
@@ -109,6 +114,7 @@ DdsPublisher::DdsPublisher(const DdsConfig& config)
       if (!w.on) continue;
       CloudWriter& cw = impl.clouds.emplace_back();
       cw.selection = w.selection;
+      cw.name = w.name;
       const std::string topic = dds_topic_name(config.prefix, w.name);
       cw.topic = dds_create_topic(impl.participant, &sensor_msgs_msg_dds__PointCloud2__desc,
                                   topic.c_str(), nullptr, nullptr);
@@ -183,6 +189,10 @@ PublishStatus DdsPublisher::publish(const core::RangeImage& frame,
     s.data._length = static_cast<std::uint32_t>(shape.bytes);
     s.is_dense = impl_->layout == CloudLayout::kDense;
     const dds_return_t rc = dds_write(cw.writer, &s);
+    if (rc == DDS_RETCODE_OK && impl_->recorder != nullptr) {
+      (void)impl_->recorder->record(Recorder::Lane::kClouds, cw.record_channel, &s,
+                                    sensor_msgs_msg_dds__PointCloud2__desc, stamp);
+    }
     if (rc == DDS_RETCODE_TIMEOUT) {
       if (status == PublishStatus::kOk) status = PublishStatus::kTimeout;
     } else if (rc < 0) {
@@ -228,7 +238,24 @@ void DdsPublisher::publish_status(const PipelineSnapshot& snap) noexcept {
   s.latencies._length = static_cast<std::uint32_t>(kStages);
   s.latencies._maximum = static_cast<std::uint32_t>(kStages);
   s.latencies._release = false;
-  (void)dds_write(impl_->status_writer, &s);
+  if (dds_write(impl_->status_writer, &s) == DDS_RETCODE_OK && impl_->recorder != nullptr) {
+    (void)impl_->recorder->record(Recorder::Lane::kStatus, impl_->status_channel, &s,
+                                  ldn_msg_dds__PipelineStatus__desc, ns);
+  }
+}
+
+void DdsPublisher::record_to(Recorder& recorder) {
+  const std::string ros_prefix = "/" + config_.prefix + "/";
+  for (auto& cw : impl_->clouds) {
+    cw.record_channel = recorder.add_channel(ros_prefix + cw.name, point_cloud2_definition().name,
+                                             point_cloud2_definition().text);
+  }
+  if (impl_->status_writer > 0) {
+    impl_->status_channel = recorder.add_channel(ros_prefix + "status",
+                                                 pipeline_status_definition().name,
+                                                 pipeline_status_definition().text);
+  }
+  impl_->recorder = &recorder;
 }
 
 std::uint32_t DdsPublisher::matched_readers() const noexcept {

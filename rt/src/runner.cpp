@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "ldn/rt/assembler.hpp"
+#include "ldn/rt/cloud.hpp"
 #include "ldn/rt/dds_publisher.hpp"
 #include "ldn/rt/factory.hpp"
 
@@ -46,6 +47,13 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   RunSummary summary;
   check_files(config);
   DdsPublisher publisher(config.dds);
+  std::unique_ptr<Recorder> recorder;
+  if (options.record) {
+    RecorderOptions record = *options.record;
+    if (options.geometry) record.cloud_slot_bytes = max_cloud_bytes(*options.geometry) + 4096;
+    recorder = std::make_unique<Recorder>(record);
+    publisher.record_to(*recorder);
+  }
   PipelineParts parts;
   parts.source = std::move(source);
   parts.assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));
@@ -69,6 +77,7 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
     std::fprintf(stderr, "%s\n", line.c_str());
   };
   const auto start = std::chrono::steady_clock::now();
+  if (recorder) recorder->start();
   pipeline.start();
   auto next_status = start + std::chrono::seconds(1);
   const auto report_period =
@@ -100,6 +109,13 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   pipeline.join();
   summary.totals = pipeline.snapshot();
   publisher.publish_status(summary.totals);
+  if (recorder) {
+    recorder->stop();
+    summary.record = recorder->stats();
+    if (!summary.record->error.empty()) {
+      summary.warnings.push_back("recording: " + summary.record->error);
+    }
+  }
   summary.warnings = pipeline.warnings();
   summary.error = pipeline.error();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -141,7 +157,34 @@ std::string summary_json(const RunSummary& summary) {
                                                  {"max_ms", s.latency[i].max_ms}};
   }
   j["latency"] = latency;
+  if (summary.record) {
+    const RecorderStats& r = *summary.record;
+    j["record"] = {
+        {"messages", r.messages},
+        {"clouds", r.clouds},
+        {"dropped", r.dropped},
+        {"clouds_dropped", r.clouds_dropped},
+        {"chunks", r.chunks},
+        {"bytes", r.bytes},
+        {"bytes_per_cloud", r.clouds > 0 ? static_cast<double>(r.bytes) / r.clouds : 0.0},
+        {"thread_cpu_ms_per_cloud", r.clouds > 0 ? r.thread_cpu_ns / 1e6 / r.clouds : 0.0},
+        {"serialize_cpu_ms_per_cloud", r.clouds > 0 ? r.serialize_cpu_ns / 1e6 / r.clouds : 0.0},
+        {"error", r.error}};
+  }
   return j.dump();
+}
+
+std::string record_line(const RecorderStats& r) {
+  char line[256];
+  std::snprintf(line, sizeof(line),
+                "recorded %llu messages (%llu clouds) in %llu chunks, %.1f MB; dropped %llu "
+                "(%llu clouds)",
+                static_cast<unsigned long long>(r.messages),
+                static_cast<unsigned long long>(r.clouds),
+                static_cast<unsigned long long>(r.chunks), r.bytes / 1e6,
+                static_cast<unsigned long long>(r.dropped),
+                static_cast<unsigned long long>(r.clouds_dropped));
+  return std::string(line) + (r.error.empty() ? "" : "; error: " + r.error);
 }
 
 }  // namespace ldn::rt

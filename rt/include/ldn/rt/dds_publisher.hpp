@@ -15,6 +15,9 @@
 /// Samples are built in place in pre-allocated buffers sized once in prepare(); publish()
 /// allocates nothing itself (Cyclone allocates its serialised copy internally, with malloc).
 /// Thread-safety: publish() from the publish thread, publish_status() from one other thread.
+///
+/// With record_to(), every sample written is also handed to a Recorder (an MCAP file), which
+/// serializes it the way Cyclone does for the wire.
 
 #include <chrono>
 #include <cstdint>
@@ -23,6 +26,7 @@
 
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/publisher.hpp"
+#include "ldn/rt/recorder.hpp"
 #include "ldn/rt/stats.hpp"
 
 namespace ldn::rt {
@@ -56,6 +60,10 @@ class DdsPublisher final : public FramePublisher {
   /// Publishes a status sample (no-op when the status topic is off). Not for the RT threads:
   /// it builds a few strings.
   void publish_status(const PipelineSnapshot& snapshot) noexcept;
+
+  /// Records every enabled topic ("/<prefix>/<name>") to `recorder` from now on. Before the
+  /// recorder starts; the recorder must outlive the publishing.
+  void record_to(Recorder& recorder);
 
   /// Readers matched on <prefix>/points.
   [[nodiscard]] std::uint32_t matched_readers() const noexcept;

@@ -15,6 +15,7 @@
 
 #include "ldn/rt/config.hpp"
 #include "ldn/rt/pipeline.hpp"
+#include "ldn/rt/recorder.hpp"
 #include "ldn/rt/sources.hpp"
 
 namespace ldn::rt {
@@ -29,6 +30,8 @@ struct RunOptions {
   std::function<void(const PipelineSnapshot&)> on_tick;
   /// Called every pipeline.stats_period_s with the console line (default: stderr).
   std::function<void(const std::string&)> on_report;
+  /// Also record every published topic to this MCAP file.
+  std::optional<RecorderOptions> record;
 };
 
 struct RunSummary {
@@ -37,6 +40,7 @@ struct RunSummary {
   std::string error;                  ///< a fatal driver/filter/publisher error, empty if none
   bool interrupted = false;           ///< ended by SIGINT/SIGTERM
   double seconds = 0.0;
+  std::optional<RecorderStats> record;  ///< when recording
 };
 
 /// Builds the filters, the assembler and the DDS publisher from `config`, runs the pipeline
@@ -45,7 +49,11 @@ struct RunSummary {
 RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> source,
                         const RunOptions& options);
 
-/// The totals as JSON text (one object; keys as in PipelineSnapshot plus latency per stage).
+/// The totals as JSON text (one object; keys as in PipelineSnapshot plus latency per stage,
+/// and "record" when recording).
 [[nodiscard]] std::string summary_json(const RunSummary& summary);
+
+/// The recording's totals as one console line ("recorded N messages ...").
+[[nodiscard]] std::string record_line(const RecorderStats& stats);
 
 }  // namespace ldn::rt
