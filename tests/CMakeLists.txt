@@ -36,6 +36,7 @@ add_subdirectory(drivers)
 add_subdirectory(sim)
 add_subdirectory(rt)
 add_subdirectory(apps)
+add_subdirectory(interop)
 
 # The installed tree on its own (cmake/Install.cmake): binary, models, configs, service unit,
 # CMake package. Needs the whole build, so it runs after everything else is built.

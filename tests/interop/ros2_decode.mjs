@@ -34,7 +34,13 @@ export function check(condition, message) {
 }
 
 export function expectEqual(actual, expected, what) {
-  const text = (v) => JSON.stringify(v, (_, x) => (typeof x === "bigint" ? `${x}n` : x));
+  // Canonical: bigints spelled out, object keys sorted (nlohmann::json sorts them).
+  const canonical = (_, x) => {
+    if (typeof x === "bigint") return `${x}n`;
+    if (x === null || typeof x !== "object" || Array.isArray(x) || ArrayBuffer.isView(x)) return x;
+    return Object.fromEntries(Object.keys(x).sort().map((k) => [k, x[k]]));
+  };
+  const text = (v) => JSON.stringify(v, canonical);
   const a = text(actual);
   const e = text(expected);
   if (a !== e) throw new Error(`${what}: ${a} != ${e}`);
