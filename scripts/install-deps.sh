@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages needed to build and test lidar-denoise.
-# Idempotent: does nothing (no apt-get at all) when every package is already present.
+# Idempotent: does nothing (no apt-get at all) when every package is already present; then
+# installs the interop tests' pinned npm packages (npm ci) if they are missing or outdated.
 set -euo pipefail
 
 packages=(
@@ -11,6 +12,7 @@ packages=(
   # its CPU engine only, but the headers must be there for find_package(dnnl) to succeed.
   libdnnl-dev ocl-icd-opencl-dev
   cyclonedds-dev cyclonedds-tools
+  libzstd-dev zlib1g-dev  # MCAP recording: zstd chunks, CRC-32
   libssl-dev  # MD5 for the Ouster digest tests (ouster-sdk hashes decoded fields)
   python3 python3-numpy
   qemu-user  # runs the portable build on an emulated AVX2-only CPU (NnIsa test) and ARM64 tests
@@ -29,6 +31,22 @@ if [[ "${LIDAR_DENOISE_WITH_LINT:-0}" == "1" ]]; then
   packages+=(clang-tidy)
 fi
 
+# The interop tests (tests/interop/) run Foxglove's JavaScript readers. A node installed
+# otherwise (it may bundle its own npm) is used as it is.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  packages+=(nodejs npm)
+fi
+
+# Their npm packages, pinned by tests/interop/package-lock.json (again whenever it changes).
+install_interop_packages() {
+  local dir
+  dir="$(dirname "$0")/../tests/interop"
+  if [[ ! -f "$dir/node_modules/.package-lock.json" || "$dir/package-lock.json" -nt "$dir/node_modules/.package-lock.json" ]]; then
+    echo "install-deps: npm ci in tests/interop"
+    (cd "$dir" && npm ci --no-audit --no-fund)
+  fi
+}
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
@@ -38,6 +56,7 @@ done
 
 if [[ ${#missing[@]} -eq 0 ]]; then
   echo "install-deps: all ${#packages[@]} packages present"
+  install_interop_packages
   exit 0
 fi
 
@@ -53,3 +72,4 @@ for p in "${missing[@]}"; do
 done
 $SUDO apt-get update -q
 $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+install_interop_packages

@@ -94,6 +94,21 @@ TEST(RtCli, UnreadablePcapIsAClearErrorAndNonZeroExit) {
   EXPECT_NE(rate.err.find("--rate"), std::string::npos) << rate.err;
 }
 
+TEST(RtCli, BadRecordingOptionsAreClearErrorsAndNonZeroExit) {
+  const auto path = write_config("record.yaml", "sensor: {model: VLP-16}\ndds: {domain: 232}\n");
+  const std::string replay = "replay --config " + path.string() + " --pcap " +
+                             ldn::test::source_file("pcaps/snowy_vlp32c.pcap").string();
+  const Result compression = cli(replay + " --record x.mcap --record-compression lz4");
+  EXPECT_NE(compression.status, 0);
+  EXPECT_NE(compression.err.find("--record-compression"), std::string::npos) << compression.err;
+  const Result unwritable = cli(replay + " --record /nonexistent/dir/x.mcap");
+  EXPECT_NE(unwritable.status, 0);
+  EXPECT_NE(unwritable.err.find("/nonexistent/dir/x.mcap"), std::string::npos) << unwritable.err;
+  const Result type = cli("echo --topic a/points --type std_msgs/msg/String --timeout 0.1");
+  EXPECT_NE(type.status, 0);
+  EXPECT_NE(type.err.find("--type"), std::string::npos) << type.err;
+}
+
 TEST(RtCli, PortInUseIsAClearErrorAndNonZeroExit) {
   drivers::io::UdpReceiverConfig taken;
   taken.bind_address = "127.0.0.1";
