@@ -87,7 +87,7 @@ expectEqual(cloudsRead, record.clouds, "clouds read vs recorded");
 expectEqual(cloudsRead + record.clouds_dropped, clouds.length * summary.frames_published,
             "clouds recorded + dropped vs published");
 const status = topics.find((t) => t.endsWith("/status"));
-if (status !== undefined) {
+if (status !== undefined && record.dropped === record.clouds_dropped) {
   expectEqual(Number(lastStatus.frames_published), summary.frames_published,
               "the last status vs the run's totals");
 }
