@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstring>
+#include <map>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -245,15 +246,25 @@ void DdsPublisher::publish_status(const PipelineSnapshot& snap) noexcept {
 }
 
 void DdsPublisher::record_to(Recorder& recorder) {
+  // The writers' QoS as rosbag2 (Humble and later) records it, so that `ros2 bag play`
+  // offers the same: KEEP_LAST (1) depth 1, RELIABLE (1), VOLATILE (2), AUTOMATIC liveliness,
+  // infinite durations.
+  static constexpr char kInfinite[] = "\n    sec: 2147483647\n    nsec: 4294967295";
+  const std::map<std::string, std::string> metadata = {
+      {"offered_qos_profiles",
+       std::string("- history: 1\n  depth: 1\n  reliability: 1\n  durability: 2\n  deadline:") +
+           kInfinite + "\n  lifespan:" + kInfinite +
+           "\n  liveliness: 1\n  liveliness_lease_duration:" + kInfinite +
+           "\n  avoid_ros_namespace_conventions: false"}};
   const std::string ros_prefix = "/" + config_.prefix + "/";
   for (auto& cw : impl_->clouds) {
     cw.record_channel = recorder.add_channel(ros_prefix + cw.name, point_cloud2_definition().name,
-                                             point_cloud2_definition().text);
+                                             point_cloud2_definition().text, metadata);
   }
   if (impl_->status_writer > 0) {
     impl_->status_channel = recorder.add_channel(ros_prefix + "status",
                                                  pipeline_status_definition().name,
-                                                 pipeline_status_definition().text);
+                                                 pipeline_status_definition().text, metadata);
   }
   impl_->recorder = &recorder;
 }

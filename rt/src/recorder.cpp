@@ -174,10 +174,11 @@ Recorder::Recorder(const RecorderOptions& options) : impl_(std::make_unique<Impl
 Recorder::~Recorder() { stop(); }
 
 std::uint16_t Recorder::add_channel(const std::string& topic, const std::string& type_name,
-                                    const std::string& definition) {
+                                    const std::string& definition,
+                                    const std::map<std::string, std::string>& metadata) {
   if (impl_->started) throw std::logic_error("Recorder: channel added after start()");
   const std::uint16_t schema = impl_->writer.add_schema(type_name, "ros2msg", definition);
-  const std::uint16_t channel = impl_->writer.add_channel(schema, topic, "cdr");
+  const std::uint16_t channel = impl_->writer.add_channel(schema, topic, "cdr", metadata);
   if (channel >= kMaxChannels) throw std::logic_error("Recorder: too many channels");
   impl_->channel_is_cloud[channel] = type_name == "sensor_msgs/msg/PointCloud2";
   impl_->bytes.store(impl_->writer.stats().bytes);

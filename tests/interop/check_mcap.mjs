@@ -36,6 +36,9 @@ for (const channel of reader.channelsById.values()) {
   const schema = reader.schemasById.get(channel.schemaId);
   expectEqual(schema.encoding, "ros2msg", `${channel.topic}: schema encoding`);
   expectEqual(channel.messageEncoding, "cdr", `${channel.topic}: message encoding`);
+  const qos = channel.metadata.get("offered_qos_profiles") ?? "";
+  check(qos.startsWith("- history: 1\n  depth: 1\n  reliability: 1\n  durability: 2\n"),
+        `${channel.topic}: offered_qos_profiles ${qos}`);
   const text = new TextDecoder().decode(schema.data);
   if (schema.name === "sensor_msgs/msg/PointCloud2") {
     const parsed = shape(parse(text, { ros2: true }));

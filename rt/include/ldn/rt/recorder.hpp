@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
@@ -59,9 +60,11 @@ class Recorder {
   Recorder& operator=(const Recorder&) = delete;
 
   /// Before start(): a channel for ROS topic `topic` ("/lidar/points") of a
-  /// message_definitions.hpp type. Returns its id for record().
+  /// message_definitions.hpp type, with channel metadata (rosbag2 reads
+  /// "offered_qos_profiles" from it). Returns its id for record().
   std::uint16_t add_channel(const std::string& topic, const std::string& type_name,
-                            const std::string& definition);
+                            const std::string& definition,
+                            const std::map<std::string, std::string>& metadata = {});
 
   void start();
   /// Records what is queued, closes the file and joins the thread. Idempotent.
