@@ -14,6 +14,10 @@ filter:
   precision: int8            # fp32 with ../models/4denoisenet-hdl64.safetensors
   threads: 2
   threshold: 0.5
+  dror:                      # the degraded-mode fallback: with beta 5 (and the sensor's own
+    radius_multiplier: 5.0   #   azimuth resolution) it removes 0.34 % of a clean HDL-64E scan,
+                             #   with the paper's 3, 2.3 % (README, "Classical filters on clean
+                             #   scans")
 pipeline:
   deadline_ms: 250           # last packet -> published: one frame in the network, one queued
   overload: drop_oldest

@@ -6,7 +6,13 @@ sensor:
   port: 7502                 # lidar port (IMU packets on 7503 are ignored)
   return_mode: auto
 filter:
+  # DROR with the sensor's own azimuth resolution (0.35 deg at 1024 columns), beta 10, k 1
+  # removes 0.42 % of a clean OS-1-64 scan; the paper's beta 3, k 3 removed 5.7 % (README,
+  # "Classical filters on clean scans").
   type: dror
+  dror:
+    radius_multiplier: 10.0
+    min_neighbours: 1
 pipeline:
   deadline_ms: 0
   overload: drop_oldest

@@ -7,7 +7,14 @@ sensor:
   return_mode: strongest
   rpm: 600
 filter:
+  # DROR with the sensor's own azimuth resolution, beta 10, k 1 removes 0.36 % of a clean
+  # VLP-32C scan (nebula capture; 0.11 % of the bundled simulated street, whose snowy version
+  # loses 5.1 %); the paper's beta 3, k 3 removed 10.6 % (README, "Classical filters on clean
+  # scans").
   type: dror
+  dror:
+    radius_multiplier: 10.0
+    min_neighbours: 1
 pipeline:
   deadline_ms: 0
   overload: drop_oldest

@@ -334,7 +334,13 @@ void parse_dror(const Section& d, core::filters::DrorParams& p) {
   d.allow({"radius_multiplier", "azimuth_resolution_deg", "min_search_radius_m", "min_neighbours",
            "half_window_rows", "half_window_cols", "wrap_columns"});
   read_float(d, "radius_multiplier", p.radius_multiplier, 0.01, 100.0);
-  read_float(d, "azimuth_resolution_deg", p.azimuth_resolution_deg, 0.001, 10.0);
+  // auto (the default): the sensor's horizontal resolution, from its range image.
+  const YAML::Node alpha = d.get("azimuth_resolution_deg");
+  if (alpha && alpha.IsScalar() && alpha.Scalar() == "auto") {
+    p.azimuth_resolution_deg = 0.0f;
+  } else if (alpha && !alpha.IsNull()) {
+    read_float(d, "azimuth_resolution_deg", p.azimuth_resolution_deg, 0.001, 10.0);
+  }
   read_float(d, "min_search_radius_m", p.min_search_radius_m, 0.0, 10.0);
   d.read_int("min_neighbours", p.min_neighbours, 1, 100);
   read_window(d, p.window, true);

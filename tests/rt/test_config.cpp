@@ -39,8 +39,10 @@ TEST(ConfigExamples, EveryShippedConfigParses) {
   EXPECT_DOUBLE_EQ(*vlp.sensor.rpm, 600.0);
   EXPECT_EQ(vlp.filter.type, FilterType::kDror);
   // The documented file spells out every classical key; spot-check that they land.
-  EXPECT_FLOAT_EQ(vlp.filter.classical.dror.azimuth_resolution_deg, 0.2f);
-  EXPECT_EQ(vlp.filter.classical.dror.min_neighbours, 3u);
+  // auto: the sensor's own resolution, from the range image the filter is prepared for.
+  EXPECT_FLOAT_EQ(vlp.filter.classical.dror.azimuth_resolution_deg, 0.0f);
+  EXPECT_FLOAT_EQ(vlp.filter.classical.dror.radius_multiplier, 10.0f);
+  EXPECT_EQ(vlp.filter.classical.dror.min_neighbours, 1u);
   EXPECT_EQ(vlp.filter.classical.dror.window.half_rows, 2u);
   EXPECT_EQ(vlp.filter.classical.dror.window.half_cols, 4u);
   EXPECT_EQ(vlp.filter.classical.dsor.neighbours, 5u);

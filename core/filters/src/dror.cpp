@@ -11,11 +11,13 @@ namespace ldn::core::filters {
 void DrorFilter::prepare(const RangeImageGeometry& geometry) {
   detail::require_geometry(geometry, "dror");
   if (params_.min_neighbours == 0 || !(params_.radius_multiplier > 0.0f) ||
-      !(params_.azimuth_resolution_deg > 0.0f) || !(params_.min_search_radius_m >= 0.0f))
+      !(params_.azimuth_resolution_deg >= 0.0f) || !(params_.min_search_radius_m >= 0.0f))
     throw std::invalid_argument(
-        "dror: radius_multiplier and azimuth_resolution_deg must be > 0, min_neighbours >= 1, "
-        "min_search_radius_m >= 0");
+        "dror: radius_multiplier must be > 0, azimuth_resolution_deg >= 0 (0 = the sensor's), "
+        "min_neighbours >= 1, min_search_radius_m >= 0");
   params_.window = detail::clamp_window(params_.window, geometry);
+  alpha_deg_ = params_.azimuth_resolution_deg > 0.0f ? params_.azimuth_resolution_deg
+                                                     : 360.0f / static_cast<float>(geometry.cols);
   geometry_ = geometry;
   prepared_ = true;
 }
@@ -25,7 +27,7 @@ FilterStatus DrorFilter::filter(const RangeImage& current, const RangeImage* /*p
                                 std::span<std::uint8_t> is_snow) noexcept {
   const FilterStatus status = detail::check_io(prepared_, geometry_, current, snow_score, is_snow);
   if (status != FilterStatus::kOk) return status;
-  const float alpha = params_.azimuth_resolution_deg * std::numbers::pi_v<float> / 180.0f;
+  const float alpha = alpha_deg_ * std::numbers::pi_v<float> / 180.0f;
   const std::uint32_t k_min = params_.min_neighbours;
   for (std::uint32_t layer = 0; layer < geometry_.layers; ++layer) {
     for (std::uint32_t row = 0; row < geometry_.rows; ++row) {

@@ -156,6 +156,26 @@ TEST(Dror, ReportsMisuseWithoutTouchingOutputs) {
   EXPECT_THROW(bad_filter.prepare(kGeometry), std::invalid_argument);
 }
 
+// The paper's alpha is its sensor's resolution: by default each sensor's own, so that the
+// search radius follows the point spacing of a 1024-column Ouster as well as of a 2048-column
+// grid (with the paper's fixed 0.16 deg, a 1024-column wall has no neighbour within 3 alpha r).
+TEST(Dror, AzimuthResolutionIsTheSensorsOwnUnlessSet) {
+  DrorFilter by_sensor;
+  by_sensor.prepare(kGeometry);
+  EXPECT_FLOAT_EQ(by_sensor.azimuth_resolution_deg(), 360.0f / kCols);
+  by_sensor.prepare(RangeImageGeometry{kRows, 1024, 1});
+  EXPECT_FLOAT_EQ(by_sensor.azimuth_resolution_deg(), 360.0f / 1024);
+  DrorParams fixed;
+  fixed.azimuth_resolution_deg = 0.16f;
+  DrorFilter paper(fixed);
+  paper.prepare(RangeImageGeometry{kRows, 1024, 1});
+  EXPECT_FLOAT_EQ(paper.azimuth_resolution_deg(), 0.16f);
+  DrorParams negative;
+  negative.azimuth_resolution_deg = -1.0f;
+  DrorFilter bad(negative);
+  EXPECT_THROW(bad.prepare(kGeometry), std::invalid_argument);
+}
+
 TEST(Dsor, RemovesIsolatedNearPointAndKeepsWalls) {
   RangeImage img = near_and_far_walls();
   put(img, 8, 300, 3.0f);  // in front of the 8 m wall

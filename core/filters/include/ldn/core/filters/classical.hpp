@@ -18,12 +18,15 @@ namespace ldn::core::filters {
 /// Dynamic Radius Outlier Removal (Charron, Phillips, Waslander, CRV 2018). A point is snow when
 /// fewer than min_neighbours other points lie within
 /// SR = max(min_search_radius_m, radius_multiplier * range * azimuth_resolution).
+/// The paper's alpha is its sensor's horizontal resolution; here it is, by default, the
+/// sensor's own: 360 degrees over the columns of the range image it is prepared for.
 struct DrorParams {
-  float radius_multiplier = 3.0f;        ///< beta_d, paper: 3
-  float azimuth_resolution_deg = 0.16f;  ///< alpha, paper: 0.16 deg (its sensor's resolution)
-  std::uint32_t min_neighbours = 3;      ///< k_min, paper: 3
-  float min_search_radius_m = 0.04f;     ///< SR_min, paper: 0.04 m
-  Window window{};                       ///< stands in for the paper's k-d tree radius search
+  float radius_multiplier = 3.0f;  ///< beta_d, paper: 3
+  /// alpha; 0 = the sensor's (360 / columns). Paper: 0.16 deg, its sensor's resolution.
+  float azimuth_resolution_deg = 0.0f;
+  std::uint32_t min_neighbours = 3;   ///< k_min, paper: 3
+  float min_search_radius_m = 0.04f;  ///< SR_min, paper: 0.04 m
+  Window window{};                    ///< stands in for the paper's k-d tree radius search
 };
 
 class DrorFilter final : public SnowFilter {
@@ -36,10 +39,13 @@ class DrorFilter final : public SnowFilter {
                                     std::span<float> snow_score,
                                     std::span<std::uint8_t> is_snow) noexcept override;
   [[nodiscard]] const DrorParams& params() const noexcept { return params_; }
+  /// alpha in use: the configured one, or the prepared geometry's (0 before prepare()).
+  [[nodiscard]] float azimuth_resolution_deg() const noexcept { return alpha_deg_; }
 
  private:
   DrorParams params_;
   RangeImageGeometry geometry_{};
+  float alpha_deg_ = 0.0f;
   bool prepared_ = false;
 };
 
