@@ -58,7 +58,9 @@ void add_replay_command(CLI::App& app) {
                   "1.0 = recorded speed, N = N times faster, max = as fast as possible "
                   "(then stages wait for each other instead of dropping)")
       ->default_val("1.0");
-  cmd->add_flag("--loop", args->loop, "Start over at the end of the capture (until Ctrl-C)");
+  cmd->add_flag("--loop", args->loop,
+                "Play the capture's complete frames over and over (until Ctrl-C), restamped to "
+                "follow on like a live sensor's");
   cmd->add_option("--wait-subscribers", args->wait_subscribers,
                   "Wait for this many subscribers on <prefix>/points before starting");
   cmd->add_option("--wait-timeout", args->wait_timeout_s, "Seconds to wait for subscribers")
@@ -76,6 +78,17 @@ void add_replay_command(CLI::App& app) {
     replay.rate = rate;
     replay.loop = args->loop;
     replay.filter = rt::udp_filter(config.sensor);
+    rt::RunOptions options;
+    if (args->loop) {
+      // Each pass from the first complete frame to the last, restamped to go on by one period
+      // at the seam: a looped capture stands for a live sensor.
+      if (const auto span =
+              rt::find_loop_span(args->pcap, rt::router_options(config.sensor), replay.filter)) {
+        replay.first_packet = span->first_packet;
+        replay.end_packet = span->end_packet;
+        options.loop_period_ns = span->period_ns;
+      }
+    }
     auto source = std::make_unique<rt::PcapSource>(args->pcap, replay);  // throws: unreadable
     const std::uint64_t total = args->loop ? 0 : rt::count_packets(args->pcap, replay.filter);
     if (!args->loop && total == 0) {
@@ -83,7 +96,6 @@ void add_replay_command(CLI::App& app) {
                                std::to_string(config.sensor.port) + " in the capture");
     }
     rt::keep_dds_samples_in_heap();
-    rt::RunOptions options;
     options.wait_for_readers = args->wait_subscribers;
     options.wait_timeout_s = args->wait_timeout_s;
     options.geometry =

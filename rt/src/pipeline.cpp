@@ -224,6 +224,8 @@ void Pipeline::sync_assembler_stats() noexcept {
   counters_.packets_decoded.store(s.packets_decoded, std::memory_order_relaxed);
   counters_.packets_rejected.store(s.packets_rejected, std::memory_order_relaxed);
   counters_.packets_lost.store(s.packets_lost, std::memory_order_relaxed);
+  counters_.seam_fragments.store(s.seam_fragments, std::memory_order_relaxed);
+  counters_.stream_restarts.store(s.stream_restarts, std::memory_order_relaxed);
 }
 
 void Pipeline::assemble_loop() noexcept {
@@ -286,6 +288,12 @@ bool Pipeline::take_free_slot(std::uint32_t& index) noexcept {
 
 void Pipeline::on_frame(core::RangeImage& frame) noexcept {
   if (frame.empty()) return;
+  if (frame.count_valid() == 0) {
+    // A cloud without a point is no frame of the scene (e.g. the sliver of rotation a capture
+    // starts with): a subscriber must not take it for an empty street.
+    counters_.frames_empty.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
   if (!first_frame_seen_ && pool_ready_ && frame.geometry() != geometry_) {
     // prepare() guessed another geometry (e.g. the second return not kept): nothing is in
     // flight yet, so the pool can still be rebuilt; filter and publisher re-prepare by
@@ -480,6 +488,8 @@ PipelineSnapshot Pipeline::snapshot() const noexcept {
   s.packets_lost = c.packets_lost.load(r);
   s.frames_assembled = c.frames_assembled.load(r);
   s.frames_partial = c.frames_partial.load(r);
+  s.frames_skipped = c.frames_empty.load(r) + c.seam_fragments.load(r);
+  s.stream_restarts = c.stream_restarts.load(r);
   s.publish_timeouts = c.publish_timeouts.load(r);
   s.frames_dropped =
       c.frames_dropped_filter.load(r) + c.frames_dropped_publish.load(r) + s.publish_timeouts;

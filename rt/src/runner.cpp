@@ -48,7 +48,9 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   DdsPublisher publisher(config.dds);
   PipelineParts parts;
   parts.source = std::move(source);
-  parts.assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));
+  auto assembler = std::make_unique<RouterAssembler>(router_options(config.sensor));
+  if (options.loop_period_ns > 0) assembler->stitch_loops(options.loop_period_ns);
+  parts.assembler = std::move(assembler);
   parts.filter = make_filter(config.filter);
   if (config.pipeline.degraded_enabled) parts.fallback = make_fallback(config.filter);
   parts.publisher = &publisher;
@@ -116,6 +118,8 @@ std::string summary_json(const RunSummary& summary) {
                       {"packets_lost", s.packets_lost},
                       {"frames_assembled", s.frames_assembled},
                       {"frames_partial", s.frames_partial},
+                      {"frames_skipped", s.frames_skipped},
+                      {"stream_restarts", s.stream_restarts},
                       {"frames_dropped", s.frames_dropped},
                       {"frames_filtered", s.frames_filtered},
                       {"frames_published", s.frames_published},

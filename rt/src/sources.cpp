@@ -27,16 +27,17 @@ PcapSource::PcapSource(const std::filesystem::path& path, ReplayOptions options)
 SourceResult PcapSource::next(drivers::io::UdpPacket& out,
                               std::chrono::milliseconds timeout) noexcept {
   if (!pending_) {
-    if (!reader_.next(packet_)) {
+    if (!read_in_pass()) {
       if (!options_.loop || packets_ == 0) return SourceResult::kEnd;
       try {
         reader_.rewind();
       } catch (...) {
         return SourceResult::kEnd;
       }
+      index_in_pass_ = 0;
       clock_.rebase();
       ++loops_;
-      if (!reader_.next(packet_)) return SourceResult::kEnd;
+      if (!read_in_pass()) return SourceResult::kEnd;
       restarted_ = true;
     }
     pending_ = true;
@@ -55,6 +56,16 @@ SourceResult PcapSource::next(drivers::io::UdpPacket& out,
   restarted_ = false;
   if (options_.restamp && options_.rate > 0.0) out.timestamp_ns = wall_now_ns();
   return SourceResult::kPacket;
+}
+
+bool PcapSource::read_in_pass() noexcept {
+  const bool cut = options_.loop;
+  while (true) {
+    if (cut && index_in_pass_ >= options_.end_packet) return false;
+    if (!reader_.next(packet_)) return false;
+    const std::uint64_t index = index_in_pass_++;
+    if (!cut || index >= options_.first_packet) return true;
+  }
 }
 
 std::uint64_t count_packets(const std::filesystem::path& path,

@@ -79,15 +79,18 @@ std::string PipelineSnapshot::to_line() const {
   std::snprintf(
       text, sizeof(text),
       "packets %llu (kernel drops %llu, ring drops %llu, lost %llu, rejected %llu) | "
-      "frames %llu assembled, %llu partial, %llu dropped, %llu published, "
+      "stream restarts %llu | "
+      "frames %llu assembled, %llu partial, %llu skipped, %llu dropped, %llu published, "
       "%llu deadline misses, %llu publish timeouts%s | points %llu published, %llu removed | "
       "filter p50 %.2f p99 %.2f ms | "
       "end-to-end p50 %.2f p99 %.2f max %.2f ms",
       static_cast<unsigned long long>(packets), static_cast<unsigned long long>(kernel_drops),
       static_cast<unsigned long long>(ring_drops), static_cast<unsigned long long>(packets_lost),
       static_cast<unsigned long long>(packets_rejected),
+      static_cast<unsigned long long>(stream_restarts),
       static_cast<unsigned long long>(frames_assembled),
       static_cast<unsigned long long>(frames_partial),
+      static_cast<unsigned long long>(frames_skipped),
       static_cast<unsigned long long>(frames_dropped),
       static_cast<unsigned long long>(frames_published),
       static_cast<unsigned long long>(deadline_misses),

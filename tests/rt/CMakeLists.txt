@@ -14,6 +14,7 @@ ldn_add_gtest(test_rt ALLOC_COUNTER
     test_rt_end_to_end.cpp
     test_rt_cli.cpp
     test_fallback_share.cpp
+    test_rt_loop.cpp
   LIBS ldn_rt ldn_dataset nlohmann_json::nlohmann_json)
 # The CLI tests run the real program.
 target_compile_definitions(test_rt PRIVATE LDN_RT_CLI="$<TARGET_FILE:lidar-denoise>")

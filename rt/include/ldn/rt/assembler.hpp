@@ -21,6 +21,10 @@ struct AssemblerStats {
   std::uint64_t packets_rejected = 0;  ///< wrong size, malformed, foreign, unrouted, stale
   std::uint64_t packets_lost = 0;
   std::uint64_t frames_partial = 0;
+  std::uint64_t stream_restarts = 0;  ///< the sensor started over (DecoderStats::stream_restarts)
+  /// Partial rotations at the seams of a looped replay (RouterAssembler::stitch_loops), not
+  /// handed on.
+  std::uint64_t seam_fragments = 0;
 };
 
 /// Turns datagrams into frames on the assemble thread. route/poll/flush are noexcept: a
@@ -61,9 +65,25 @@ class RouterAssembler final : public FrameAssembler {
   [[nodiscard]] const std::string& error() const noexcept override { return error_; }
   [[nodiscard]] const drivers::StreamRouter& router() const noexcept { return *router_; }
   [[nodiscard]] std::uint32_t restarts() const noexcept { return restarts_; }
+  /// A looped replay of a capture cut by find_loop_span(): only complete frames are handed on
+  /// (the fragments of rotation at each seam are counted in AssemblerStats::seam_fragments),
+  /// and after each restart() the frame times are shifted so that they go on by `period_ns`
+  /// across the seam, as a live sensor's do. Call before the first packet.
+  void stitch_loops(std::int64_t period_ns) noexcept { loop_period_ns_ = period_ns; }
 
  private:
+  /// Forwards what a looped replay may publish, restamped (see stitch_loops()).
+  class LoopSink final : public drivers::FrameSink {
+   public:
+    explicit LoopSink(RouterAssembler& owner) : owner_(owner) {}
+    void on_frame(core::RangeImage& frame) noexcept override;
+    drivers::FrameSink* target = nullptr;
+
+   private:
+    RouterAssembler& owner_;
+  };
   [[nodiscard]] AssemblerStats router_stats() const noexcept;
+  [[nodiscard]] drivers::FrameSink& sink_for(drivers::FrameSink& sink) noexcept;
 
   drivers::RouterOptions options_;
   std::unique_ptr<drivers::StreamRouter> router_;
@@ -71,7 +91,32 @@ class RouterAssembler final : public FrameAssembler {
   std::uint32_t restarts_ = 0;
   std::string error_;
   std::uint64_t unrouted_ = 0;
+  std::int64_t loop_period_ns_ = 0;  ///< > 0: stitch_loops()
+  LoopSink loop_sink_{*this};
+  std::uint64_t seam_fragments_ = 0;
+  bool seam_pending_ = false;       ///< restarted, next complete frame sets the shift
+  std::int64_t loop_shift_ns_ = 0;  ///< added to the frame times of this pass
+  std::int64_t last_start_ns_ = 0;  ///< shifted start of the last frame handed on
+  bool handed_on_ = false;
 };
+
+/// Where a looped replay cuts its capture so that one pass joins the next without a fragment:
+/// the datagrams [first_packet, end_packet) (indices among those the filter accepts) hold the
+/// complete frames and, at both ends, the packets they share with the partial rotations before
+/// and after them.
+struct LoopSpan {
+  std::uint64_t first_packet = 0;
+  std::uint64_t end_packet = 0;
+  std::uint64_t complete_frames = 0;
+  std::int64_t period_ns = 0;  ///< mean spacing of the complete frames' starts
+};
+
+/// Decodes the capture once to find its LoopSpan. Empty when it has no complete frame (a
+/// sensor whose field of view was limited): such a capture loops whole.
+/// @throw std::runtime_error as probe_geometry().
+[[nodiscard]] std::optional<LoopSpan> find_loop_span(const std::filesystem::path& pcap,
+                                                     const drivers::RouterOptions& options,
+                                                     const drivers::io::UdpFilter& filter);
 
 /// The frame geometry of the first sensor found in a capture (the decoder is created from the
 /// first lidar packets and thrown away), for Pipeline::prepare(). Empty when no sensor is

@@ -29,6 +29,9 @@ struct RunOptions {
   std::function<void(const PipelineSnapshot&)> on_tick;
   /// Called every pipeline.stats_period_s with the console line (default: stderr).
   std::function<void(const std::string&)> on_report;
+  /// > 0: a looped replay cut by find_loop_span(), with this rotation period (see
+  /// RouterAssembler::stitch_loops()).
+  std::int64_t loop_period_ns = 0;
 };
 
 struct RunSummary {

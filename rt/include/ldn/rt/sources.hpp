@@ -51,6 +51,10 @@ struct ReplayOptions {
   /// frame stamps and latencies look like a live sensor's. With rate 0 the capture time is kept.
   bool restamp = true;
   drivers::io::UdpFilter filter;
+  /// With loop: each pass plays the datagrams [first_packet, end_packet) only (indices among
+  /// those `filter` accepts; see find_loop_span()).
+  std::uint64_t first_packet = 0;
+  std::uint64_t end_packet = UINT64_MAX;
 };
 
 /// A capture file replayed at its recorded pace (or faster). Behaves like a sensor while paced.
@@ -67,13 +71,17 @@ class PcapSource final : public PacketSource {
   [[nodiscard]] const drivers::io::PcapReader& reader() const noexcept { return reader_; }
 
  private:
+  /// The next datagram of the current pass; false at its end.
+  bool read_in_pass() noexcept;
+
   drivers::io::PcapReader reader_;
   ReplayOptions options_;
   drivers::io::ReplayClock clock_;
   std::uint64_t packets_ = 0;
   std::uint32_t loops_ = 0;
-  bool pending_ = false;    ///< a packet read but not yet due
-  bool restarted_ = false;  ///< the next packet delivered is the first after a rewind
+  std::uint64_t index_in_pass_ = 0;  ///< datagrams read since the last rewind
+  bool pending_ = false;             ///< a packet read but not yet due
+  bool restarted_ = false;           ///< the next packet delivered is the first after a rewind
   drivers::io::UdpPacket packet_{};
 };
 

@@ -64,6 +64,9 @@ struct PipelineCounters {
   std::atomic<std::uint64_t> packets_lost{0};      ///< assemble: gaps reported by the decoders
   std::atomic<std::uint64_t> frames_assembled{0};  ///< assemble
   std::atomic<std::uint64_t> frames_partial{0};    ///< assemble
+  std::atomic<std::uint64_t> frames_empty{0};      ///< assemble: released without a point
+  std::atomic<std::uint64_t> seam_fragments{0};    ///< assemble: AssemblerStats::seam_fragments
+  std::atomic<std::uint64_t> stream_restarts{0};   ///< assemble: the sensor started over
   std::atomic<std::uint64_t> frames_dropped_filter{0};   ///< assemble: newer frame replaced it
   std::atomic<std::uint64_t> frames_dropped_publish{0};  ///< filter: newer frame replaced it
   std::atomic<std::uint64_t> frames_filtered{0};         ///< filter
@@ -87,6 +90,10 @@ struct PipelineSnapshot {
                 frames_dropped = 0, frames_filtered = 0, degraded_frames = 0, degraded_switches = 0,
                 frames_published = 0, publish_timeouts = 0, publish_errors = 0, deadline_misses = 0,
                 points_published = 0, points_removed = 0, publish_cpu_ns = 0;
+  /// Frames not handed to the filter: without a point, or a partial rotation at the seam of a
+  /// looped replay.
+  std::uint64_t frames_skipped = 0;
+  std::uint64_t stream_restarts = 0;  ///< the sensor started over (reboot, capture replayed)
   std::uint32_t consecutive_misses = 0;
   bool degraded = false;
   std::array<LatencyHistogram::Summary, static_cast<std::size_t>(Stage::kCount)> latency{};
