@@ -20,6 +20,8 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "frame_gaps.hpp"
+#include "ldn/msg/PipelineStatus.h"
 #include "sensor_msgs/msg/PointCloud2.h"
 
 namespace ldn::apps {
@@ -138,6 +140,42 @@ std::string dds_name(const std::string& topic) {
   return "rt/" + t;
 }
 
+/// rt/<prefix>/status beside rt/<prefix>/<name>: where the publisher counts its frames.
+std::string status_topic_of(const std::string& dds_topic) {
+  return dds_topic.substr(0, dds_topic.rfind('/')) + "/status";
+}
+
+/// A reader of the publisher's status; 0 (no gap count) when it cannot be created.
+dds_entity_t status_reader_of(dds_entity_t participant, const std::string& name) {
+  const dds_entity_t topic = dds_create_topic(participant, &ldn_msg_dds__PipelineStatus__desc,
+                                              name.c_str(), nullptr, nullptr);
+  if (topic < 0) return 0;
+  dds_qos_t* qos = dds_create_qos();
+  dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
+  dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 16);
+  const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
+  dds_qset_data_representation(qos, 1, xcdr1);
+  const dds_entity_t reader = dds_create_reader(participant, topic, qos, nullptr);
+  dds_delete_qos(qos);
+  return reader < 0 ? 0 : reader;
+}
+
+void take_statuses(dds_entity_t reader, FrameGapCounter& gaps) {
+  if (reader <= 0) return;
+  while (true) {
+    void* samples[1] = {nullptr};
+    dds_sample_info_t info[1];
+    if (dds_take(reader, samples, info, 1, 1) <= 0) return;
+    if (info[0].valid_data) {
+      const auto* s = static_cast<const ldn_msg_dds__PipelineStatus_*>(samples[0]);
+      gaps.on_status(s->frames_sent,
+                     static_cast<std::int64_t>(s->last_frame_stamp.sec) * 1'000'000'000 +
+                         s->last_frame_stamp.nanosec);
+    }
+    dds_return_loan(reader, samples, 1);
+  }
+}
+
 void run_echo(const EchoArgs& args) {
   const std::string topic_name = dds_name(args.topic);
   std::uint32_t domain = args.domain;
@@ -171,6 +209,8 @@ void run_echo(const EchoArgs& args) {
   dds_delete_qos(qos);
   if (reader < 0)
     throw std::runtime_error("DDS: cannot create reader: " + std::string(dds_strretcode(reader)));
+  const dds_entity_t status_reader = status_reader_of(participant, status_topic_of(topic_name));
+  FrameGapCounter gaps;
 
   struct sigaction action {};
   action.sa_handler = on_echo_signal;
@@ -188,6 +228,7 @@ void run_echo(const EchoArgs& args) {
          std::chrono::steady_clock::now() < deadline) {
     void* samples[1] = {nullptr};
     dds_sample_info_t info[1];
+    take_statuses(status_reader, gaps);
     const dds_return_t n = dds_take(reader, samples, info, 1, 1);
     if (n <= 0) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -199,6 +240,8 @@ void run_echo(const EchoArgs& args) {
       const double now_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       const double stamp_s = msg->header.stamp.sec + msg->header.stamp.nanosec * 1e-9;
+      gaps.on_frame(static_cast<std::int64_t>(msg->header.stamp.sec) * 1'000'000'000 +
+                    msg->header.stamp.nanosec);
       latencies_ms.push_back((std::chrono::duration<double>(now_wall).count() - stamp_s) * 1000.0);
       std::vector<Point> points;
       try {
@@ -228,6 +271,10 @@ void run_echo(const EchoArgs& args) {
     }
     dds_return_loan(reader, samples, n);
   }
+  take_statuses(status_reader, gaps);
+  gaps.finish();
+  dds_sample_lost_status_t lost{};
+  (void)dds_get_sample_lost_status(reader, &lost);
   const double rate = frames > 1 && last_s > first_s ? (frames - 1) / (last_s - first_s) : 0.0;
   nlohmann::json j = {{"topic", topic_name},
                       {"domain", domain},
@@ -238,14 +285,20 @@ void run_echo(const EchoArgs& args) {
                       {"latency_ms_p50", percentile(latencies_ms, 0.50)},
                       {"latency_ms_p99", percentile(latencies_ms, 0.99)},
                       {"last_height", last_height},
-                      {"last_width", last_width}};
+                      {"last_width", last_width},
+                      {"frames_missed", gaps.missed()},
+                      {"gaps", gaps.gaps()},
+                      {"samples_lost", lost.total_count}};
   if (args.json) {
     std::cout << j.dump() << "\n";
   } else {
-    std::printf("%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms\n",
-                static_cast<unsigned long long>(frames),
-                static_cast<unsigned long long>(points_total), rate, percentile(latencies_ms, 0.50),
-                percentile(latencies_ms, 0.99));
+    std::printf(
+        "%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms; missed %llu frames "
+        "in %llu gaps (publisher's count), DDS samples lost %u\n",
+        static_cast<unsigned long long>(frames), static_cast<unsigned long long>(points_total),
+        rate, percentile(latencies_ms, 0.50), percentile(latencies_ms, 0.99),
+        static_cast<unsigned long long>(gaps.missed()),
+        static_cast<unsigned long long>(gaps.gaps()), lost.total_count);
   }
   if (frames == 0) {
     throw std::runtime_error("no samples on " + topic_name + " (domain " + std::to_string(domain) +
@@ -269,7 +322,8 @@ void add_echo_command(CLI::App& app) {
       ->each([args](const std::string&) { args->domain_set = true; });
   cmd->add_flag("--json", args->json,
                 "Print one JSON object: frames, points, bytes, rate_hz, latency_ms_p50, "
-                "latency_ms_p99");
+                "latency_ms_p99, frames_missed and gaps (by the publisher's frame count on "
+                "<prefix>/status), samples_lost (DDS sample-lost status)");
   cmd->footer(
       "Latency is receive time minus header.stamp (the frame start), so it is meaningful for a "
       "live sensor or a paced replay (which restamps), not for --rate max. Exit status 1 when "

@@ -50,6 +50,7 @@ nlohmann::json describe(const drivers::SensorStream& sensor, const FrameTally& t
   j["frames_partial"] = stats.frames_partial;
   j["frames_dropped"] = stats.frames_dropped;
   j["returns_collided"] = stats.returns_collided;
+  j["stream_restarts"] = stats.stream_restarts;
   const auto found = tally.sensors.find(sensor.id);
   j["points_per_frame"] = found == tally.sensors.end() ? std::vector<std::size_t>{}
                                                        : found->second.points;
@@ -73,9 +74,10 @@ void print_text(const nlohmann::json& report) {
         s["packets_dropped"].get<unsigned long long>(), s["packets_lost"].get<unsigned long long>(),
         s["packets_rejected"].get<unsigned long long>(),
         s["packets_stale"].get<unsigned long long>());
-    std::printf("  frames: %llu complete, %llu partial\n",
+    std::printf("  frames: %llu complete, %llu partial; stream restarts %llu\n",
                 s["frames_complete"].get<unsigned long long>(),
-                s["frames_partial"].get<unsigned long long>());
+                s["frames_partial"].get<unsigned long long>(),
+                s["stream_restarts"].get<unsigned long long>());
     const auto& points = s["points_per_frame"];
     const auto& complete = s["frame_complete"];
     for (std::size_t i = 0; i < points.size(); ++i) {

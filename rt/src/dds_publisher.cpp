@@ -4,6 +4,7 @@
 #include <malloc.h>
 
 #include <array>
+#include <atomic>
 #include <cstring>
 #include <stdexcept>
 #include <thread>
@@ -56,6 +57,10 @@ struct DdsPublisher::Impl {
   dds_entity_t status_writer = 0;
   std::string frame_id;
   CloudLayout layout = CloudLayout::kOrganized;
+  // Written by publish(), read by publish_status() on another thread: the count is written
+  // after the stamp and read on both sides of it, so a pair read while it changes is retried.
+  std::atomic<std::uint64_t> frames_sent{0};
+  std::atomic<std::int64_t> last_stamp_ns{0};
 
   ~Impl() {
     if (participant > 0) dds_delete(participant);  // deletes topics and writers with it
@@ -189,6 +194,8 @@ PublishStatus DdsPublisher::publish(const core::RangeImage& frame,
       status = PublishStatus::kError;
     }
   }
+  impl_->last_stamp_ns.store(stamp, std::memory_order_relaxed);
+  impl_->frames_sent.fetch_add(1, std::memory_order_release);
   return status;
 }
 
@@ -215,6 +222,15 @@ void DdsPublisher::publish_status(const PipelineSnapshot& snap) noexcept {
   s.consecutive_misses = snap.consecutive_misses;
   s.degraded = snap.degraded;
   s.degraded_switches = snap.degraded_switches;
+  std::uint64_t sent = 0;
+  std::int64_t last = 0;
+  do {
+    sent = impl_->frames_sent.load(std::memory_order_acquire);
+    last = impl_->last_stamp_ns.load(std::memory_order_acquire);
+  } while (sent != impl_->frames_sent.load(std::memory_order_acquire));
+  s.frames_sent = sent;
+  s.last_frame_stamp.sec = static_cast<std::int32_t>(last / 1'000'000'000);
+  s.last_frame_stamp.nanosec = static_cast<std::uint32_t>(last % 1'000'000'000);
   constexpr auto kStages = static_cast<std::size_t>(Stage::kCount);
   std::array<ldn_msg_dds__StageLatency_, kStages> latencies{};
   for (std::size_t i = 0; i < kStages; ++i) {

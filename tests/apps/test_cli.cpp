@@ -116,6 +116,26 @@ TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+// A sensor that started over (power cycle, or a capture recorded twice into one file) is
+// counted: its packets repeat the stream from its beginning.
+TEST(CliInfo, ReportsAStreamThatStartedOver) {
+  const auto pcap = ldn::test::source_file("pcaps/snowy_vlp32c.pcap");
+  const auto twice = std::filesystem::temp_directory_path() / "ldn_cli_twice.pcap";
+  {
+    std::ifstream in(pcap, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    constexpr std::size_t kPcapHeader = 24;
+    std::ofstream(twice, std::ios::binary) << bytes << bytes.substr(kPcapHeader);
+  }
+  const Result once = run_cli_stdout("info " + quoted(pcap) + " --json");
+  const Result r = run_cli_stdout("info " + quoted(twice) + " --json");
+  std::filesystem::remove(twice);
+  ASSERT_EQ(once.exit_code, 0) << once.out;
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(once.out)["sensors"][0]["stream_restarts"], 0);
+  EXPECT_EQ(nlohmann::json::parse(r.out)["sensors"][0]["stream_restarts"], 1);
+}
+
 TEST(CliInfo, VeloviewVlp16JsonMatchesExpectedFrames) {
   const auto pcap = ldn::test::shared_data("velodyne/veloview/vlp-16-test-90deg-1-50-frames.pcap");
   LDN_REQUIRE_SHARED_DATA(pcap);

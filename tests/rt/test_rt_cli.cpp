@@ -145,6 +145,12 @@ TEST(RtCliEndToEnd, ReplayToEchoAcrossProcesses) {
   EXPECT_EQ(r["frames_assembled"], 19);
   EXPECT_EQ(e["frames"], r["frames_published"]) << replay.out << "\n" << echoed.out;
   EXPECT_EQ(e["points"], r["points_published"]);
+  // The publisher's frame count on <prefix>/status against what arrived: nothing lost.
+  EXPECT_EQ(e["frames_missed"], 0) << echoed.out;
+  EXPECT_EQ(e["gaps"], 0);
+  EXPECT_EQ(e["samples_lost"], 0);
+  EXPECT_EQ(r["stream_restarts"], 0);
+  EXPECT_EQ(r["frames_skipped"], 0);
   EXPECT_GT(e["rate_hz"].get<double>(), 5.0);
   EXPECT_TRUE(e.contains("latency_ms_p50"));
   EXPECT_TRUE(e.contains("latency_ms_p99"));
