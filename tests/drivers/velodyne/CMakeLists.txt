@@ -8,4 +8,5 @@ ldn_add_gtest(test_velodyne
     test_velodyne_captures.cpp
     test_velodyne_encoder.cpp
     test_velodyne_faults.cpp
+    test_velodyne_fault_table.cpp
   LIBS ldn_velodyne ldn_io)
