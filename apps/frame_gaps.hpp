@@ -26,7 +26,18 @@ class FrameGapCounter {
   /// A status sample: `frames_sent` frames handed to DDS so far, the last one stamped
   /// `last_stamp_ns`.
   void on_status(std::uint64_t frames_sent, std::int64_t last_stamp_ns) {
-    if (!pending_.empty() && frames_sent <= pending_.back().sent) return;  // repeated or stale
+    if (!pending_.empty() && frames_sent < pending_.back().sent) {
+      // A count that went back is a publisher that started again (its stamps may start over
+      // too): what it sent before cannot be told any more, its new count starts afresh.
+      // The subscription was there before the new run began: judge it from its first count.
+      pending_.clear();
+      stamps_.clear();
+      any_ = true;
+      first_ = last_stamp_ns;
+      newest_ = last_stamp_ns;
+      last_window_lossy_ = false;
+    }
+    if (!pending_.empty() && frames_sent == pending_.back().sent) return;  // nothing new
     pending_.push_back({frames_sent, last_stamp_ns});
     judge(false);
   }

@@ -70,5 +70,22 @@ TEST(FrameGaps, ALongStopIsOneGap) {
   EXPECT_EQ(gaps.gaps(), 1u);
 }
 
+// The publisher was killed and started again: its count and its stamps start over. Frames of
+// the new run are judged against the new count only.
+TEST(FrameGaps, APublisherRestartStartsAFreshCount) {
+  FrameGapCounter gaps;
+  for (int f = 0; f < 30; ++f) {
+    gaps.on_frame(stamp(f));
+    if (f % 10 == 9) gaps.on_status(static_cast<std::uint64_t>(f + 1), stamp(f));
+  }
+  for (int f = 0; f < 30; ++f) {  // the new run, from the capture's start again
+    if (f != 15) gaps.on_frame(stamp(f));
+    if (f % 10 == 9) gaps.on_status(static_cast<std::uint64_t>(f + 1), stamp(f));
+  }
+  gaps.finish();
+  EXPECT_EQ(gaps.missed(), 1u);
+  EXPECT_EQ(gaps.gaps(), 1u);
+}
+
 }  // namespace
 }  // namespace ldn::apps
