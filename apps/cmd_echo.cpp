@@ -176,6 +176,26 @@ void take_statuses(dds_entity_t reader, FrameGapCounter& gaps) {
   }
 }
 
+/// What the subscription lost: by the publisher's count, and Cyclone's sample-lost status.
+nlohmann::json losses(dds_entity_t reader, dds_entity_t status_reader, FrameGapCounter& gaps) {
+  take_statuses(status_reader, gaps);
+  gaps.finish();
+  dds_sample_lost_status_t lost{};
+  (void)dds_get_sample_lost_status(reader, &lost);
+  return {
+      {"frames_missed", gaps.missed()}, {"gaps", gaps.gaps()}, {"samples_lost", lost.total_count}};
+}
+
+void print_summary(const nlohmann::json& j) {
+  std::printf(
+      "%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms; missed %llu frames "
+      "in %llu gaps (publisher's count), DDS samples lost %u\n",
+      j["frames"].get<unsigned long long>(), j["points"].get<unsigned long long>(),
+      j["rate_hz"].get<double>(), j["latency_ms_p50"].get<double>(),
+      j["latency_ms_p99"].get<double>(), j["frames_missed"].get<unsigned long long>(),
+      j["gaps"].get<unsigned long long>(), j["samples_lost"].get<unsigned>());
+}
+
 void run_echo(const EchoArgs& args) {
   const std::string topic_name = dds_name(args.topic);
   std::uint32_t domain = args.domain;
@@ -271,10 +291,6 @@ void run_echo(const EchoArgs& args) {
     }
     dds_return_loan(reader, samples, n);
   }
-  take_statuses(status_reader, gaps);
-  gaps.finish();
-  dds_sample_lost_status_t lost{};
-  (void)dds_get_sample_lost_status(reader, &lost);
   const double rate = frames > 1 && last_s > first_s ? (frames - 1) / (last_s - first_s) : 0.0;
   nlohmann::json j = {{"topic", topic_name},
                       {"domain", domain},
@@ -285,20 +301,12 @@ void run_echo(const EchoArgs& args) {
                       {"latency_ms_p50", percentile(latencies_ms, 0.50)},
                       {"latency_ms_p99", percentile(latencies_ms, 0.99)},
                       {"last_height", last_height},
-                      {"last_width", last_width},
-                      {"frames_missed", gaps.missed()},
-                      {"gaps", gaps.gaps()},
-                      {"samples_lost", lost.total_count}};
+                      {"last_width", last_width}};
+  j.update(losses(reader, status_reader, gaps));
   if (args.json) {
     std::cout << j.dump() << "\n";
   } else {
-    std::printf(
-        "%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms; missed %llu frames "
-        "in %llu gaps (publisher's count), DDS samples lost %u\n",
-        static_cast<unsigned long long>(frames), static_cast<unsigned long long>(points_total),
-        rate, percentile(latencies_ms, 0.50), percentile(latencies_ms, 0.99),
-        static_cast<unsigned long long>(gaps.missed()),
-        static_cast<unsigned long long>(gaps.gaps()), lost.total_count);
+    print_summary(j);
   }
   if (frames == 0) {
     throw std::runtime_error("no samples on " + topic_name + " (domain " + std::to_string(domain) +
