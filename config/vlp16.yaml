@@ -13,9 +13,10 @@ sensor:
   gap_timeout_s: 0.2         # release a frame when the sensor goes quiet this long
 
 filter:
-  type: dror                 # DROR as set below removes 0.49 % of a clean VLP-16 scan (README,
+  type: dror                 # passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn
+                             #   DROR as set below removes 0.49 % of a clean VLP-16 scan (README,
                              #   "Classical filters on clean scans"); the paper's beta 3, k 3
-                             #   removed 2.46 %. passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn
+                             #   removed 2.46 %
   model: ""                  # 4DenoiseNet weights, required for type 4dn
   precision: fp32            # 4dn: fp32, or int8 with a model made by `lidar-denoise quantize`
   backend: native            # native | onednn | portable (4dn convolutions). native: own AVX-512
@@ -27,13 +28,13 @@ filter:
   # (2 * half_window_rows + 1) x (2 * half_window_cols + 1) pixels of the range image, columns
   # wrapping around the rotation when wrap_columns is true.
   dror:                      # types dror and freespace+dror, and the degraded-mode fallback
-    radius_multiplier: 10.0       # search radius = max(min_search_radius_m,
+    radius_multiplier: 10.0       # not a default (3): search radius = max(min_search_radius_m,
     azimuth_resolution_deg: auto  #   radius_multiplier * range * azimuth resolution);
                                   #   auto = the sensor's: 360 deg / columns of its frame
     min_search_radius_m: 0.04
-    min_neighbours: 1             # fewer neighbours within the radius = snow (paper: beta 3,
-                                  #   k 3: too many real points of a 16-ring scan have no
-                                  #   3 neighbours within 3 columns' spacing)
+    min_neighbours: 1             # not a default (3): fewer neighbours within the radius =
+                                  #   snow. With the paper's beta 3, k 3 too many real points
+                                  #   of a 16-ring scan have no 3 neighbours that near.
     half_window_rows: 2
     half_window_cols: 4
     wrap_columns: true
