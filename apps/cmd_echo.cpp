@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "frame_gaps.hpp"
 #include "ldn/msg/PipelineStatus.h"
 #include "sensor_msgs/msg/PointCloud2.h"
 
@@ -215,6 +216,7 @@ struct EchoTotals {
   std::uint32_t last_height = 0, last_width = 0;
   std::vector<double> latencies_ms;
   double first_s = 0.0, last_s = 0.0;
+  FrameGapCounter gaps;  ///< clouds the publisher sent that never arrived
 };
 
 /// Frees a sample's contents however the handling below ends.
@@ -238,6 +240,8 @@ void on_cloud(const ddsi_serdata* sd, const EchoArgs& args, const std::string& s
   const auto now_wall = std::chrono::system_clock::now().time_since_epoch();
   const double stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9;
   t.latencies_ms.push_back((std::chrono::duration<double>(now_wall).count() - stamp_s) * 1000.0);
+  t.gaps.on_frame(static_cast<std::int64_t>(msg.header.stamp.sec) * 1'000'000'000 +
+                  msg.header.stamp.nanosec);
   const std::vector<Point> points = decode_points(msg);
   if (!args.out.empty()) {
     write_bin(std::filesystem::path(args.out) / (stem + ".bin"), points);
@@ -322,8 +326,49 @@ dds_entity_t create_reader(dds_entity_t participant, const std::string& topic_na
   return reader;
 }
 
+/// rt/<prefix>/status beside rt/<prefix>/<name>: where the publisher counts its frames.
+std::string status_topic_of(const std::string& dds_topic) {
+  return dds_topic.substr(0, dds_topic.rfind('/')) + "/status";
+}
+
+/// A reader of the publisher's status beside a cloud topic; 0 (no gap count) when it cannot be
+/// created.
+dds_entity_t status_reader_of(dds_entity_t participant, const std::string& cloud_topic) {
+  try {
+    return create_reader(participant, status_topic_of(cloud_topic), true);
+  } catch (const std::runtime_error&) {
+    return 0;
+  }
+}
+
+void take_statuses(dds_entity_t reader, FrameGapCounter& gaps) {
+  if (reader <= 0) return;
+  while (true) {
+    void* samples[1] = {nullptr};
+    dds_sample_info_t info[1];
+    if (dds_take(reader, samples, info, 1, 1) <= 0) return;
+    if (info[0].valid_data) {
+      const auto* s = static_cast<const ldn_msg_dds__PipelineStatus_*>(samples[0]);
+      gaps.on_status(s->frames_sent,
+                     static_cast<std::int64_t>(s->last_frame_stamp.sec) * 1'000'000'000 +
+                         s->last_frame_stamp.nanosec);
+    }
+    dds_return_loan(reader, samples, 1);
+  }
+}
+
+/// What the subscription lost: by the publisher's count, and Cyclone's sample-lost status.
+nlohmann::json losses(dds_entity_t reader, dds_entity_t status_reader, FrameGapCounter& gaps) {
+  take_statuses(status_reader, gaps);
+  gaps.finish();
+  dds_sample_lost_status_t lost{};
+  (void)dds_get_sample_lost_status(reader, &lost);
+  return {
+      {"frames_missed", gaps.missed()}, {"gaps", gaps.gaps()}, {"samples_lost", lost.total_count}};
+}
+
 void print_totals(const EchoArgs& args, const std::string& topic_name, std::uint32_t domain,
-                  const EchoTotals& t) {
+                  dds_entity_t reader, dds_entity_t status_reader, EchoTotals& t) {
   const double rate = t.frames > 1 && t.last_s > t.first_s ? (t.frames - 1) / (t.last_s - t.first_s)
                                                            : 0.0;
   nlohmann::json j = {{"topic", topic_name},
@@ -337,13 +382,17 @@ void print_totals(const EchoArgs& args, const std::string& topic_name, std::uint
                       {"latency_ms_p99", percentile(t.latencies_ms, 0.99)},
                       {"last_height", t.last_height},
                       {"last_width", t.last_width}};
+  j.update(losses(reader, status_reader, t.gaps));
   if (args.json) {
     std::cout << j.dump() << "\n";
   } else {
-    std::printf("%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms\n",
-                static_cast<unsigned long long>(t.frames),
-                static_cast<unsigned long long>(t.points), rate, percentile(t.latencies_ms, 0.50),
-                percentile(t.latencies_ms, 0.99));
+    std::printf(
+        "%llu frames, %llu points, %.2f Hz, latency p50 %.2f ms p99 %.2f ms; missed %llu frames "
+        "in %llu gaps (publisher's count), DDS samples lost %u\n",
+        static_cast<unsigned long long>(t.frames), static_cast<unsigned long long>(t.points), rate,
+        percentile(t.latencies_ms, 0.50), percentile(t.latencies_ms, 0.99),
+        j["frames_missed"].get<unsigned long long>(), j["gaps"].get<unsigned long long>(),
+        j["samples_lost"].get<unsigned>());
   }
 }
 
@@ -373,6 +422,8 @@ void run_echo(const EchoArgs& args) {
     ~Guard() { dds_delete(e); }
   } guard{participant};
   const dds_entity_t reader = create_reader(participant, topic_name, status);
+  // The gap count needs the publisher's frame count, which its status topic carries.
+  const dds_entity_t status_reader = status ? 0 : status_reader_of(participant, topic_name);
 
   struct sigaction action {};
   action.sa_handler = on_echo_signal;
@@ -385,11 +436,12 @@ void run_echo(const EchoArgs& args) {
   const auto deadline = start + std::chrono::milliseconds(static_cast<long>(args.timeout_s * 1000));
   while (g_stop == 0 && (args.count == 0 || totals.frames < args.count) &&
          std::chrono::steady_clock::now() < deadline) {
+    take_statuses(status_reader, totals.gaps);
     if (!take_one(reader, args, status, totals, start)) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
   }
-  print_totals(args, topic_name, domain, totals);
+  print_totals(args, topic_name, domain, reader, status_reader, totals);
   if (totals.frames == 0) {
     throw std::runtime_error("no samples on " + topic_name + " (domain " + std::to_string(domain) +
                              ") within " + std::to_string(args.timeout_s) + " s");
@@ -419,7 +471,8 @@ void add_echo_command(CLI::App& app) {
       ->each([args](const std::string&) { args->domain_set = true; });
   cmd->add_flag("--json", args->json,
                 "Print one JSON object: frames, points, bytes, rate_hz, latency_ms_p50, "
-                "latency_ms_p99");
+                "latency_ms_p99, frames_missed and gaps (by the publisher's frame count on "
+                "<prefix>/status), samples_lost (DDS sample-lost status)");
   cmd->footer(
       "Latency is receive time minus header.stamp. With sensor.time_source receive (the "
       "default) the stamp is the host receive time of the frame's first packet: latency is then "

@@ -32,6 +32,9 @@ struct RunOptions {
   std::function<void(const std::string&)> on_report;
   /// Also record every published topic to this MCAP file.
   std::optional<RecorderOptions> record;
+  /// > 0: a looped replay cut by find_loop_span(), with this rotation period (see
+  /// RouterAssembler::stitch_loops()).
+  std::int64_t loop_period_ns = 0;
 };
 
 struct RunSummary {
