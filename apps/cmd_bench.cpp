@@ -1,4 +1,5 @@
-// lidar-denoise bench: times the 4DenoiseNet forward pass on realistic synthetic range images.
+// lidar-denoise bench: times the forward pass of 4DenoiseNet (or another network description)
+// on realistic synthetic range images.
 
 #include <sys/resource.h>
 
@@ -22,6 +23,7 @@ namespace {
 struct BenchArgs {
   std::string model;
   bool random_weights = false;
+  std::string arch;
   std::string size = "64x2048";
   int threads = 1;
   std::string backend = "native";
@@ -71,10 +73,15 @@ void run_bench(const BenchArgs& a) {
   if (a.threads < 1 || a.threads > 256) fail("--threads must be in [1, 256]");
   if (a.runs < 1) fail("--runs must be >= 1");
   if (a.warmup < 0) fail("--warmup must be >= 0");
+  if (!a.arch.empty() && !a.random_weights)
+    fail("--arch goes with --random-weights (a weight file names its own network)");
 
   core::nn::Weights weights;
   try {
-    weights = a.random_weights ? core::nn::Weights::random(1) : core::nn::load_weights(a.model);
+    const auto arch = a.arch.empty() ? core::nn::default_architecture()
+                                     : core::nn::load_architecture(a.arch);
+    weights = a.random_weights ? core::nn::Weights::random(1, arch)
+                               : core::nn::load_weights(a.model);
   } catch (const std::exception& e) {
     fail(e.what());
   }
@@ -121,22 +128,17 @@ void run_bench(const BenchArgs& a) {
   }
   if (progress) std::fprintf(stderr, "\n");
 
-  auto stage_median = [&](double core::nn::StageTimes::*field) {
+  // Stages as the network description names them, after the input normalisation.
+  auto stage_median = [&](int k) {
     std::vector<double> v;
-    for (const auto& s : stages) v.push_back(s.*field);
+    for (const auto& s : stages) v.push_back(k < 0 ? s.input : s.stages[k].ms);
     return median(v);
   };
+  std::vector<std::string> stage_names = {"input"};
+  for (const auto& s : stages.front().named()) stage_names.push_back(s.name);
   nlohmann::json stage_json = nlohmann::json::object();
-  const std::pair<const char*, double core::nn::StageTimes::*> fields[] = {
-      {"input", &core::nn::StageTimes::input},
-      {"knn", &core::nn::StageTimes::knn},
-      {"resBlock1", &core::nn::StageTimes::resBlock1},
-      {"resBlock_pre", &core::nn::StageTimes::resBlock_pre},
-      {"attention", &core::nn::StageTimes::attention},
-      {"resBlock7", &core::nn::StageTimes::resBlock7},
-      {"upBlock6", &core::nn::StageTimes::upBlock6},
-      {"head", &core::nn::StageTimes::head}};
-  for (const auto& [name, field] : fields) stage_json[name] = stage_median(field);
+  for (std::size_t k = 0; k < stage_names.size(); ++k)
+    stage_json[stage_names[k]] = stage_median(static_cast<int>(k) - 1);
 
   nlohmann::json report;
   report["backend"] = core::nn::to_string(cfg.backend);
@@ -144,6 +146,7 @@ void run_bench(const BenchArgs& a) {
   report["threads"] = a.threads;
   report["isa"] = core::nn::to_string(engine->kernel_isa());
   report["cpu_isa"] = core::nn::to_string(core::nn::cpu_isa());
+  report["network"] = weights.architecture().name;
   report["size"] = a.size;
   report["weights"] = a.random_weights ? "random" : a.model;
   report["runs"] = a.runs;
@@ -159,16 +162,17 @@ void run_bench(const BenchArgs& a) {
     return;
   }
   std::printf(
-      "4DenoiseNet %s, backend %s, %s, kernels %s (CPU: %s), %d thread(s), %d runs after %d warm-up\n",
-      a.size.c_str(), report["backend"].get<std::string>().c_str(), a.precision.c_str(),
+      "%s %s, backend %s, %s, kernels %s (CPU: %s), %d thread(s), %d runs after %d warm-up\n",
+      weights.architecture().name.c_str(), a.size.c_str(),
+      report["backend"].get<std::string>().c_str(), a.precision.c_str(),
       report["isa"].get<std::string>().c_str(), report["cpu_isa"].get<std::string>().c_str(),
       a.threads, a.runs, a.warmup);
   std::printf("  forward: median %.1f ms, min %.1f ms, max %.1f ms\n",
               report["ms_median"].get<double>(), report["ms_min"].get<double>(),
               report["ms_max"].get<double>());
   std::printf("  stages (median ms):");
-  for (const auto& [name, field] : fields)
-    std::printf(" %s %.1f", name, stage_json[name].get<double>());
+  for (const auto& name : stage_names)
+    std::printf(" %s %.1f", name.c_str(), stage_json[name].get<double>());
   std::printf("\n  arena %.1f MiB, peak RSS %.1f MiB\n", report["arena_mb"].get<double>(),
               report["peak_rss_mb"].get<double>());
 }
@@ -180,6 +184,9 @@ void add_bench_command(CLI::App& app) {
   auto args = std::make_shared<BenchArgs>();
   cmd->add_option("--model", args->model, "Weight file (.safetensors)");
   cmd->add_flag("--random-weights", args->random_weights, "Use fixed-seed random weights");
+  cmd->add_option("--arch", args->arch,
+                  "Network description (.json, e.g. models/arch/4denoisenet-half.json) for "
+                  "--random-weights; default the built-in 4DenoiseNet");
   cmd->add_option("--size", args->size, "Input ROWSxCOLS")->default_val("64x2048");
   cmd->add_option("--threads", args->threads, "Worker threads")->default_val(1);
   cmd->add_option(

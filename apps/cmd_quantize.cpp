@@ -53,7 +53,8 @@ void run_quantize(const QuantizeArgs& a) {
   if (weights.quantized())
     throw std::invalid_argument("quantize: " + a.model + " is already quantized");
   nn::Calibrator calibrator(a.method == "minmax" ? nn::CalibrationMethod::kMinMax
-                                                 : nn::CalibrationMethod::kMse);
+                                                 : nn::CalibrationMethod::kMse,
+                            &weights.architecture());
   nlohmann::json sets = nlohmann::json::array();
   std::size_t scans = 0;
   for (const std::string& text : a.calibration) {
@@ -114,7 +115,7 @@ void run_quantize(const QuantizeArgs& a) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << "calibrated on " << scans << " scans; wrote " << a.out << "\n";
-    for (const auto& name : nn::quantized_activations()) {
+    for (const auto& name : weights.architecture().quantized_activations()) {
       const auto& q = quant.at(name);
       std::printf("  %-22s scale %.6g  zero point %d\n", name.c_str(), q.scale, q.zero_point);
     }

@@ -23,7 +23,16 @@ if(LDN_WITH_ONEDNN)
 endif()
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
+# The built-in network description, compiled in so that weight files without one (every model
+# shipped before descriptions travelled in the metadata) still know their graph.
+set(LDN_DEFAULT_ARCHITECTURE ${PROJECT_SOURCE_DIR}/models/arch/4denoisenet.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${LDN_DEFAULT_ARCHITECTURE})
+file(READ ${LDN_DEFAULT_ARCHITECTURE} LDN_DEFAULT_ARCHITECTURE_JSON)
+configure_file(src/default_architecture.hpp.in
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/default_architecture.hpp @ONLY)
+
 add_library(ldn_nn
+  src/architecture.cpp
   src/sha256.cpp
   src/safetensors.cpp
   src/weights.cpp
@@ -51,7 +60,7 @@ add_library(ldn_nn
 )
 target_include_directories(ldn_nn
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(ldn_nn
   PUBLIC ldn_core
   PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads OpenSSL::Crypto)

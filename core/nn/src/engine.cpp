@@ -1,7 +1,9 @@
-// The 4DenoiseNet forward pass (training/NETWORK.md): tensors are NHWC views into one planned
-// arena; concatenations are written in place as channel slices of a wider tensor, so no copy
-// is ever made for torch.cat. The skip that feeds upBlock6 is written by resBlock1 straight
-// into channels 32..95 of upBlock6's input (upB = cat(upA, skip)).
+// The forward pass of a network description (architecture.hpp; 4DenoiseNet by default,
+// training/NETWORK.md): tensors are NHWC views into one planned arena; concatenations are
+// written in place as channel slices of a wider tensor, so no copy is ever made for torch.cat
+// (4DenoiseNet's resBlock1 writes its skip straight into channels 32..95 of upBlock6's input).
+// Create() plans from the description: where each op's tensor lives and when (Plan), which
+// kernel runs it; run() walks the ops.
 
 #include "ldn/core/nn/engine.hpp"
 
@@ -16,6 +18,7 @@
 #include "kernels/fast_math.hpp"
 #include "kernels/kernels.hpp"
 #include "kernels/knn.hpp"
+#include "ldn/core/nn/architecture.hpp"
 #include "ldn/core/nn/arena.hpp"
 #include "ldn/core/nn/returns.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
@@ -65,130 +68,83 @@ double ms_since(Clock::time_point& t) noexcept {
   return ms;
 }
 
-// Steps of the forward pass, for buffer lifetimes.
-enum Step : int {
-  kStepInput = 0,
-  kStepKnn,
-  kStepResBlock1,
-  kStepResBlockPre,
-  kStepAttention,
-  kStepResBlock7,
-  kStepUpBlock6,
-  kStepHead,
+// The kNN kernels always write kKnnOutputs channels per pixel (zero weights beyond a
+// narrower op's width): its tensor is stored that wide and viewed narrower.
+int storage_channels(const ArchOp& op) {
+  const bool knn = op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal;
+  return knn ? detail::kKnnOutputs : op.channels;
+}
+
+// One op of the description, bound to its tensors and kernels.
+struct Node {
+  const ArchOp* op = nullptr;
+  int stage = 0;
+  TensorView out;           // float tensor (fp32 engines; the float islands of int8 ones)
+  QTensorView q;            // u8 tensor (int8 engines)
+  ActivationQuant aq{};     // int8: quantization of q
+  ActivationQuant in_aq{};  // int8: quantization of the first input (pooling, head)
+  std::unique_ptr<ConvKernel> conv;
+  std::unique_ptr<QConvKernel> qconv;
+  bool copy_out = false;  // dense-only backends: `out` is copied into the slice `copy_to`
+  TensorView copy_to;
+  bool dequantize = false;  // int8: a float op (the attention) reads `out`
+  int attention = -1;       // index into Impl::attentions
 };
 
-// The steps of a ResBlock / UpBlock: convolutions and, where a backend needs dense tensors,
-// channel copies that assemble a concatenation.
-struct LayerStep {
-  std::string name;
-  std::unique_ptr<ConvKernel> conv;  // null: a copy src -> dst
-  TensorView src, dst;
-};
-
-struct ConvLayers {
-  std::vector<LayerStep> steps;
-  void run(ThreadPool& pool, const ActivationObserver& observer) noexcept {
-    for (auto& step : steps) {
-      if (step.conv) {
-        step.conv->run();
-        if (observer) {
-          const TensorView& d = step.dst;
-          observer(step.name, d.data, d.h, d.w, d.c, d.ld);
-        }
-        continue;
-      }
-      const TensorView& s = step.src;
-      const TensorView& d = step.dst;
-      pool.parallel_for(s.h, [&](int begin, int end, int) noexcept {
-        for (int y = begin; y < end; ++y)
-          for (int x = 0; x < s.w; ++x) std::memcpy(d.at(y, x), s.at(y, x), sizeof(float) * s.c);
-      });
-    }
-  }
-};
-
-// The int8 counterpart: convolutions only (concatenations are always written in place).
-struct QLayerStep {
-  std::string name;
-  std::unique_ptr<QConvKernel> conv;
-};
-
-struct QConvLayers {
-  std::vector<QLayerStep> steps;
-  void run() noexcept {
-    for (auto& step : steps) step.conv->run();
-  }
+// MGA parameters and buffers: conv2 (C -> 1) and conv1 (C -> C), applied by our own code.
+struct Attention {
+  std::vector<float> w2, w1, b1;  // [C], [C][C] (out-major), [C]
+  float b2 = 0;
+  std::string spatial_name, channel_name;
+  float* spatial = nullptr;   // [h*w]
+  float* channel = nullptr;   // [C]
+  double* partial = nullptr;  // [h][C]: per row, so the sum does not depend on threads
 };
 
 }  // namespace
 
 struct Engine::Impl {
   EngineConfig config;
-  int H = 0, W = 0, h = 0, w = 0;
+  std::shared_ptr<const Architecture> arch;
+  int H = 0, W = 0;
   std::unique_ptr<ThreadPool> pool;
   ArenaPlanner planner;
   Arena arena;
   Normalisation norm;
-
   detail::KnnWeights knn_weights{};
-  ConvLayers resBlock1, resBlock_pre, resBlock7, upBlock6;
-  // attentionBlock: conv2 (64 -> 1) and conv1 (64 -> 64), applied by our own code.
-  std::vector<float> att_w2, att_w1;  // [64], [64][64] (out-major)
-  float att_b2 = 0;
-  std::vector<float> att_b1;
-  std::vector<float> logits_w, logits_b;  // [3][32], [3]
-  // int8: the same with upBlock6's output quantization folded in (they read q, not its value).
-  std::vector<float> q_logits_w, q_logits_b;
 
-  // Views (resolved once the arena exists).
-  TensorView input[2];  // normalised (range, x, y, z), alternating current/previous
-  TensorView knn_s, knn_t;
-  TensorView cat1, up_cat, skip1, down;
-  TensorView cat_pre, skip_pre, pre_down;
-  TensorView att, cat7, bottom;
-  TensorView ucat, up;
-  // Dense per-layer outputs for backends whose kernels reject strided channel slices (oneDNN
-  // picks its reference kernel for them): a1..a3 full resolution 64 ch (shared by resBlock1
-  // and resBlock_pre), b1..b3 half resolution 128 ch, u1..u3 full resolution 32 ch, and the
-  // dense skip of resBlock1.
-  TensorView a1, a2, a3, b1, b2, b3, u1, u2, u3, skip1_dense;
-  bool dense_only = false;
-  ActivationObserver observer;
+  std::vector<Node> nodes;  // one per op, in op order
+  std::vector<Attention> attentions;
+  int knn_spatial = -1, knn_temporal = -1;
+  // The head: [3][C] and [3]; an int8 engine folds its input's quantization in.
+  std::vector<float> head_w, head_b;
+  std::vector<std::string> stage_names;
 
-  // int8 (precision kInt8): u8 activations mirroring the float views above. Of the float
-  // views only input, knn_s/knn_t (kNN output before quantization), down/pre_down
-  // (dequantized for the attention) and att (its output before quantization) are used.
-  bool int8 = false;
-  QConvLayers q_resBlock1, q_resBlock_pre, q_resBlock7, q_upBlock6;
-  // Every convolution writes a dense tensor of its own (conv5 adds into conv1's); the
-  // concatenations of the float graph are lists of sources (QConvKernel::bind).
-  QTensorView q_knn_s, q_knn_t, q_down, q_pre_down, q_att, q_upA;  // fixed tensors
-  QTensorView q_skip1, q_skip_pre, q_bottom, q_up;  // the block outputs, among the layer tensors
-  ActivationQuant aq_knn_s, aq_knn_t, aq_skip1, aq_skip_pre, aq_att, aq_up;
-  float* att_spatial = nullptr;   // [h*w]
-  float* att_channel = nullptr;   // [64]
-  double* att_partial = nullptr;  // [h][64]: per row, so the sum does not depend on threads
+  TensorView input[2];            // normalised (range, x, y, z), alternating current/previous
   float* logits = nullptr;        // planar [3][H*W]
   float* probs = nullptr;         // planar [3][H*W]
   std::uint8_t* label = nullptr;  // [H*W]
   std::byte* conv_scratch = nullptr;
+  bool int8 = false;
+  bool dense_only = false;
+  ActivationObserver observer;
 
   int current_slot = 0;
   bool first_frame = true;
   StageTimes times;
   std::size_t arena_no_reuse = 0;
 
-  /// Normalises the input, runs the float or the int8 graph, times it, flips the input slots.
+  /// Normalises the input, runs the ops, times their stages, flips the input slots.
   void forward(const RangeImage& image) noexcept;
-  void network_fp32(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept;
-  void network_int8(const TensorView& cur, const TensorView& prev, Clock::time_point& t) noexcept;
+  void run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
+  void run_node_int8(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
-  void knn_block(const TensorView& cur, const TensorView& prev) noexcept;
-  void pool_rows(const TensorView& src, const TensorView& dst) noexcept;
-  void attention_block() noexcept;
+  void observe(const Node& n) const;
+  void copy_channels(const TensorView& s, const TensorView& d) noexcept;
+  void attention_block(const Attention& a, const TensorView& x, const TensorView& g,
+                       const TensorView& out) noexcept;
   template <class T>
-  void logits_softmax(const detail::BasicTensorView<T>& up, const std::vector<float>& weight,
-                      const std::vector<float>& bias) noexcept;
+  void logits_softmax(const detail::BasicTensorView<T>& up) noexcept;
 };
 
 namespace {
@@ -219,48 +175,35 @@ std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& 
   return detail::make_ref_qconv(spec, h, w, *e.pool);
 }
 
-ConvSpec conv_spec(const Weights& wt, const std::string& name, int in_c, int out_c, int k, int dil,
-                   int pad, const std::string& bn, bool accumulate) {
+ConvSpec conv_spec(const Weights& wt, const Architecture& arch, const ArchOp& op) {
   ConvSpec s;
-  s.in_c = in_c;
-  s.out_c = out_c;
-  s.kh = s.kw = k;
-  s.dilation = dil;
-  s.pad = pad;
-  s.weight = wt.tensor(name + ".weight");
-  s.bias = wt.tensor(name + ".bias");
+  s.in_c = arch.ops[op.inputs[0]].channels;
+  s.out_c = op.channels;
+  s.kh = s.kw = op.kernel;
+  s.dilation = op.dilation;
+  s.pad = op.pad;
+  s.weight = wt.tensor(op.param + ".weight");
+  s.bias = wt.tensor(op.param + ".bias");
   s.leaky = true;
-  if (!bn.empty()) {
-    s.bn_scale = wt.tensor(bn + ".scale");
-    s.bn_shift = wt.tensor(bn + ".shift");
+  if (!op.bn.empty()) {
+    s.bn_scale = wt.tensor(op.bn + ".scale");
+    s.bn_shift = wt.tensor(op.bn + ".shift");
   }
-  s.accumulate = accumulate;
+  s.accumulate = op.residual >= 0;
   return s;
 }
 
-struct PendingConv {
-  ConvLayers* block;
-  std::string name;
-  ConvSpec spec;  // in_c == 0: a channel copy
-  int h, w;
-  TensorView Engine::Impl::*src;
-  int src_first, src_count;
-  TensorView Engine::Impl::*dst;
-  int dst_first, dst_count;
-};
-
-}  // namespace
-
-Engine::Engine(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-Engine::~Engine() = default;
-
-std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfig& config) {
+void validate(const Weights& weights, const EngineConfig& config) {
   const auto& g = config.geometry;
   if (g.rows < 2 || g.cols < 2 || g.rows % 2 != 0 || g.cols % 2 != 0 || g.rows > 4096 ||
       g.cols > 65536)
     throw std::invalid_argument("engine: geometry " + std::to_string(g.rows) + "x" +
                                 std::to_string(g.cols) +
                                 " not supported (rows and cols must be even, >= 2)");
+  const std::uint32_t multiple = 1u << weights.architecture().max_level();
+  if (g.rows % multiple != 0 || g.cols % multiple != 0)
+    throw std::invalid_argument("engine: network '" + weights.architecture().name +
+                                "' needs rows and cols divisible by " + std::to_string(multiple));
   if (config.threads < 1 || config.threads > 256)
     throw std::invalid_argument("engine: threads must be in [1, 256], got " +
                                 std::to_string(config.threads));
@@ -270,433 +213,381 @@ std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfi
     throw std::runtime_error(std::string("engine: backend '") + to_string(config.backend) +
                              "' is not available in this build (built without oneDNN); use "
                              "'native' or 'portable'");
-
-  const bool int8 = config.precision == Precision::kInt8;
-  if (int8 && !weights.quantized())
+  if (config.precision == Precision::kInt8 && !weights.quantized())
     throw std::invalid_argument(
         "engine: precision int8 needs a quantized weight file (made by `lidar-denoise quantize`)");
+}
 
+// Parameters our own code applies (kNN, attention, head), copied into the engine's layout.
+void load_parameters(Engine::Impl& e, const Weights& weights) {
+  const Architecture& arch = *e.arch;
+  for (std::size_t i = 0; i < arch.ops.size(); ++i) {
+    const ArchOp& op = arch.ops[i];
+    Node& n = e.nodes[i];
+    if (op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal) {
+      // The flat parameter read as an out x 36 (out x 27) row-major matrix, transposed.
+      const bool spatial = op.kind == OpKind::kKnnSpatial;
+      const int taps = spatial ? 36 : 27;
+      const auto w = weights.tensor(op.param);
+      for (int o = 0; o < op.channels; ++o)
+        for (int j = 0; j < taps; ++j)
+          (spatial ? e.knn_weights.spatial : e.knn_weights.temporal)[j][o] = w[o * taps + j];
+      (spatial ? e.knn_spatial : e.knn_temporal) = static_cast<int>(i);
+    } else if (op.kind == OpKind::kAttention) {
+      Attention a;
+      const auto w2 = weights.tensor(op.param + ".conv2.weight");
+      const auto w1 = weights.tensor(op.param + ".conv1.weight");
+      const auto b1 = weights.tensor(op.param + ".conv1.bias");
+      a.w2.assign(w2.begin(), w2.end());
+      a.b2 = weights.tensor(op.param + ".conv2.bias")[0];
+      a.w1.assign(w1.begin(), w1.end());
+      a.b1.assign(b1.begin(), b1.end());
+      a.spatial_name = op.param + ".spatial";
+      a.channel_name = op.param + ".channel";
+      n.attention = static_cast<int>(e.attentions.size());
+      e.attentions.push_back(std::move(a));
+    } else if (op.kind == OpKind::kHead) {
+      const auto w = weights.tensor(op.param + ".weight");
+      const auto b = weights.tensor(op.param + ".bias");
+      e.head_w.assign(w.begin(), w.end());
+      e.head_b.assign(b.begin(), b.end());
+    }
+  }
+  e.knn_weights.temporal_key_channel = weights.temporal_knn_key() == TemporalKnnKey::kPreviousX ? 1
+                                                                                                : 0;
+  for (std::size_t i = 0; i < arch.ops.size(); ++i) {
+    const auto& stage = arch.ops[i].stage;
+    if (e.stage_names.empty() || e.stage_names.back() != stage) e.stage_names.push_back(stage);
+    e.nodes[i].stage = static_cast<int>(e.stage_names.size()) - 1;
+  }
+  if (e.stage_names.size() > StageTimes::kMaxStages)
+    throw std::invalid_argument("engine: network '" + arch.name + "' has more than " +
+                                std::to_string(StageTimes::kMaxStages) + " stages");
+}
+
+// Where each op's tensor lives and when: built before the arena exists (oneDNN reports its
+// scratchpad size only once the primitive exists), bound to it afterwards.
+class Plan {
+ public:
+  Plan(Engine::Impl& e, const Weights& weights) : e_(e), weights_(weights), arch_(*e.arch) {}
+
+  void build() {
+    const int n = static_cast<int>(arch_.ops.size());
+    place_float();
+    float_ids_.assign(n, -1);
+    q_ids_.assign(n, -1);
+    add_fixed();
+    if (e_.int8) {
+      plan_int8();
+      build_int8_kernels();
+    } else {
+      request_float();
+      build_float_kernels();
+    }
+    scratch_id_ = e_.planner.add("conv.scratch", scratch_, 0, ArenaPlanner::kForever);
+    bind();
+  }
+
+ private:
+  struct Placement {
+    int root = -1, offset = 0;
+    bool sliced = false;  // a channel slice of a concatenation
+  };
+
+  [[nodiscard]] int level_h(int level) const { return e_.H >> level; }
+  [[nodiscard]] int level_w(int level) const { return e_.W >> level; }
+  [[nodiscard]] int first(int step) const { return e_.config.keep_intermediates ? 0 : step; }
+  [[nodiscard]] int last(int step) const {
+    return e_.config.keep_intermediates ? ArenaPlanner::kForever : step;
+  }
+  // The step at which an op's tensor is written: the fused kNN pass writes both at the first.
+  [[nodiscard]] int write_step(int i) const {
+    const OpKind k = arch_.ops[i].kind;
+    if (k == OpKind::kKnnSpatial || k == OpKind::kKnnTemporal)
+      return std::min(e_.knn_spatial, e_.knn_temporal);
+    return i;
+  }
+
+  // Concatenations are written in place: each input is a channel slice of the concatenation
+  // (walked from the end, so a slice's own placement is known before its inputs'); a residual
+  // conv shares its shortcut's tensor. Dense-only backends give sliced convs a tensor of their
+  // own and copy it into the slice.
+  void place_float() {
+    const int n = static_cast<int>(arch_.ops.size());
+    place_.assign(n, {});
+    for (int i = n - 1; i >= 0; --i) {
+      const ArchOp& op = arch_.ops[i];
+      Placement& p = place_[i];
+      if (p.root < 0) p = {i, 0, false};
+      if (e_.dense_only && op.kind == OpKind::kConv && p.sliced) {
+        e_.nodes[i].copy_out = true;
+        copy_place_[i] = p;
+        p = {i, 0, false};
+      }
+      if (op.kind == OpKind::kConcat) {
+        int offset = p.offset;
+        for (int in : op.inputs) {
+          place_[in] = {p.root, offset, true};
+          offset += arch_.ops[in].channels;
+        }
+      }
+      if (op.residual >= 0) place_[op.residual] = p;
+    }
+  }
+
+  [[nodiscard]] TensorView float_view(const Placement& p, int i) const {
+    const ArchOp& op = arch_.ops[i];
+    const int ld = storage_channels(arch_.ops[p.root]);
+    return TensorView{nullptr, level_h(op.level), level_w(op.level), op.channels, ld};
+  }
+
+  void add_fixed() {
+    const std::size_t full = static_cast<std::size_t>(e_.H) * e_.W;
+    const int forever = ArenaPlanner::kForever;
+    auto& P = e_.planner;
+    input_ids_[0] = P.add("input0", full * 4 * sizeof(float), 0, forever);
+    input_ids_[1] = P.add("input1", full * 4 * sizeof(float), 0, forever);
+    e_.input[0] = e_.input[1] = TensorView{nullptr, e_.H, e_.W, 4, 4};
+    const int head = static_cast<int>(arch_.ops.size()) - 1;
+    logits_id_ = P.add("logits", full * 3 * sizeof(float), first(head), last(head));
+    probs_id_ = P.add("probabilities", full * 3 * sizeof(float), 0, forever);
+    labels_id_ = P.add("labels", full, 0, forever);
+    for (std::size_t i = 0; i < arch_.ops.size(); ++i) {
+      const ArchOp& op = arch_.ops[i];
+      if (op.kind != OpKind::kAttention) continue;
+      const int step = static_cast<int>(i);
+      const std::size_t h = static_cast<std::size_t>(level_h(op.level));
+      const std::size_t pixels = h * static_cast<std::size_t>(level_w(op.level));
+      const std::size_t c = static_cast<std::size_t>(op.channels);
+      attention_ids_.push_back(
+          {P.add(op.param + ".spatial", pixels * sizeof(float), first(step), last(step)),
+           P.add(op.param + ".channel", c * sizeof(float), 0, forever),
+           P.add(op.param + ".partial", c * h * sizeof(double), 0, forever)});
+    }
+  }
+
+  // Float tensors (fp32 engines): one arena buffer per placement root, alive from its first
+  // writer to its last reader.
+  void request_float() {
+    const int n = static_cast<int>(arch_.ops.size());
+    std::vector<int> lo(n, ArenaPlanner::kForever), hi(n, -1);
+    auto touch = [&](int root, int step) {
+      lo[root] = std::min(lo[root], step);
+      hi[root] = std::max(hi[root], step);
+    };
+    for (int i = 0; i < n; ++i) {
+      if (arch_.ops[i].kind != OpKind::kHead) touch(place_[i].root, write_step(i));
+      if (e_.nodes[i].copy_out) touch(copy_place_.at(i).root, i);
+      for (int in : arch_.ops[i].inputs)
+        if (in >= 0) touch(place_[in].root, i);
+    }
+    for (int r = 0; r < n; ++r) {
+      if (hi[r] < 0) continue;
+      const ArchOp& op = arch_.ops[r];
+      const std::size_t bytes = static_cast<std::size_t>(level_h(op.level)) * level_w(op.level) *
+                                storage_channels(op) * sizeof(float);
+      float_ids_[r] = e_.planner.add(op.name, bytes, first(lo[r]), last(hi[r]));
+    }
+    for (int i = 0; i < n; ++i) {
+      if (arch_.ops[i].kind == OpKind::kHead) continue;
+      e_.nodes[i].out = float_view(place_[i], i);
+      if (e_.nodes[i].copy_out) e_.nodes[i].copy_to = float_view(copy_place_.at(i), i);
+    }
+  }
+
+  void build_float_kernels() {
+    for (std::size_t i = 0; i < arch_.ops.size(); ++i) {
+      const ArchOp& op = arch_.ops[i];
+      if (op.kind != OpKind::kConv) continue;
+      Node& n = e_.nodes[i];
+      const TensorView& src = e_.nodes[op.inputs[0]].out;
+      n.conv = make_conv(e_, conv_spec(weights_, arch_, op), src.h, src.w, src, n.out);
+      scratch_ = std::max(scratch_, n.conv->scratch_bytes());
+    }
+  }
+
+  void plan_int8();
+  void build_int8_kernels();
+  void bind();
+
+  Engine::Impl& e_;
+  const Weights& weights_;
+  const Architecture& arch_;
+  std::vector<Placement> place_;
+  std::map<int, Placement> copy_place_;
+  std::vector<int> float_ids_, q_ids_;  // arena buffers of each op's own tensors (-1: none)
+  std::vector<int> q_root_;             // int8: whose u8 tensor an op writes
+  int input_ids_[2] = {-1, -1};
+  int logits_id_ = -1, probs_id_ = -1, labels_id_ = -1, scratch_id_ = -1;
+  struct AttentionIds {
+    int spatial, channel, partial;
+  };
+  std::vector<AttentionIds> attention_ids_;
+  std::size_t scratch_ = 0;
+};
+
+// int8: every op but a concatenation has a dense u8 tensor of its own (a residual conv adds
+// into its shortcut's); a concatenation is the list of its inputs (QConvKernel::bind). Float
+// tensors remain for the float islands: the kNN output (then quantized), the attention's
+// inputs (dequantized) and output (then quantized).
+void Plan::plan_int8() {
+  const int n = static_cast<int>(arch_.ops.size());
+  q_root_.assign(n, -1);
+  for (int i = 0; i < n; ++i) {
+    const ArchOp& op = arch_.ops[i];
+    q_root_[i] = i;
+    if (op.kind == OpKind::kAttention)
+      for (int in : op.inputs) e_.nodes[in].dequantize = true;
+  }
+  for (int i = 0; i < n; ++i)
+    if (arch_.ops[i].residual >= 0) q_root_[i] = arch_.ops[i].residual;
+  std::vector<int> lo(n, ArenaPlanner::kForever), hi(n, -1);
+  auto touch = [&](int root, int step) {
+    lo[root] = std::min(lo[root], step);
+    hi[root] = std::max(hi[root], step);
+  };
+  for (int i = 0; i < n; ++i) {
+    const ArchOp& op = arch_.ops[i];
+    if (op.kind == OpKind::kConcat) continue;
+    if (op.kind != OpKind::kHead) touch(q_root_[i], write_step(i));
+    for (int in : op.inputs) {
+      if (in < 0) continue;
+      if (arch_.ops[in].kind != OpKind::kConcat) touch(q_root_[in], i);
+      if (arch_.ops[in].kind == OpKind::kConcat)
+        for (int s : arch_.concat_sources(in)) touch(q_root_[s], i);
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const ArchOp& op = arch_.ops[i];
+    Node& node = e_.nodes[i];
+    if (op.kind == OpKind::kConcat || op.kind == OpKind::kHead) continue;
+    const int h = level_h(op.level), w = level_w(op.level);
+    const std::size_t pixels = static_cast<std::size_t>(h) * w;
+    if (hi[i] >= 0)
+      q_ids_[i] = e_.planner.add("q." + op.name, pixels * op.channels, first(lo[i]), last(hi[i]));
+    node.q = QTensorView{nullptr, h, w, op.channels, op.channels};
+    node.aq = weights_.activation_quant(arch_.activation_of(i));
+    if (!op.inputs.empty() && op.inputs[0] >= 0 && arch_.ops[op.inputs[0]].kind != OpKind::kConcat)
+      node.in_aq = weights_.activation_quant(arch_.activation_of(op.inputs[0]));
+    const bool knn = op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal;
+    if (knn || op.kind == OpKind::kAttention || node.dequantize) {
+      const int c = storage_channels(op);
+      const int step = write_step(i);
+      const int used_until = std::max(hi[i], step);
+      float_ids_[i] = e_.planner.add(op.name, pixels * c * sizeof(float), first(step),
+                                     last(op.kind == OpKind::kAttention ? step : used_until));
+      node.out = TensorView{nullptr, h, w, op.channels, c};
+    }
+  }
+  // The head reads u8: logit = b + sum w * s (q - z) = (b - s z sum w) + sum (w s) q.
+  const Node& up = e_.nodes[arch_.ops.back().inputs[0]];
+  const int c = arch_.ops[arch_.ops.back().inputs[0]].channels;
+  for (int k = 0; k < 3; ++k) {
+    double folded = e_.head_b[k];
+    for (int ch = 0; ch < c; ++ch) {
+      folded -= static_cast<double>(up.aq.scale) * up.aq.zero_point * e_.head_w[k * c + ch];
+      e_.head_w[k * c + ch] *= up.aq.scale;
+    }
+    e_.head_b[k] = static_cast<float>(folded);
+  }
+}
+
+void Plan::build_int8_kernels() {
+  for (std::size_t i = 0; i < arch_.ops.size(); ++i) {
+    const ArchOp& op = arch_.ops[i];
+    if (op.kind != OpKind::kConv) continue;
+    const int in = op.inputs[0];
+    const std::vector<int> sources =
+        arch_.ops[in].kind == OpKind::kConcat ? arch_.concat_sources(in) : std::vector<int>{in};
+    std::vector<ActivationQuant> channels;
+    for (int s : sources)
+      channels.insert(channels.end(), static_cast<std::size_t>(arch_.ops[s].channels),
+                      weights_.activation_quant(arch_.activation_of(s)));
+    const ActivationQuant residual = op.residual >= 0
+                                         ? weights_.activation_quant(arch_.ops[op.residual].name)
+                                         : ActivationQuant{};
+    const QConvSpec qspec = detail::quantize_conv(conv_spec(weights_, arch_, op), channels,
+                                                  weights_.activation_quant(op.name), residual);
+    Node& n = e_.nodes[i];
+    n.qconv = make_qconv(e_, qspec, n.q.h, n.q.w, n.q);
+    scratch_ = std::max(scratch_, n.qconv->scratch_bytes());
+  }
+}
+
+void Plan::bind() {
+  const std::size_t total = e_.planner.plan();
+  e_.arena_no_reuse = e_.planner.requested_bytes();
+  e_.arena = Arena(total);
+  std::byte* base = e_.arena.data();
+  auto at = [&](int id) { return base + e_.planner.offset(id); };
+  auto fptr = [&](int id) { return reinterpret_cast<float*>(at(id)); };
+  e_.input[0].data = fptr(input_ids_[0]);
+  e_.input[1].data = fptr(input_ids_[1]);
+  e_.logits = fptr(logits_id_);
+  e_.probs = fptr(probs_id_);
+  e_.label = reinterpret_cast<std::uint8_t*>(at(labels_id_));
+  e_.conv_scratch = at(scratch_id_);
+  for (std::size_t k = 0; k < e_.attentions.size(); ++k) {
+    e_.attentions[k].spatial = fptr(attention_ids_[k].spatial);
+    e_.attentions[k].channel = fptr(attention_ids_[k].channel);
+    e_.attentions[k].partial = reinterpret_cast<double*>(at(attention_ids_[k].partial));
+  }
+  const int n = static_cast<int>(arch_.ops.size());
+  for (int i = 0; i < n; ++i) {
+    Node& node = e_.nodes[i];
+    if (e_.int8) {
+      if (float_ids_[i] >= 0) node.out.data = fptr(float_ids_[i]);
+      if (q_root_[i] >= 0 && q_ids_[q_root_[i]] >= 0)
+        node.q.data = reinterpret_cast<std::uint8_t*>(at(q_ids_[q_root_[i]]));
+      continue;
+    }
+    if (arch_.ops[i].kind == OpKind::kHead) continue;
+    node.out.data = fptr(float_ids_[place_[i].root]) + place_[i].offset;
+    if (node.copy_out) {
+      const Placement& c = copy_place_.at(i);
+      node.copy_to.data = fptr(float_ids_[c.root]) + c.offset;
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const ArchOp& op = arch_.ops[i];
+    Node& node = e_.nodes[i];
+    if (node.conv) node.conv->bind(e_.nodes[op.inputs[0]].out, node.out, e_.conv_scratch);
+    if (!node.qconv) continue;
+    const int in = op.inputs[0];
+    std::vector<QTensorView> sources;
+    if (arch_.ops[in].kind == OpKind::kConcat) {
+      for (int s : arch_.concat_sources(in)) sources.push_back(e_.nodes[s].q);
+    } else {
+      sources.push_back(e_.nodes[in].q);
+    }
+    node.qconv->bind(sources, node.q, e_.conv_scratch);
+  }
+}
+
+}  // namespace
+
+Engine::Engine(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Engine::~Engine() = default;
+
+std::unique_ptr<Engine> Engine::create(const Weights& weights, const EngineConfig& config) {
+  validate(weights, config);
   auto e = std::make_unique<Impl>();
   e->config = config;
-  e->int8 = int8;
-  e->H = static_cast<int>(g.rows);
-  e->W = static_cast<int>(g.cols);
-  e->h = e->H / 2;
-  e->w = e->W / 2;
+  e->arch = weights.architecture_ptr();
+  e->int8 = config.precision == Precision::kInt8;
+  // int8 kernels take lists of sources, so only float oneDNN needs dense concatenations.
+  e->dense_only = config.backend == Backend::kOnednn && !e->int8;
+  e->H = static_cast<int>(config.geometry.rows);
+  e->W = static_cast<int>(config.geometry.cols);
   e->pool = std::make_unique<ThreadPool>(config.threads);
   e->norm = weights.normalisation();
-  const int H = e->H, W = e->W, h = e->h, w = e->w;
-
-  // kNN weights: the flat parameter read as a 32 x 36 (32 x 27) row-major matrix, transposed.
-  {
-    const auto rw = weights.tensor("KNNBlock.range_weight");
-    const auto pw = weights.tensor("KNNBlock.pre_range_weight");
-    for (int o = 0; o < 32; ++o) {
-      for (int j = 0; j < 36; ++j) e->knn_weights.spatial[j][o] = rw[o * 36 + j];
-      for (int j = 0; j < 27; ++j) e->knn_weights.temporal[j][o] = pw[o * 27 + j];
-    }
-    e->knn_weights.temporal_key_channel =
-        weights.temporal_knn_key() == TemporalKnnKey::kPreviousX ? 1 : 0;
-  }
-  {
-    const auto w2 = weights.tensor("attentionBlock.conv2.weight");
-    const auto w1 = weights.tensor("attentionBlock.conv1.weight");
-    e->att_w2.assign(w2.begin(), w2.end());
-    e->att_b2 = weights.tensor("attentionBlock.conv2.bias")[0];
-    e->att_w1.assign(w1.begin(), w1.end());
-    const auto b1 = weights.tensor("attentionBlock.conv1.bias");
-    e->att_b1.assign(b1.begin(), b1.end());
-    const auto lw = weights.tensor("logits.weight");
-    const auto lb = weights.tensor("logits.bias");
-    e->logits_w.assign(lw.begin(), lw.end());
-    e->logits_b.assign(lb.begin(), lb.end());
-  }
-
-  // --- Arena plan -------------------------------------------------------------------------
-  const bool keep = config.keep_intermediates;
-  auto& P = e->planner;
-  const std::size_t full = static_cast<std::size_t>(H) * W, half = static_cast<std::size_t>(h) * w;
-  auto add = [&](const char* name, std::size_t floats, int first, int last) {
-    if (keep) {
-      first = 0;
-      last = ArenaPlanner::kForever;
-    }
-    return P.add(name, floats * sizeof(float), first, last);
-  };
-  // Tensors of the float convolutions only; an int8 engine has u8 ones instead (below).
-  auto add_fp32 = [&](const char* name, std::size_t floats, int first, int last) {
-    return int8 ? -1 : add(name, floats, first, last);
-  };
-  auto add_u8 = [&](const char* name, std::size_t bytes, int first, int last) {
-    if (!int8) return -1;
-    if (keep) {
-      first = 0;
-      last = ArenaPlanner::kForever;
-    }
-    return P.add(name, bytes, first, last);
-  };
-  const int forever = ArenaPlanner::kForever;
-  const int id_in0 = add("input0", full * 4, 0, forever);
-  const int id_in1 = add("input1", full * 4, 0, forever);
-  const int id_knn_s = add("knn.spatial", full * 32, kStepKnn, kStepResBlock1);
-  const int id_knn_t = add("knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
-  const int id_cat1 = add_fp32("resBlock1.cat", full * 192, kStepResBlock1, kStepResBlock1);
-  const int id_up_cat = add_fp32("upBlock6.upB", full * 96, kStepResBlock1, kStepUpBlock6);
-  const int id_down = add("resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_cat_pre =
-      add_fp32("resBlock_pre.cat", full * 192, kStepResBlockPre, kStepResBlockPre);
-  const int id_skip_pre =
-      add_fp32("resBlock_pre.skip", full * 64, kStepResBlockPre, kStepResBlockPre);
-  const int id_pre_down = add("resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
-  const int id_att = add("attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
-  const int id_att_spatial = add("attentionBlock.spatial", half, kStepAttention, kStepAttention);
-  const int id_att_channel = add("attentionBlock.channel", 64, 0, forever);
-  const int id_att_partial = P.add("attentionBlock.partial",
-                                   sizeof(double) * 64 * static_cast<std::size_t>(h), 0, forever);
-  const int id_cat7 = add_fp32("resBlock7.cat", half * 384, kStepResBlock7, kStepResBlock7);
-  const int id_bottom = add_fp32("resBlock7.out", half * 128, kStepResBlock7, kStepUpBlock6);
-  const int id_ucat = add_fp32("upBlock6.cat", full * 96, kStepUpBlock6, kStepUpBlock6);
-  const int id_up = add_fp32("upBlock6.out", full * 32, kStepUpBlock6, kStepHead);
-  const int id_logits = add("logits", full * 3, kStepHead, kStepHead);
-  const int id_probs = P.add("probabilities", full * 3 * sizeof(float), 0, forever);
-  const int id_labels = P.add("labels", full, 0, forever);
-  int id_a[3] = {-1, -1, -1}, id_b[3] = {-1, -1, -1}, id_u[3] = {-1, -1, -1}, id_skip1_dense = -1;
-  if (config.backend == Backend::kOnednn && !int8) {
-    for (int i = 0; i < 3; ++i) {
-      id_a[i] = add("resBlock.resA", full * 64, kStepResBlock1, kStepResBlockPre);
-      id_b[i] = add("resBlock7.resA", half * 128, kStepResBlock7, kStepResBlock7);
-      id_u[i] = add("upBlock6.upE", full * 32, kStepUpBlock6, kStepUpBlock6);
-    }
-    id_skip1_dense = add("resBlock1.skip.dense", full * 64, kStepResBlock1, kStepResBlock1);
-  }
-
-  const int id_q_knn_s = add_u8("q.knn.spatial", full * 32, kStepKnn, kStepResBlock1);
-  const int id_q_knn_t = add_u8("q.knn.temporal", full * 32, kStepKnn, kStepResBlockPre);
-  const int id_q_down = add_u8("q.resBlock1.out", half * 64, kStepResBlock1, kStepAttention);
-  const int id_q_pre_down =
-      add_u8("q.resBlock_pre.out", half * 64, kStepResBlockPre, kStepAttention);
-  const int id_q_att = add_u8("q.attentionBlock.out", half * 64, kStepAttention, kStepResBlock7);
-  const int id_q_upA = add_u8("q.upBlock6.upA", full * 32, kStepUpBlock6, kStepUpBlock6);
-
-  // Views with null data for now: kernels are built before the arena (oneDNN reports its
-  // scratchpad size only once the primitive exists); pointers are bound afterwards.
-  auto view = [](int hh, int ww, int c) { return TensorView{nullptr, hh, ww, c, c}; };
-  e->input[0] = view(H, W, 4);
-  e->input[1] = view(H, W, 4);
-  e->knn_s = view(H, W, 32);
-  e->knn_t = view(H, W, 32);
-  e->cat1 = view(H, W, 192);
-  e->up_cat = view(H, W, 96);
-  e->skip1 = TensorView{nullptr, H, W, 64, 96};  // channels 32..95 of up_cat
-  e->down = view(h, w, 64);
-  e->cat_pre = view(H, W, 192);
-  e->skip_pre = view(H, W, 64);
-  e->pre_down = view(h, w, 64);
-  e->att = view(h, w, 64);
-  e->cat7 = view(h, w, 384);
-  e->bottom = view(h, w, 128);
-  e->ucat = view(H, W, 96);
-  e->up = view(H, W, 32);
-  for (TensorView* v : {&e->a1, &e->a2, &e->a3, &e->skip1_dense}) *v = view(H, W, 64);
-  for (TensorView* v : {&e->b1, &e->b2, &e->b3}) *v = view(h, w, 128);
-  for (TensorView* v : {&e->u1, &e->u2, &e->u3}) *v = view(H, W, 32);
-  auto qview = [](int hh, int ww, int c) { return QTensorView{nullptr, hh, ww, c, c}; };
-  e->q_knn_s = qview(H, W, 32);
-  e->q_knn_t = qview(H, W, 32);
-  e->q_down = qview(h, w, 64);
-  e->q_pre_down = qview(h, w, 64);
-  e->q_att = qview(h, w, 64);
-  e->q_upA = qview(H, W, 32);
-
-  // --- Convolutions -----------------------------------------------------------------------
-  std::vector<PendingConv> pending;
-  // int8 kernels take channel slices, so int8 always writes concatenations in place.
-  const bool dense = config.backend == Backend::kOnednn && !int8;
-  e->dense_only = dense;
-  using V = TensorView Impl::*;
-  auto conv = [&](ConvLayers& block, const std::string& name, ConvSpec spec, int hh, int ww, V src,
-                  int src_first, V dst, int dst_first) {
-    const int in_c = spec.in_c, out_c = spec.out_c;
-    pending.push_back(
-        {&block, name, std::move(spec), hh, ww, src, src_first, in_c, dst, dst_first, out_c});
-  };
-  auto copy = [&](ConvLayers& block, const std::string& name, int hh, int ww, V src, V dst,
-                  int dst_first, int c) {
-    pending.push_back({&block, name, ConvSpec{}, hh, ww, src, 0, c, dst, dst_first, c});
-  };
-  // resA1..3 go straight into their slice of `cat` (portable), or into dense buffers that are
-  // then copied into `cat` (dense-only backends).
-  auto res_block = [&](ConvLayers& block, const std::string& b, int in_c, int out_c, int hh, int ww,
-                       V x, V cat, V out, V r1, V r2, V r3) {
-    conv(block, b + ".conv1", conv_spec(weights, b + ".conv1", in_c, out_c, 1, 1, 0, "", false), hh,
-         ww, x, 0, out, 0);
-    if (dense) {
-      conv(block, b + ".conv2",
-           conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0,
-           r1, 0);
-      conv(block, b + ".conv3",
-           conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, r1,
-           0, r2, 0);
-      conv(block, b + ".conv4",
-           conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, r2,
-           0, r3, 0);
-      copy(block, b + ".cat.resA1", hh, ww, r1, cat, 0, out_c);
-      copy(block, b + ".cat.resA2", hh, ww, r2, cat, out_c, out_c);
-      copy(block, b + ".cat.resA3", hh, ww, r3, cat, 2 * out_c, out_c);
-    } else {
-      conv(block, b + ".conv2",
-           conv_spec(weights, b + ".conv2", in_c, out_c, 3, 1, 1, b + ".bn1", false), hh, ww, x, 0,
-           cat, 0);
-      conv(block, b + ".conv3",
-           conv_spec(weights, b + ".conv3", out_c, out_c, 3, 2, 2, b + ".bn2", false), hh, ww, cat,
-           0, cat, out_c);
-      conv(block, b + ".conv4",
-           conv_spec(weights, b + ".conv4", out_c, out_c, 2, 2, 1, b + ".bn3", false), hh, ww, cat,
-           out_c, cat, 2 * out_c);
-    }
-    // resA = BN4(LReLU(conv5(cat))); skip = shortcut + resA: accumulate onto conv1's output.
-    conv(block, b + ".conv5",
-         conv_spec(weights, b + ".conv5", 3 * out_c, out_c, 1, 1, 0, b + ".bn4", true), hh, ww, cat,
-         0, out, 0);
-  };
-  res_block(e->resBlock1, "resBlock1", 32, 64, H, W, &Impl::knn_s, &Impl::cat1,
-            dense ? &Impl::skip1_dense : &Impl::skip1, &Impl::a1, &Impl::a2, &Impl::a3);
-  res_block(e->resBlock_pre, "resBlock_pre", 32, 64, H, W, &Impl::knn_t, &Impl::cat_pre,
-            &Impl::skip_pre, &Impl::a1, &Impl::a2, &Impl::a3);
-  res_block(e->resBlock7, "resBlock7", 64, 128, h, w, &Impl::att, &Impl::cat7, &Impl::bottom,
-            &Impl::b1, &Impl::b2, &Impl::b3);
-  if (dense) copy(e->resBlock1, "resBlock1.skip", H, W, &Impl::skip1_dense, &Impl::up_cat, 32, 64);
-  {
-    const std::string b = "upBlock6";
-    auto& u = e->upBlock6;
-    const V e1 = dense ? &Impl::u1 : &Impl::ucat, e2 = dense ? &Impl::u2 : &Impl::ucat,
-            e3 = dense ? &Impl::u3 : &Impl::ucat;
-    const int o1 = dense ? 0 : 0, o2 = dense ? 0 : 32, o3 = dense ? 0 : 64;
-    conv(u, b + ".conv1", conv_spec(weights, b + ".conv1", 96, 32, 3, 1, 1, b + ".bn1", false), H,
-         W, &Impl::up_cat, 0, e1, o1);
-    conv(u, b + ".conv2", conv_spec(weights, b + ".conv2", 32, 32, 3, 2, 2, b + ".bn2", false), H,
-         W, e1, o1, e2, o2);
-    conv(u, b + ".conv3", conv_spec(weights, b + ".conv3", 32, 32, 2, 2, 1, b + ".bn3", false), H,
-         W, e2, o2, e3, o3);
-    if (dense) {
-      copy(u, b + ".cat.upE1", H, W, &Impl::u1, &Impl::ucat, 0, 32);
-      copy(u, b + ".cat.upE2", H, W, &Impl::u2, &Impl::ucat, 32, 32);
-      copy(u, b + ".cat.upE3", H, W, &Impl::u3, &Impl::ucat, 64, 32);
-    }
-    conv(u, b + ".conv4", conv_spec(weights, b + ".conv4", 96, 32, 1, 1, 0, b + ".bn4", false), H,
-         W, &Impl::ucat, 0, &Impl::up, 0);
-  }
-  std::size_t scratch = 0;
-  // int8: the same layer list. Each convolution gets a dense u8 tensor of its own (conv5
-  // adds into conv1's); following which layer last wrote each channel of the float graph's
-  // tensors gives every convolution its list of sources and their scales.
-  struct QTensor {
-    int arena_id = -1;
-    QTensorView view;
-    int first_step = 0, last_step = 0;
-  };
-  std::vector<QTensor> q_tensors;
-  auto new_q_tensor = [&](int id, const QTensorView& v, int step) {
-    q_tensors.push_back({id, v, step, step});
-    return static_cast<int>(q_tensors.size()) - 1;
-  };
-  const int qt_knn_s = new_q_tensor(id_q_knn_s, e->q_knn_s, kStepKnn);
-  const int qt_knn_t = new_q_tensor(id_q_knn_t, e->q_knn_t, kStepKnn);
-  const int qt_att = new_q_tensor(id_q_att, e->q_att, kStepAttention);
-  const int qt_upA = new_q_tensor(id_q_upA, e->q_upA, kStepUpBlock6);
-  struct Writer {
-    std::string activation;  // whose quantization the channel has
-    int tensor = -1;         // q_tensors index
-  };
-  // Per float tensor, per channel: the last writer. Channel slices are folded onto the tensor
-  // they slice (skip1 is channels 32..95 of up_cat).
-  std::map<std::pair<const void*, int>, Writer> writer;
-  auto base_of = [&](TensorView Impl::*v, int first) -> std::pair<const void*, int> {
-    if (v == &Impl::skip1) return {&e->up_cat, 32 + first};
-    return {&((*e).*v), first};
-  };
-  auto set_writer = [&](TensorView Impl::*v, int first, int count, const Writer& w) {
-    for (int c = 0; c < count; ++c) {
-      const auto [base, channel] = base_of(v, first + c);
-      writer[{base, channel}] = w;
-    }
-  };
-  auto writer_of = [&](TensorView Impl::*v, int channel) -> const Writer& {
-    const auto [base, c] = base_of(v, channel);
-    const auto it = writer.find({base, c});
-    if (it == writer.end())
-      throw std::logic_error("engine: an int8 layer reads a channel nobody wrote");
-    return it->second;
-  };
-  auto block_step = [&](const ConvLayers* block) {
-    return block == &e->resBlock1      ? kStepResBlock1
-           : block == &e->resBlock_pre ? kStepResBlockPre
-           : block == &e->resBlock7    ? kStepResBlock7
-                                       : kStepUpBlock6;
-  };
-  if (int8) {
-    set_writer(&Impl::knn_s, 0, 32, {"knn.spatial", qt_knn_s});
-    set_writer(&Impl::knn_t, 0, 32, {"knn.temporal", qt_knn_t});
-    set_writer(&Impl::att, 0, 64, {"attentionBlock.out", qt_att});
-    set_writer(&Impl::up_cat, 0, 32, {"resBlock7.conv5", qt_upA});  // PixelShuffle(bottom)
-  }
-  struct QBinding {
-    QConvKernel* kernel;
-    std::vector<int> sources;  // q_tensors indices
-    int dst;
-  };
-  std::vector<QBinding> q_bindings;
-  auto q_block = [&](ConvLayers* block) -> QConvLayers& {
-    if (block == &e->resBlock1) return e->q_resBlock1;
-    if (block == &e->resBlock_pre) return e->q_resBlock_pre;
-    if (block == &e->resBlock7) return e->q_resBlock7;
-    return e->q_upBlock6;
-  };
-  for (auto& p : pending) {
-    if (!int8) break;
-    const int step = block_step(p.block);
-    std::vector<ActivationQuant> inputs(static_cast<std::size_t>(p.src_count));
-    std::vector<int> sources;
-    for (int i = 0; i < p.src_count; ++i) {
-      const Writer& w = writer_of(p.src, p.src_first + i);
-      inputs[i] = weights.activation_quant(w.activation);
-      if (sources.empty() || sources.back() != w.tensor) sources.push_back(w.tensor);
-      q_tensors[w.tensor].last_step = std::max(q_tensors[w.tensor].last_step, step);
-    }
-    int dst = -1;
-    ActivationQuant residual{};
-    if (p.spec.accumulate) {
-      const Writer& w = writer_of(p.dst, p.dst_first);
-      dst = w.tensor;
-      residual = weights.activation_quant(w.activation);
-    } else {
-      const std::size_t bytes = static_cast<std::size_t>(p.h) * p.w * p.dst_count;
-      const int id = add_u8(p.name.c_str(), bytes, step, step);
-      dst = new_q_tensor(id, QTensorView{nullptr, p.h, p.w, p.dst_count, p.dst_count}, step);
-    }
-    set_writer(p.dst, p.dst_first, p.dst_count, {p.name, dst});
-    const QConvSpec qspec =
-        detail::quantize_conv(p.spec, inputs, weights.activation_quant(p.name), residual);
-    auto kernel = make_qconv(*e, qspec, p.h, p.w, q_tensors[dst].view);
-    scratch = std::max(scratch, kernel->scratch_bytes());
-    q_bindings.push_back({kernel.get(), std::move(sources), dst});
-    q_block(p.block).steps.push_back({p.name, std::move(kernel)});
-  }
-  int qt_skip1 = -1, qt_skip_pre = -1, qt_bottom = -1, qt_up = -1;
-  if (int8) {
-    // Consumers outside the convolutions: pooling, PixelShuffle and the head.
-    qt_skip1 = writer_of(&Impl::skip1, 0).tensor;
-    qt_skip_pre = writer_of(&Impl::skip_pre, 0).tensor;
-    qt_bottom = writer_of(&Impl::bottom, 0).tensor;
-    qt_up = writer_of(&Impl::up, 0).tensor;
-    q_tensors[qt_bottom].last_step = kStepUpBlock6;
-    q_tensors[qt_up].last_step = kStepHead;
-    if (!keep)
-      for (const QTensor& t : q_tensors) P.extend(t.arena_id, t.last_step);
-    pending.clear();  // the float layers are not built
-    e->aq_knn_s = weights.activation_quant("knn.spatial");
-    e->aq_knn_t = weights.activation_quant("knn.temporal");
-    e->aq_skip1 = weights.activation_quant("resBlock1.conv5");
-    e->aq_skip_pre = weights.activation_quant("resBlock_pre.conv5");
-    e->aq_att = weights.activation_quant("attentionBlock.out");
-    e->aq_up = weights.activation_quant("upBlock6.conv4");
-    // logit = b + sum w * s (q - z) = (b - s z sum w) + sum (w s) q
-    e->q_logits_w = e->logits_w;
-    e->q_logits_b = e->logits_b;
-    for (int k = 0; k < 3; ++k) {
-      double folded = e->logits_b[k];
-      for (int c = 0; c < 32; ++c) {
-        folded -=
-            static_cast<double>(e->aq_up.scale) * e->aq_up.zero_point * e->logits_w[k * 32 + c];
-        e->q_logits_w[k * 32 + c] = e->logits_w[k * 32 + c] * e->aq_up.scale;
-      }
-      e->q_logits_b[k] = static_cast<float>(folded);
-    }
-  }
-  for (auto& p : pending) {
-    const TensorView src = ((*e).*(p.src)).channels(p.src_first, p.src_count);
-    const TensorView dst = ((*e).*(p.dst)).channels(p.dst_first, p.dst_count);
-    std::unique_ptr<ConvKernel> kernel;
-    if (p.spec.in_c > 0) {
-      kernel = make_conv(*e, p.spec, p.h, p.w, src, dst);
-      scratch = std::max(scratch, kernel->scratch_bytes());
-    }
-    p.block->steps.push_back({p.name, std::move(kernel), {}, {}});
-  }
-  const int id_scratch = P.add("conv.scratch", scratch, 0, forever);
-
-  // --- Arena --------------------------------------------------------------------------------
-  const std::size_t total = P.plan();
-  e->arena_no_reuse = P.requested_bytes();
-  e->arena = Arena(total);
-  std::byte* base = e->arena.data();
-  auto fptr = [&](int id) {
-    return id < 0 ? nullptr : reinterpret_cast<float*>(base + P.offset(id));
-  };
-  auto bptr = [&](int id) {
-    return id < 0 ? nullptr : reinterpret_cast<std::uint8_t*>(base + P.offset(id));
-  };
-  e->input[0].data = fptr(id_in0);
-  e->input[1].data = fptr(id_in1);
-  e->knn_s.data = fptr(id_knn_s);
-  e->knn_t.data = fptr(id_knn_t);
-  e->cat1.data = fptr(id_cat1);
-  e->up_cat.data = fptr(id_up_cat);
-  e->skip1.data = int8 ? nullptr : fptr(id_up_cat) + 32;
-  e->down.data = fptr(id_down);
-  e->cat_pre.data = fptr(id_cat_pre);
-  e->skip_pre.data = fptr(id_skip_pre);
-  e->pre_down.data = fptr(id_pre_down);
-  e->att.data = fptr(id_att);
-  e->cat7.data = fptr(id_cat7);
-  e->bottom.data = fptr(id_bottom);
-  e->ucat.data = fptr(id_ucat);
-  e->up.data = fptr(id_up);
-  e->att_spatial = fptr(id_att_spatial);
-  e->att_channel = fptr(id_att_channel);
-  e->att_partial = reinterpret_cast<double*>(base + P.offset(id_att_partial));
-  e->logits = fptr(id_logits);
-  e->probs = fptr(id_probs);
-  e->label = reinterpret_cast<std::uint8_t*>(base + P.offset(id_labels));
-  e->conv_scratch = base + P.offset(id_scratch);
-  if (id_skip1_dense >= 0) {
-    TensorView* a[3] = {&e->a1, &e->a2, &e->a3};
-    TensorView* b[3] = {&e->b1, &e->b2, &e->b3};
-    TensorView* u[3] = {&e->u1, &e->u2, &e->u3};
-    for (int i = 0; i < 3; ++i) {
-      a[i]->data = fptr(id_a[i]);
-      b[i]->data = fptr(id_b[i]);
-      u[i]->data = fptr(id_u[i]);
-    }
-    e->skip1_dense.data = fptr(id_skip1_dense);
-  }
-
-  if (int8) {
-    for (QTensor& t : q_tensors) t.view.data = bptr(t.arena_id);
-    e->q_knn_s = q_tensors[qt_knn_s].view;
-    e->q_knn_t = q_tensors[qt_knn_t].view;
-    e->q_att = q_tensors[qt_att].view;
-    e->q_upA = q_tensors[qt_upA].view;
-    e->q_down.data = bptr(id_q_down);
-    e->q_pre_down.data = bptr(id_q_pre_down);
-    e->q_skip1 = q_tensors[qt_skip1].view;
-    e->q_skip_pre = q_tensors[qt_skip_pre].view;
-    e->q_bottom = q_tensors[qt_bottom].view;
-    e->q_up = q_tensors[qt_up].view;
-    for (const auto& b : q_bindings) {
-      std::vector<QTensorView> sources;
-      for (int t : b.sources) sources.push_back(q_tensors[t].view);
-      b.kernel->bind(sources, q_tensors[b.dst].view, e->conv_scratch);
-    }
-  }
-  // Steps were appended to their blocks in `pending` order; walk both in that order.
-  std::map<ConvLayers*, std::size_t> next;
-  for (const auto& p : pending) {
-    LayerStep& step = p.block->steps[next[p.block]++];
-    step.src = ((*e).*(p.src)).channels(p.src_first, p.src_count);
-    step.dst = ((*e).*(p.dst)).channels(p.dst_first, p.dst_count);
-    if (step.conv) step.conv->bind(step.src, step.dst, e->conv_scratch);
-  }
+  e->nodes.resize(e->arch->ops.size());
+  for (std::size_t i = 0; i < e->nodes.size(); ++i) e->nodes[i].op = &e->arch->ops[i];
+  load_parameters(*e, weights);
+  Plan(*e, weights).build();
+  for (std::size_t s = 0; s < e->stage_names.size(); ++s)
+    e->times.stages[s].name = e->stage_names[s].c_str();
+  e->times.count = static_cast<int>(e->stage_names.size());
   return std::unique_ptr<Engine>(new Engine(std::move(e)));
 }
 
@@ -730,82 +621,77 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   });
 }
 
-void Engine::Impl::knn_block(const TensorView& cur, const TensorView& prev) noexcept {
-  pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-    detail::knn_block_rows(knn_weights, cur, prev, knn_s, knn_t, begin, end);
+void Engine::Impl::copy_channels(const TensorView& s, const TensorView& d) noexcept {
+  pool->parallel_for(s.h, [&](int begin, int end, int) noexcept {
+    for (int y = begin; y < end; ++y)
+      for (int x = 0; x < s.w; ++x) std::memcpy(d.at(y, x), s.at(y, x), sizeof(float) * s.c);
   });
 }
 
-void Engine::Impl::pool_rows(const TensorView& src, const TensorView& dst) noexcept {
-  pool->parallel_for(dst.h, [&](int begin, int end, int) noexcept {
-    detail::avg_pool_rows(src, dst, begin, end);
-  });
-}
-
-// MGA: a = sigmoid(conv2(pre_down)); s = a * x; v = softmax(conv1(mean(s))) * 64;
-// out = s * v + x.
-void Engine::Impl::attention_block() noexcept {
-  const TensorView& x = down;
-  const TensorView& g = pre_down;
+// MGA: a = sigmoid(conv2(g)); s = a * x; v = softmax(conv1(mean(s))) * C; out = s * v + x.
+void Engine::Impl::attention_block(const Attention& p, const TensorView& x, const TensorView& g,
+                                   const TensorView& att) noexcept {
+  constexpr int kMax = 256;  // the description allows no wider attention
+  const int C = x.c, h = x.h, w = x.w;
   pool->parallel_for(h, [&](int begin, int end, int) noexcept {
     for (int yy = begin; yy < end; ++yy) {
-      double* acc = att_partial + 64 * static_cast<std::size_t>(yy);
-      float row_acc[64] = {};
+      double* acc = p.partial + C * static_cast<std::size_t>(yy);
+      float row_acc[kMax] = {};
       for (int xx = 0; xx < w; ++xx) {
         const float* gp = g.at(yy, xx);
         float z = 0.0f;
-        for (int c = 0; c < 64; ++c) z += att_w2[c] * gp[c];
-        const float a = 1.0f / (1.0f + std::exp(-(z + att_b2)));
-        att_spatial[static_cast<std::size_t>(yy) * w + xx] = a;
+        for (int c = 0; c < C; ++c) z += p.w2[c] * gp[c];
+        const float a = 1.0f / (1.0f + std::exp(-(z + p.b2)));
+        p.spatial[static_cast<std::size_t>(yy) * w + xx] = a;
         const float* xp = x.at(yy, xx);
-        for (int c = 0; c < 64; ++c) row_acc[c] += a * xp[c];
+        for (int c = 0; c < C; ++c) row_acc[c] += a * xp[c];
       }
-      for (int c = 0; c < 64; ++c) acc[c] = row_acc[c];
+      for (int c = 0; c < C; ++c) acc[c] = row_acc[c];
     }
   });
-  float mean[64];
-  for (int c = 0; c < 64; ++c) {
+  float mean[kMax];
+  for (int c = 0; c < C; ++c) {
     double s = 0;
-    for (int yy = 0; yy < h; ++yy) s += att_partial[64 * static_cast<std::size_t>(yy) + c];
+    for (int yy = 0; yy < h; ++yy) s += p.partial[C * static_cast<std::size_t>(yy) + c];
     mean[c] = static_cast<float>(s / (static_cast<double>(h) * w));
   }
-  float z[64];
+  float z[kMax];
   float zmax = -INFINITY;
-  for (int o = 0; o < 64; ++o) {
-    float s = att_b1[o];
-    for (int c = 0; c < 64; ++c) s += att_w1[o * 64 + c] * mean[c];
+  for (int o = 0; o < C; ++o) {
+    float s = p.b1[o];
+    for (int c = 0; c < C; ++c) s += p.w1[o * C + c] * mean[c];
     z[o] = s;
     zmax = std::max(zmax, s);
   }
   float sum = 0.0f;
-  for (int o = 0; o < 64; ++o) {
+  for (int o = 0; o < C; ++o) {
     z[o] = std::exp(z[o] - zmax);
     sum += z[o];
   }
-  for (int o = 0; o < 64; ++o) att_channel[o] = z[o] / sum * 64.0f;
+  for (int o = 0; o < C; ++o) p.channel[o] = z[o] / sum * static_cast<float>(C);
   pool->parallel_for(h, [&](int begin, int end, int) noexcept {
     for (int yy = begin; yy < end; ++yy)
       for (int xx = 0; xx < w; ++xx) {
-        const float a = att_spatial[static_cast<std::size_t>(yy) * w + xx];
+        const float a = p.spatial[static_cast<std::size_t>(yy) * w + xx];
         const float* xp = x.at(yy, xx);
         float* o = att.at(yy, xx);
-        for (int c = 0; c < 64; ++c) {
+        for (int c = 0; c < C; ++c) {
           const float s = a * xp[c];
-          o[c] = s * att_channel[c] + xp[c];
+          o[c] = s * p.channel[c] + xp[c];
         }
       }
   });
 }
 
 template <class T>
-void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up,
-                                  const std::vector<float>& weight,
-                                  const std::vector<float>& bias) noexcept {
+void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up) noexcept {
+  constexpr int kMax = 256;  // the description allows no wider head input
+  const int C = up.c;
   const std::size_t plane = static_cast<std::size_t>(H) * W;
-  float wt[3][32], b[3];
+  float wt[3][kMax], b[3];
   for (int k = 0; k < 3; ++k) {
-    b[k] = bias[k];
-    for (int c = 0; c < 32; ++c) wt[k][c] = weight[k * 32 + c];
+    b[k] = head_b[k];
+    for (int c = 0; c < C; ++c) wt[k][c] = head_w[k * C + c];
   }
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y) {
@@ -814,14 +700,14 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up,
       float* __restrict l1 = logits + plane + row;
       float* __restrict l2 = logits + 2 * plane + row;
       for (int x = 0; x < W; ++x) {
-        float u[32];
-        const T* in = up.data + (row + x) * 32;
-        for (int c = 0; c < 32; ++c) u[c] = static_cast<float>(in[c]);
-        // Eight partial sums added in a fixed order: one vector instead of a 32-long chain.
+        float u[kMax];
+        const T* in = up.data + (row + x) * up.ld;
+        for (int c = 0; c < C; ++c) u[c] = static_cast<float>(in[c]);
+        // Eight partial sums added in a fixed order: one vector instead of a C-long chain.
         float l[3];
         for (int k = 0; k < 3; ++k) {
           float part[8] = {};
-          for (int c0 = 0; c0 < 32; c0 += 8)
+          for (int c0 = 0; c0 < C; c0 += 8)
             for (int j = 0; j < 8; ++j) part[j] += wt[k][c0 + j] * u[c0 + j];
           l[k] = b[k] + (((part[0] + part[4]) + (part[1] + part[5])) +
                          ((part[2] + part[6]) + (part[3] + part[7])));
@@ -853,6 +739,11 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up,
   });
 }
 
+void Engine::Impl::observe(const Node& n) const {
+  const TensorView& d = n.out;
+  observer(n.op->name, d.data, d.h, d.w, d.c, d.ld);
+}
+
 void Engine::Impl::forward(const RangeImage& image) noexcept {
   auto t = Clock::now();
   const auto start = t;
@@ -860,93 +751,104 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   normalise_input(image, cur);
   const TensorView& prev = first_frame ? cur : input[1 - current_slot];
   times.input = ms_since(t);
-  if (int8)
-    network_int8(cur, prev, t);
-  else
-    network_fp32(cur, prev, t);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (int8)
+      run_node_int8(nodes[i], cur, prev);
+    else
+      run_node(nodes[i], cur, prev);
+    if (i + 1 == nodes.size() || nodes[i + 1].stage != nodes[i].stage)
+      times.stages[nodes[i].stage].ms = ms_since(t);
+  }
   times.total = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
   first_frame = false;
   current_slot = 1 - current_slot;
 }
 
-void Engine::Impl::network_fp32(const TensorView& cur, const TensorView& prev,
-                                Clock::time_point& t) noexcept {
-  knn_block(cur, prev);  // S, T = KNNBlock(cur, pre)
-  if (observer) {
-    observer("knn.spatial", knn_s.data, knn_s.h, knn_s.w, knn_s.c, knn_s.ld);
-    observer("knn.temporal", knn_t.data, knn_t.h, knn_t.w, knn_t.c, knn_t.ld);
+void Engine::Impl::run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept {
+  const ArchOp& op = *n.op;
+  const auto input = [&](int k) -> const TensorView& { return nodes[op.inputs[k]].out; };
+  switch (op.kind) {
+    case OpKind::kKnnSpatial:
+    case OpKind::kKnnTemporal: {
+      const Node& s = nodes[knn_spatial];
+      const Node& t = nodes[knn_temporal];
+      if (&n != &nodes[std::min(knn_spatial, knn_temporal)]) return;  // one fused pass
+      pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+        detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
+      });
+      if (observer) {
+        observe(s);
+        observe(t);
+      }
+      return;
+    }
+    case OpKind::kConv:
+      n.conv->run();
+      if (observer) observe(n);
+      if (n.copy_out) copy_channels(n.out, n.copy_to);
+      return;
+    case OpKind::kConcat: return;  // written in place by its inputs
+    case OpKind::kAvgPool:
+      pool->parallel_for(n.out.h, [&](int begin, int end, int) noexcept {
+        detail::avg_pool_rows(input(0), n.out, begin, end);
+      });
+      return;
+    case OpKind::kPixelShuffle:
+      pool->parallel_for(input(0).h, [&](int begin, int end, int) noexcept {
+        detail::pixel_shuffle_rows(input(0), n.out, begin, end);
+      });
+      return;
+    case OpKind::kAttention:
+      attention_block(attentions[n.attention], input(0), input(1), n.out);
+      if (observer) observe(n);
+      return;
+    case OpKind::kHead: logits_softmax(input(0)); return;
   }
-  times.knn = ms_since(t);
-
-  resBlock1.run(*pool, observer);  // down, down_skip = resBlock1(S)
-  pool_rows(dense_only ? skip1_dense : skip1, down);
-  times.resBlock1 = ms_since(t);
-
-  resBlock_pre.run(*pool, observer);  // pre_down, _ = resBlock_pre(T)
-  pool_rows(skip_pre, pre_down);
-  times.resBlock_pre = ms_since(t);
-
-  attention_block();  // att = attentionBlock(down, pre_down)
-  if (observer) observer("attentionBlock.out", att.data, att.h, att.w, att.c, att.ld);
-  times.attention = ms_since(t);
-
-  resBlock7.run(*pool, observer);  // bottom = resBlock7(att)
-  times.resBlock7 = ms_since(t);
-
-  // up = upBlock6(bottom, down_skip): upB = cat(PixelShuffle2(bottom), skip), skip in place.
-  const TensorView upA = up_cat.channels(0, 32);
-  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::pixel_shuffle_rows(bottom, upA, begin, end);
-  });
-  upBlock6.run(*pool, observer);
-  times.upBlock6 = ms_since(t);
-
-  logits_softmax(up, logits_w, logits_b);
-  times.head = ms_since(t);
 }
 
-// The same graph on u8 activations. Float islands: kNN (then quantized), the attention
-// (on dequantized inputs, its output quantized) and the head (reads u8).
-void Engine::Impl::network_int8(const TensorView& cur, const TensorView& prev,
-                                Clock::time_point& t) noexcept {
-  pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-    detail::knn_block_rows(knn_weights, cur, prev, knn_s, knn_t, begin, end);
-    detail::quantize_rows(knn_s, q_knn_s, aq_knn_s, begin, end);
-    detail::quantize_rows(knn_t, q_knn_t, aq_knn_t, begin, end);
-  });
-  times.knn = ms_since(t);
-
-  q_resBlock1.run();
-  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::avg_pool_rows(q_skip1, q_down, aq_skip1.zero_point, begin, end);
-    detail::dequantize_rows(q_down, down, aq_skip1, begin, end);
-  });
-  times.resBlock1 = ms_since(t);
-
-  q_resBlock_pre.run();
-  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::avg_pool_rows(q_skip_pre, q_pre_down, aq_skip_pre.zero_point, begin, end);
-    detail::dequantize_rows(q_pre_down, pre_down, aq_skip_pre, begin, end);
-  });
-  times.resBlock_pre = ms_since(t);
-
-  attention_block();
-  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::quantize_rows(att, q_att, aq_att, begin, end);
-  });
-  times.attention = ms_since(t);
-
-  q_resBlock7.run();
-  times.resBlock7 = ms_since(t);
-
-  pool->parallel_for(h, [&](int begin, int end, int) noexcept {
-    detail::pixel_shuffle_rows(q_bottom, q_upA, begin, end);
-  });
-  q_upBlock6.run();
-  times.upBlock6 = ms_since(t);
-
-  logits_softmax(q_up, q_logits_w, q_logits_b);
-  times.head = ms_since(t);
+// The same ops on u8 activations. Float islands: kNN (then quantized), the attention (on
+// dequantized inputs, its output quantized) and the head (reads u8).
+void Engine::Impl::run_node_int8(Node& n, const TensorView& cur, const TensorView& prev) noexcept {
+  const ArchOp& op = *n.op;
+  const auto input = [&](int k) -> const Node& { return nodes[op.inputs[k]]; };
+  switch (op.kind) {
+    case OpKind::kKnnSpatial:
+    case OpKind::kKnnTemporal: {
+      const Node& s = nodes[knn_spatial];
+      const Node& t = nodes[knn_temporal];
+      if (&n != &nodes[std::min(knn_spatial, knn_temporal)]) return;  // one fused pass
+      pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+        detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
+        detail::quantize_rows(s.out, s.q, s.aq, begin, end);
+        detail::quantize_rows(t.out, t.q, t.aq, begin, end);
+      });
+      return;
+    }
+    case OpKind::kConv: n.qconv->run(); break;
+    case OpKind::kConcat: return;  // a list of sources of the convolutions reading it
+    case OpKind::kAvgPool:
+      pool->parallel_for(n.q.h, [&](int begin, int end, int) noexcept {
+        detail::avg_pool_rows(input(0).q, n.q, n.in_aq.zero_point, begin, end);
+        if (n.dequantize) detail::dequantize_rows(n.q, n.out, n.aq, begin, end);
+      });
+      return;
+    case OpKind::kPixelShuffle:
+      pool->parallel_for(input(0).q.h, [&](int begin, int end, int) noexcept {
+        detail::pixel_shuffle_rows(input(0).q, n.q, begin, end);
+      });
+      break;
+    case OpKind::kAttention:
+      attention_block(attentions[n.attention], input(0).out, input(1).out, n.out);
+      pool->parallel_for(n.out.h, [&](int begin, int end, int) noexcept {
+        detail::quantize_rows(n.out, n.q, n.aq, begin, end);
+      });
+      return;
+    case OpKind::kHead: logits_softmax(input(0).q); return;
+  }
+  if (n.dequantize)
+    pool->parallel_for(n.q.h, [&](int begin, int end, int) noexcept {
+      detail::dequantize_rows(n.q, n.out, n.aq, begin, end);
+    });
 }
 
 void Engine::set_activation_observer(ActivationObserver observer) {
@@ -1031,29 +933,20 @@ std::vector<float> Engine::intermediate(std::string_view name) const {
   if (name == "probabilities") return {e.probs, e.probs + 3 * plane};
   // The previous run's input sits in the slot the next run will overwrite.
   if (name == "input.current.normalised") return to_chw(e.input[1 - e.current_slot]);
-  if (name == "attentionBlock.channel") return {e.att_channel, e.att_channel + 64};
+  for (const Attention& a : e.attentions)
+    if (name == a.channel_name) return {a.channel, a.channel + a.w2.size()};
   if (!e.config.keep_intermediates)
     throw std::invalid_argument("engine: intermediate '" + std::string(name) +
                                 "' needs EngineConfig::keep_intermediates");
   if (e.int8) throw std::invalid_argument("engine: an int8 engine keeps no float intermediates");
-  if (name == "logits") return {e.logits, e.logits + 3 * plane};
-  if (name == "attentionBlock.spatial")
-    return {e.att_spatial, e.att_spatial + static_cast<std::size_t>(e.h) * e.w};
-  const std::map<std::string_view, const TensorView*> views = {
-      {"knn.spatial", &e.knn_s},
-      {"knn.temporal", &e.knn_t},
-      {"resBlock1.skip", &e.skip1},
-      {"resBlock1.out", &e.down},
-      {"resBlock_pre.skip", &e.skip_pre},
-      {"resBlock_pre.out", &e.pre_down},
-      {"attentionBlock.out", &e.att},
-      {"resBlock7.out", &e.bottom},
-      {"upBlock6.out", &e.up},
-  };
-  const auto it = views.find(name);
-  if (it == views.end())
-    throw std::invalid_argument("engine: unknown tensor '" + std::string(name) + "'");
-  return to_chw(*it->second);
+  if (name == e.arch->ops.back().name) return {e.logits, e.logits + 3 * plane};
+  for (const Node& n : e.nodes)
+    if (n.attention >= 0 && name == e.attentions[n.attention].spatial_name)
+      return {e.attentions[n.attention].spatial,
+              e.attentions[n.attention].spatial + static_cast<std::size_t>(n.out.h) * n.out.w};
+  const int i = e.arch->find(name);
+  if (i < 0) throw std::invalid_argument("engine: unknown tensor '" + std::string(name) + "'");
+  return to_chw(e.nodes[i].out);
 }
 
 void Engine::knn_indices(std::vector<std::uint8_t>& spatial,
@@ -1072,14 +965,10 @@ void Engine::knn_indices(std::vector<std::uint8_t>& spatial,
 
 std::vector<std::string> Engine::conv_implementations() const {
   std::vector<std::string> out;
-  for (const ConvLayers* block :
-       {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
-    for (const auto& step : block->steps)
-      if (step.conv) out.push_back(step.name + ": " + step.conv->implementation());
-  for (const QConvLayers* block :
-       {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
-    for (const auto& step : block->steps)
-      out.push_back(step.name + ": " + step.conv->implementation());
+  for (const Node& n : impl_->nodes) {
+    if (n.conv) out.push_back(n.op->name + ": " + n.conv->implementation());
+    if (n.qconv) out.push_back(n.op->name + ": " + n.qconv->implementation());
+  }
   return out;
 }
 
@@ -1091,13 +980,10 @@ Isa Engine::kernel_isa() const noexcept {
   auto raise = [&best](Isa isa) {
     if (static_cast<std::uint8_t>(isa) > static_cast<std::uint8_t>(best)) best = isa;
   };
-  for (const ConvLayers* block :
-       {&impl_->resBlock1, &impl_->resBlock_pre, &impl_->resBlock7, &impl_->upBlock6})
-    for (const auto& step : block->steps)
-      if (step.conv) raise(step.conv->isa());
-  for (const QConvLayers* block :
-       {&impl_->q_resBlock1, &impl_->q_resBlock_pre, &impl_->q_resBlock7, &impl_->q_upBlock6})
-    for (const auto& step : block->steps) raise(step.conv->isa());
+  for (const Node& n : impl_->nodes) {
+    if (n.conv) raise(n.conv->isa());
+    if (n.qconv) raise(n.qconv->isa());
+  }
   return best;
 }
 

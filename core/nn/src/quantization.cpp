@@ -1,6 +1,7 @@
 #include "ldn/core/nn/quantization.hpp"
 
 #include "kernels/kernels.hpp"
+#include "ldn/core/nn/architecture.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,17 +11,12 @@
 namespace ldn::core::nn {
 
 const std::vector<std::string>& quantized_activations() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> n = {"knn.spatial", "knn.temporal"};
-    for (const char* block : {"resBlock1", "resBlock_pre"})
-      for (int i = 1; i <= 5; ++i) n.push_back(std::string(block) + ".conv" + std::to_string(i));
-    n.push_back("attentionBlock.out");
-    for (int i = 1; i <= 5; ++i) n.push_back("resBlock7.conv" + std::to_string(i));
-    for (int i = 1; i <= 4; ++i) n.push_back("upBlock6.conv" + std::to_string(i));
-    return n;
-  }();
+  static const std::vector<std::string> names = default_architecture()->quantized_activations();
   return names;
 }
+
+Calibrator::Calibrator(CalibrationMethod method, const Architecture* arch)
+    : method_(method), arch_(arch ? arch : default_architecture().get()) {}
 
 std::string quant_scale_tensor(std::string_view activation) {
   return "quant." + std::string(activation) + ".scale";
@@ -89,7 +85,7 @@ float mse_scale(const std::vector<float>& sample, float full_scale, int zero_poi
 
 std::map<std::string, ActivationQuant> Calibrator::result() const {
   std::map<std::string, ActivationQuant> out;
-  for (const auto& name : quantized_activations()) {
+  for (const auto& name : arch_->quantized_activations()) {
     const auto it = ranges_.find(name);
     if (it == ranges_.end() || it->second.tensors == 0)
       throw std::runtime_error("calibration never saw activation '" + name + "'");
@@ -98,14 +94,11 @@ std::map<std::string, ActivationQuant> Calibrator::result() const {
     out[name] = {1.0f, it->second.min < 0.0f ? 128 : 0};
   }
   // The slices of one concatenation (the input of one convolution) share their zero point.
-  const std::vector<std::vector<std::string>> concatenations = {
-      {"resBlock1.conv2", "resBlock1.conv3", "resBlock1.conv4"},
-      {"resBlock_pre.conv2", "resBlock_pre.conv3", "resBlock_pre.conv4"},
-      {"resBlock7.conv2", "resBlock7.conv3", "resBlock7.conv4"},
-      {"resBlock7.conv5", "resBlock1.conv5"},  // upBlock6's upB = cat(shuffle(bottom), skip)
-      {"upBlock6.conv1", "upBlock6.conv2", "upBlock6.conv3"},
-  };
-  for (const auto& group : concatenations) {
+  for (std::size_t i = 0; i < arch_->ops.size(); ++i) {
+    if (arch_->ops[i].kind != OpKind::kConcat) continue;
+    std::vector<std::string> group;
+    for (int source : arch_->concat_sources(static_cast<int>(i)))
+      group.push_back(arch_->activation_of(source));
     const bool signed_group = std::any_of(group.begin(), group.end(), [&](const std::string& n) {
       return out[n].zero_point != 0;
     });

@@ -56,7 +56,7 @@ Weights calibrate_on_synthetic_scans(const Weights& weights, RangeImageGeometry 
   EngineConfig cfg;
   cfg.geometry = geometry;
   auto engine = Engine::create(weights, cfg);
-  Calibrator calibrator;
+  Calibrator calibrator(CalibrationMethod::kMse, &weights.architecture());
   engine->set_activation_observer([&](std::string_view name, const float* d, int h, int w, int c,
                                       int ld) { calibrator.observe(name, d, h, w, c, ld); });
   RangeImage image(geometry);

@@ -34,27 +34,6 @@ void check_values(std::string_view source, const std::string& tensor, std::span<
   }
 }
 
-void add_conv(std::vector<ParameterSpec>& p, const std::string& name, std::int64_t out,
-              std::int64_t in, std::int64_t k) {
-  p.push_back({name + ".weight", {out, in, k, k}});
-  p.push_back({name + ".bias", {out}});
-}
-
-void add_bn(std::vector<ParameterSpec>& p, const std::string& name, std::int64_t c) {
-  p.push_back({name + ".scale", {c}});
-  p.push_back({name + ".shift", {c}});
-}
-
-void add_res_block(std::vector<ParameterSpec>& p, const std::string& b, std::int64_t in,
-                   std::int64_t out) {
-  add_conv(p, b + ".conv1", out, in, 1);
-  add_conv(p, b + ".conv2", out, in, 3);
-  add_conv(p, b + ".conv3", out, out, 3);
-  add_conv(p, b + ".conv4", out, out, 2);
-  add_conv(p, b + ".conv5", out, 3 * out, 1);
-  for (int i = 1; i <= 4; ++i) add_bn(p, b + ".bn" + std::to_string(i), out);
-}
-
 std::string shape_str(const std::vector<std::int64_t>& s) {
   std::string out = "[";
   for (std::size_t i = 0; i < s.size(); ++i) out += (i ? ", " : "") + std::to_string(s[i]);
@@ -130,7 +109,7 @@ std::string quant_problem(const ActivationQuant& q) {
 // Moves the `quant.*` tensors out of `tensors`: none (a float model) or exactly one scale and
 // one zero point per quantized activation.
 std::map<std::string, ActivationQuant, std::less<>> take_activation_quant(
-    std::map<std::string, SafeTensor>& tensors, std::string_view source) {
+    std::map<std::string, SafeTensor>& tensors, const Architecture& arch, std::string_view source) {
   std::map<std::string, ActivationQuant, std::less<>> out;
   const bool any = std::any_of(tensors.begin(), tensors.end(),
                                [](const auto& t) { return t.first.rfind("quant.", 0) == 0; });
@@ -144,7 +123,7 @@ std::map<std::string, ActivationQuant, std::less<>> take_activation_quant(
     tensors.erase(it);
     return v;
   };
-  for (const auto& name : quantized_activations()) {
+  for (const auto& name : arch.quantized_activations()) {
     ActivationQuant q;
     q.scale = scalar(quant_scale_tensor(name));
     const float zp = scalar(quant_zero_point_tensor(name));
@@ -161,24 +140,51 @@ std::map<std::string, ActivationQuant, std::less<>> take_activation_quant(
 
 }  // namespace
 
+std::vector<ParameterSpec> network_parameters(const Architecture& arch) {
+  std::vector<std::string> modules = arch.modules;
+  auto module_of = [](const std::string& param) { return param.substr(0, param.find('.')); };
+  for (const auto& op : arch.ops)
+    if (!op.param.empty() &&
+        std::find(modules.begin(), modules.end(), module_of(op.param)) == modules.end())
+      modules.push_back(module_of(op.param));
+  std::vector<ParameterSpec> p;
+  for (const auto& module : modules) {
+    std::vector<ParameterSpec> bns;
+    for (const auto& op : arch.ops) {
+      if (op.param.empty() || module_of(op.param) != module) continue;
+      const std::int64_t out = op.channels;
+      const std::int64_t in = op.inputs[0] >= 0 ? arch.ops[op.inputs[0]].channels : 4;
+      switch (op.kind) {
+        case OpKind::kKnnSpatial: p.push_back({op.param, {4, out, 3, 3}}); break;
+        case OpKind::kKnnTemporal: p.push_back({op.param, {3, out, 3, 3}}); break;
+        case OpKind::kConv:
+          p.push_back({op.param + ".weight", {out, in, op.kernel, op.kernel}});
+          p.push_back({op.param + ".bias", {out}});
+          if (!op.bn.empty()) {
+            bns.push_back({op.bn + ".scale", {out}});
+            bns.push_back({op.bn + ".shift", {out}});
+          }
+          break;
+        case OpKind::kAttention:
+          p.push_back({op.param + ".conv1.weight", {out, out, 1, 1}});
+          p.push_back({op.param + ".conv1.bias", {out}});
+          p.push_back({op.param + ".conv2.weight", {1, out, 1, 1}});
+          p.push_back({op.param + ".conv2.bias", {1}});
+          break;
+        case OpKind::kHead:
+          p.push_back({op.param + ".weight", {out, in, 1, 1}});
+          p.push_back({op.param + ".bias", {out}});
+          break;
+        default: break;
+      }
+    }
+    p.insert(p.end(), bns.begin(), bns.end());
+  }
+  return p;
+}
+
 const std::vector<ParameterSpec>& network_parameters() {
-  static const std::vector<ParameterSpec> params = [] {
-    std::vector<ParameterSpec> p;
-    p.push_back({"KNNBlock.range_weight", {4, 32, 3, 3}});
-    p.push_back({"KNNBlock.pre_range_weight", {3, 32, 3, 3}});
-    add_res_block(p, "resBlock1", 32, 64);
-    add_res_block(p, "resBlock_pre", 32, 64);
-    add_res_block(p, "resBlock7", 64, 128);
-    add_conv(p, "upBlock6.conv1", 32, 96, 3);
-    add_conv(p, "upBlock6.conv2", 32, 32, 3);
-    add_conv(p, "upBlock6.conv3", 32, 32, 2);
-    add_conv(p, "upBlock6.conv4", 32, 96, 1);
-    for (int i = 1; i <= 4; ++i) add_bn(p, "upBlock6.bn" + std::to_string(i), 32);
-    add_conv(p, "attentionBlock.conv1", 64, 64, 1);
-    add_conv(p, "attentionBlock.conv2", 1, 64, 1);
-    add_conv(p, "logits", 3, 32, 1);
-    return p;
-  }();
+  static const std::vector<ParameterSpec> params = network_parameters(*default_architecture());
   return params;
 }
 
@@ -214,6 +220,8 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
   }
 
   Weights w;
+  if (const auto* network = find_meta(md, {"network"}))
+    w.arch_ = parse_architecture(*network, std::string(source) + " metadata 'network'");
   if (const auto* norm = find_meta(md, {"normalisation", "normalization"}))
     w.normalisation_ = parse_normalisation(*norm, source);
   if (const auto* key = find_meta(md, {"temporal_knn_key"})) {
@@ -227,7 +235,7 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     }
   }
   std::string missing;
-  for (const auto& spec : network_parameters()) {
+  for (const auto& spec : network_parameters(*w.arch_)) {
     const auto it = file.tensors.find(spec.name);
     if (it == file.tensors.end()) {
       missing += (missing.empty() ? "" : ", ") + spec.name;
@@ -242,7 +250,7 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
     file.tensors.erase(it);
   }
   if (!missing.empty()) fail(source, "missing tensors: " + missing);
-  w.activation_quant_ = take_activation_quant(file.tensors, source);
+  w.activation_quant_ = take_activation_quant(file.tensors, *w.arch_, source);
   if (!file.tensors.empty()) {
     std::string extra;
     for (const auto& [name, t] : file.tensors) extra += (extra.empty() ? "" : ", ") + name;
@@ -252,10 +260,11 @@ Weights Weights::from_file(SafeTensorsFile file, std::string_view source) {
   return w;
 }
 
-Weights Weights::random(std::uint32_t seed) {
+Weights Weights::random(std::uint32_t seed, std::shared_ptr<const Architecture> arch) {
   Weights w;
+  w.arch_ = std::move(arch);
   std::mt19937 rng(seed);
-  for (const auto& spec : network_parameters()) {
+  for (const auto& spec : network_parameters(*w.arch_)) {
     SafeTensor t;
     t.shape = spec.shape;
     std::size_t count = 1;
@@ -267,9 +276,10 @@ Weights Weights::random(std::uint32_t seed) {
       lo = 0.5f;
       hi = 1.5f;
     } else if (n.ends_with(".weight") || n.ends_with("range_weight")) {
-      // Fan-in of a conv weight (O, I, kh, kw) and of the kNN matrices (32 x 36 / 32 x 27).
-      const double fan_in = n.starts_with("KNNBlock") ? static_cast<double>(count) / 32.0
-                                                      : static_cast<double>(count) / spec.shape[0];
+      // Fan-in of a conv weight (O, I, kh, kw) and of the kNN matrices (I, O, 3, 3).
+      const bool knn = spec.shape.size() == 4 && spec.shape[2] == 3 && !n.ends_with(".weight");
+      const double fan_in = knn ? static_cast<double>(count) / static_cast<double>(spec.shape[1])
+                                : static_cast<double>(count) / spec.shape[0];
       hi = static_cast<float>(std::sqrt(3.0 / fan_in));
       lo = -hi;
     }
@@ -282,6 +292,7 @@ Weights Weights::random(std::uint32_t seed) {
                  {"temporal_knn_key", "range"},
                  {"checksum_algorithm", "sha256"},
                  {"training_data", "none (random weights, seed " + std::to_string(seed) + ")"}};
+  if (w.arch_ != default_architecture()) w.metadata_["network"] = w.arch_->text;
   return w;
 }
 
@@ -305,7 +316,7 @@ Weights Weights::with_quantization(const std::map<std::string, ActivationQuant>&
                                    const std::map<std::string, std::string>& metadata) const {
   Weights out = *this;
   out.activation_quant_.clear();
-  for (const auto& name : quantized_activations()) {
+  for (const auto& name : arch_->quantized_activations()) {
     const auto it = quant.find(name);
     if (it == quant.end())
       throw std::invalid_argument("quantization lacks activation '" + name + "'");

@@ -1,6 +1,7 @@
 #pragma once
 /// @file engine.hpp
-/// @brief The 4DenoiseNet inference engine: range image in, per-pixel snow probability out.
+/// @brief The 4DenoiseNet inference engine: range image in, per-pixel snow probability out. The
+/// graph is the weights' description (architecture.hpp), planned once at create().
 ///
 /// Lifecycle (TFLite Micro style): Engine::create() validates the weights and the geometry,
 /// builds every kernel, plans one arena (liveness-based reuse of intermediate tensors) and
@@ -11,6 +12,7 @@
 /// race). The engine keeps the previous frame's normalised input: the first frame of a stream
 /// (or after reset()) runs with previous = current. Outputs stay valid until the next run().
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -73,17 +75,25 @@ struct EngineConfig {
   bool keep_intermediates = false;
 };
 
-/// Wall time of the stages of the last run(), milliseconds.
+/// Wall time of one stage of the network (the ops a description groups under one `stage`).
+struct StageTime {
+  const char* name = nullptr;  ///< owned by the engine: valid while it lives
+  double ms = 0;
+};
+
+/// Wall time of the stages of the last run(), milliseconds. Trivially copyable: reading it
+/// allocates nothing.
 struct StageTimes {
-  double input = 0;  ///< normalisation of the range image
-  double knn = 0;    ///< KNNBlock (spatial + temporal)
-  double resBlock1 = 0;
-  double resBlock_pre = 0;
-  double attention = 0;  ///< attentionBlock (MGA)
-  double resBlock7 = 0;
-  double upBlock6 = 0;
-  double head = 0;  ///< logits + softmax + labels
+  static constexpr std::size_t kMaxStages = 16;
+  double input = 0;                            ///< normalisation of the range image
+  std::array<StageTime, kMaxStages> stages{};  ///< in network order (4DenoiseNet: knn,
+                                               ///< resBlock1, resBlock_pre, attention,
+                                               ///< resBlock7, upBlock6, head)
+  int count = 0;
   double total = 0;
+  [[nodiscard]] std::span<const StageTime> named() const noexcept {
+    return {stages.data(), static_cast<std::size_t>(count)};
+  }
 };
 
 enum class RunStatus : std::uint8_t {
@@ -144,8 +154,8 @@ class Engine {
   [[nodiscard]] const EngineConfig& config() const noexcept;
 
   /// A copy (CHW, batch dim dropped) of a named tensor of the last run, using the names of
-  /// training/NETWORK.md ("knn.spatial", "resBlock1.out", ..., "logits", "probabilities",
-  /// "input.current.normalised"). Needs keep_intermediates for tensors the arena reuses;
+  /// training/NETWORK.md, i.e. the description's op names and aliases ("knn.spatial",
+  /// "resBlock1.out", ..., "logits", "probabilities", "input.current.normalised"). Needs keep_intermediates for tensors the arena reuses;
   /// throws std::invalid_argument otherwise or for an unknown name. Allocates: tests only.
   [[nodiscard]] std::vector<float> intermediate(std::string_view name) const;
   /// The selected kNN window indices of the last run's input, [9][rows][cols] each; tests only.

@@ -32,7 +32,10 @@ struct ActivationQuant {
   int zero_point = 0;
 };
 
-/// The activations the int8 engine stores quantized, in network order. A convolution's name
+struct Architecture;
+
+/// The activations the int8 engine stores quantized for the built-in 4DenoiseNet, in network
+/// order (Architecture::quantized_activations() for any description). A convolution's name
 /// ("resBlock1.conv2") stands for the tensor it writes after its fused epilogue; conv5 of a
 /// residual block includes the shortcut added to it. "knn.spatial", "knn.temporal" and
 /// "attentionBlock.out" are the outputs of those blocks.
@@ -53,7 +56,10 @@ enum class CalibrationMethod : std::uint8_t {
 /// ActivationQuant. Not for the real-time path (allocates).
 class Calibrator {
  public:
-  explicit Calibrator(CalibrationMethod method = CalibrationMethod::kMse) : method_(method) {}
+  /// Calibrates the activations of `arch` (the built-in 4DenoiseNet when null; the
+  /// description must outlive the calibrator).
+  explicit Calibrator(CalibrationMethod method = CalibrationMethod::kMse,
+                      const Architecture* arch = nullptr);
   /// Adds the values of one activation tensor (HWC, `ld` floats between pixels).
   void observe(std::string_view name, const float* data, int h, int w, int c, int ld);
   /// Scales and zero points for every quantized activation. Zero point 0 when a tensor was
@@ -69,6 +75,7 @@ class Calibrator {
     std::vector<float> sample;  ///< evenly strided values of every observation
   };
   CalibrationMethod method_;
+  const Architecture* arch_;
   std::map<std::string, Range, std::less<>> ranges_;
 };
 
