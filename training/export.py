@@ -78,7 +78,7 @@ def expected_names() -> list:
 def make_metadata(temporal_key: str = "range", training_data: str = "untrained",
                   height: int = model_lib.DEFAULT_HEIGHT, width: int = model_lib.DEFAULT_WIDTH,
                   fov_up: float = model_lib.FOV_UP_DEG, fov_down: float = model_lib.FOV_DOWN_DEG,
-                  extra: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+                  extra: Optional[Mapping[str, str]] = None, arch=None) -> Dict[str, str]:
     if temporal_key not in model_lib.TEMPORAL_KEYS:
         raise ValueError(f"temporal_knn_key must be one of {model_lib.TEMPORAL_KEYS}, got {temporal_key!r}")
     meta = {
@@ -94,6 +94,7 @@ def make_metadata(temporal_key: str = "range", training_data: str = "untrained",
                                      "std": list(model_lib.STDS), "empty_value": 0.0}),
         "class_names": json.dumps(list(model_lib.CLASS_NAMES)),
         "temporal_knn_key": temporal_key,
+        "network": model_lib.arch_text(arch),
         "batchnorm": "folded: <bn>.scale, <bn>.shift",
         "training_data": training_data,
         "source_commit": source_commit(),
@@ -104,10 +105,11 @@ def make_metadata(temporal_key: str = "range", training_data: str = "untrained",
 
 
 def export_state_dict(state_dict: Mapping[str, torch.Tensor], path: str, temporal_key: str = "range",
-                      training_data: str = "untrained", **meta_kwargs) -> Dict[str, str]:
-    """Validates the state dict against the architecture, folds BN and writes `path`.
+                      training_data: str = "untrained", arch=None, **meta_kwargs) -> Dict[str, str]:
+    """Validates the state dict against the network description `arch` (default 4DenoiseNet),
+    folds BN and writes `path` with the description in its metadata (`network`).
     Returns the metadata written (including the checksum)."""
-    reference = model_lib.FourDenoiseNet().state_dict()
+    reference = model_lib.FourDenoiseNet(arch=arch).state_dict()
     missing = [k for k in reference if k not in state_dict]
     unexpected = [k for k in state_dict if k not in reference]
     if missing or unexpected:
@@ -118,22 +120,25 @@ def export_state_dict(state_dict: Mapping[str, torch.Tensor], path: str, tempora
             raise ValueError(f"state dict tensor {k} has shape {tuple(state_dict[k].shape)}, "
                              f"expected {tuple(v.shape)}")
     tensors = fold_state_dict(state_dict)
-    meta = make_metadata(temporal_key, training_data, **meta_kwargs)
+    meta = make_metadata(temporal_key, training_data, arch=arch, **meta_kwargs)
     safetensors_io.save(path, tensors, meta, add_checksum=True)
     return safetensors_io.load(path)[1]
 
 
 def export_model(model: model_lib.FourDenoiseNet, path: str, training_data: str = "untrained",
                  **meta_kwargs) -> Dict[str, str]:
-    return export_state_dict(model.state_dict(), path, model.temporal_key, training_data, **meta_kwargs)
+    return export_state_dict(model.state_dict(), path, model.temporal_key, training_data,
+                             arch=model.arch, **meta_kwargs)
 
 
 def load_model(path: str) -> model_lib.FourDenoiseNet:
-    """Rebuilds an eval-mode model from a weight file (BN as identity-statistics affine)."""
+    """Rebuilds an eval-mode model from a weight file (BN as identity-statistics affine), of
+    the network its metadata describes (`network`; files without it are 4DenoiseNet)."""
     tensors, meta = safetensors_io.load(path)
     if meta.get("architecture") != model_lib.ARCHITECTURE or meta.get("version") != model_lib.VERSION:
         raise ValueError(f"{path}: not a {model_lib.ARCHITECTURE} v{model_lib.VERSION} weight file")
-    net = model_lib.FourDenoiseNet(temporal_key=meta.get("temporal_knn_key", "range"))
+    net = model_lib.FourDenoiseNet(temporal_key=meta.get("temporal_knn_key", "range"),
+                                   arch=meta.get("network"))
     sd = net.state_dict()
     new_sd = {}
     bns = set(_bn_prefixes(sd))

@@ -11,6 +11,10 @@ a pole, snowflakes) with an HDL-64E-like elevation table (+2 .. -24.8 deg), the 
 0.35 m behind and 0.6 deg rotated, with dropouts and range noise quantised to 2 mm.
 
     /usr/bin/python3 training/make_golden.py [--out tests/core/nn/golden] [--seed 20221]
+
+With --arch FILE (a network description, e.g. models/arch/4denoisenet-half.json) it writes the
+small set for that network instead, random_weights.safetensors and golden_16x64.safetensors, into
+tests/core/nn/golden/<description name>/ (the C++ parity test and test_model.py read both).
 """
 
 from __future__ import annotations
@@ -172,7 +176,7 @@ def run_golden(net: model_lib.FourDenoiseNet, cur_raw, pre_raw, omit=()) -> Tupl
     with torch.no_grad():
         net(cur, pre, extras)
     # float64 replay with the same kNN selection, to measure float32 rounding per tensor
-    net64 = model_lib.FourDenoiseNet(temporal_key=net.temporal_key)
+    net64 = model_lib.FourDenoiseNet(temporal_key=net.temporal_key, arch=net.arch)
     net64.load_state_dict(net.state_dict())
     for m64, m in zip(net64.modules(), net.modules()):
         if isinstance(m, torch.nn.BatchNorm2d):
@@ -211,15 +215,21 @@ def run_golden(net: model_lib.FourDenoiseNet, cur_raw, pre_raw, omit=()) -> Tupl
 def main(argv=None) -> int:
     here = os.path.dirname(os.path.abspath(__file__))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(here, "..", "tests", "core", "nn", "golden"))
+    ap.add_argument("--out", help="default tests/core/nn/golden (/<description name> with --arch)")
     ap.add_argument("--seed", type=int, default=20221)
+    ap.add_argument("--arch", help="network description (.json); default the built-in 4DenoiseNet")
     args = ap.parse_args(argv)
+    arch = model_lib.load_arch(args.arch)
+    if args.out is None:
+        args.out = os.path.join(here, "..", "tests", "core", "nn", "golden")
+        if args.arch:
+            args.out = os.path.join(args.out, arch["name"].lower())
     os.makedirs(args.out, exist_ok=True)
     torch.set_num_threads(1)
 
     torch.manual_seed(args.seed)
     gen = torch.Generator().manual_seed(args.seed + 1)
-    net = model_lib.FourDenoiseNet(temporal_key="range")
+    net = model_lib.FourDenoiseNet(temporal_key="range", arch=arch)
     randomise_weights(net, gen)
     weights_path = os.path.join(args.out, "random_weights.safetensors")
     export.export_model(net, weights_path,
@@ -234,6 +244,8 @@ def main(argv=None) -> int:
     jobs = (("golden_64x256.safetensors", CROP_64x256, "range", OMIT_64x256),
             ("golden_16x64.safetensors", CROP_16x64, "range", ()),
             ("golden_16x64_previous_x.safetensors", CROP_16x64, "previous_x", ()))
+    if args.arch:  # another network: the small grid only, to keep the committed files small
+        jobs = jobs[1:2]
     for fname, box, key, omit in jobs:
         net.KNNBlock.temporal_key = key
         cur, pre = crop(cur_full, box), crop(pre_full, box)
@@ -250,7 +262,8 @@ def main(argv=None) -> int:
             "height": str(h), "width": str(w), "seed": str(args.seed),
             "temporal_knn_key": key,
             "crop": f"rows {box[0]}..{box[1]}, columns {box[2]}..{box[3]} of a 64x2048 scan",
-            "description": "4DenoiseNet v1 forward pass of random_weights.safetensors on two "
+            "network": arch["name"],
+            "description": f"{arch['name']} forward pass of random_weights.safetensors on two "
                            "synthetic HDL-64E-like frames (previous: 0.35 m back, 0.6 deg yaw)"
                            + ("" if key == "range" else "; temporal_knn_key overridden"),
         })

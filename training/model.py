@@ -1,4 +1,6 @@
-"""Reference 4DenoiseNet in PyTorch (see NETWORK.md for the exact graph).
+"""Reference 4DenoiseNet in PyTorch (see NETWORK.md for the exact graph), built from the network
+description the C++ engine reads too (models/arch/4denoisenet.json; other descriptions, e.g.
+models/arch/4denoisenet-half.json, build the same way).
 
 Module and parameter names match the published implementation so that its state dicts load
 unchanged. Inputs to ``FourDenoiseNet.forward`` are the *normalised, masked* 4-channel images
@@ -8,7 +10,9 @@ build them with ``normalise``.
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from typing import Dict, Optional
 
 import torch
@@ -58,8 +62,10 @@ def _stable_smallest(dist: torch.Tensor, k: int) -> torch.Tensor:
 class KNNConvBlock(nn.Module):
     """kNN 'convolution' over the current (5x5) and previous (7x7) scan; ReLU on both."""
 
-    def __init__(self, in_chans: int = 4, stem_size: int = 32, temporal_key: str = "range"):
+    def __init__(self, in_chans: int = 4, stem_size: int = 32, temporal_key: str = "range",
+                 temporal_size: Optional[int] = None):
         super().__init__()
+        temporal_size = stem_size if temporal_size is None else temporal_size
         if temporal_key not in TEMPORAL_KEYS:
             raise ValueError(f"temporal_key must be one of {TEMPORAL_KEYS}, got {temporal_key!r}")
         self.temporal_key = temporal_key
@@ -67,8 +73,9 @@ class KNNConvBlock(nn.Module):
         self.pre_search = TEMPORAL_WINDOW
         self.knn_nr = KNN
         self.out_channels = stem_size
+        self.temporal_channels = temporal_size
         self.range_weight = Parameter(torch.empty(in_chans, stem_size, 3, 3))
-        self.pre_range_weight = Parameter(torch.empty(in_chans - 1, stem_size, 3, 3))
+        self.pre_range_weight = Parameter(torch.empty(in_chans - 1, temporal_size, 3, 3))
         init.kaiming_uniform_(self.range_weight, a=math.sqrt(5))
         init.kaiming_uniform_(self.pre_range_weight, a=math.sqrt(5))
 
@@ -112,10 +119,10 @@ class KNNConvBlock(nn.Module):
         pts = torch.gather(pwin, 2, tidx.unsqueeze(1).expand(B, 3, K, H * W))
         anchors = cur[:, 1:4].reshape(B, 3, 1, H * W)
         sph = self.spherical(pts - anchors)
-        temporal = torch.matmul(self.pre_range_weight.reshape(self.out_channels, -1),
+        temporal = torch.matmul(self.pre_range_weight.reshape(self.temporal_channels, -1),
                                 sph.reshape(B, 3 * K, H * W))
         return (F.relu(spatial).view(B, self.out_channels, H, W),
-                F.relu(temporal).view(B, self.out_channels, H, W))
+                F.relu(temporal).view(B, self.temporal_channels, H, W))
 
 
 class MGABlock(nn.Module):
@@ -136,87 +143,110 @@ class MGABlock(nn.Module):
         return s * v + x
 
 
-class ResBlock(nn.Module):
-    def __init__(self, in_filters: int, out_filters: int, dropout_rate: float,
-                 pooling: bool = True, drop_out: bool = True):
-        super().__init__()
-        self.pooling = pooling
-        self.drop_out = drop_out
-        self.conv1 = nn.Conv2d(in_filters, out_filters, kernel_size=1)
-        self.conv2 = nn.Conv2d(in_filters, out_filters, kernel_size=3, padding=1)
-        self.bn1 = nn.BatchNorm2d(out_filters)
-        self.conv3 = nn.Conv2d(out_filters, out_filters, kernel_size=3, dilation=2, padding=2)
-        self.bn2 = nn.BatchNorm2d(out_filters)
-        self.conv4 = nn.Conv2d(out_filters, out_filters, kernel_size=2, dilation=2, padding=1)
-        self.bn3 = nn.BatchNorm2d(out_filters)
-        self.conv5 = nn.Conv2d(out_filters * 3, out_filters, kernel_size=1)
-        self.bn4 = nn.BatchNorm2d(out_filters)
-        self.dropout = nn.Dropout2d(p=dropout_rate)
-        if pooling:
-            self.pool = nn.AvgPool2d(kernel_size=3, stride=2, padding=1)
-
-    def forward(self, x):
-        lrelu = F.leaky_relu
-        shortcut = lrelu(self.conv1(x), 0.01)
-        a1 = self.bn1(lrelu(self.conv2(x), 0.01))
-        a2 = self.bn2(lrelu(self.conv3(a1), 0.01))
-        a3 = self.bn3(lrelu(self.conv4(a2), 0.01))
-        res = shortcut + self.bn4(lrelu(self.conv5(torch.cat((a1, a2, a3), dim=1)), 0.01))
-        out = self.dropout(res) if self.drop_out else res
-        if self.pooling:
-            return self.pool(out), res
-        return out
+ARCH_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "models", "arch")
+DEFAULT_ARCH_PATH = os.path.join(ARCH_DIR, "4denoisenet.json")
+LEAKY_SLOPE = 0.01
 
 
-class UpBlock(nn.Module):
-    def __init__(self, in_filters: int, out_filters: int, dropout_rate: float, drop_out: bool = True):
-        super().__init__()
-        self.drop_out = drop_out
-        self.dropout1 = nn.Dropout2d(p=dropout_rate)
-        self.dropout2 = nn.Dropout2d(p=dropout_rate)
-        self.conv1 = nn.Conv2d(in_filters // 4 + 2 * out_filters, out_filters, 3, padding=1)
-        self.bn1 = nn.BatchNorm2d(out_filters)
-        self.conv2 = nn.Conv2d(out_filters, out_filters, 3, dilation=2, padding=2)
-        self.bn2 = nn.BatchNorm2d(out_filters)
-        self.conv3 = nn.Conv2d(out_filters, out_filters, 2, dilation=2, padding=1)
-        self.bn3 = nn.BatchNorm2d(out_filters)
-        self.conv4 = nn.Conv2d(out_filters * 3, out_filters, kernel_size=1)
-        self.bn4 = nn.BatchNorm2d(out_filters)
-        self.dropout3 = nn.Dropout2d(p=dropout_rate)
+def load_arch(arch=None) -> dict:
+    """A network description (models/arch/*.json, read by the C++ engine too): None for the
+    default 4DenoiseNet, a path, a JSON text or an already parsed dict."""
+    if arch is None:
+        arch = DEFAULT_ARCH_PATH
+    if isinstance(arch, dict):
+        return arch
+    if arch.lstrip().startswith("{"):
+        return json.loads(arch)
+    with open(arch) as f:
+        return json.load(f)
 
-    def forward(self, x, skip):
-        lrelu = F.leaky_relu
-        up = F.pixel_shuffle(x, 2)
-        if self.drop_out:
-            up = self.dropout1(up)
-        up = torch.cat((up, skip), dim=1)
-        if self.drop_out:
-            up = self.dropout2(up)
-        e1 = self.bn1(lrelu(self.conv1(up), 0.01))
-        e2 = self.bn2(lrelu(self.conv2(e1), 0.01))
-        e3 = self.bn3(lrelu(self.conv3(e2), 0.01))
-        out = self.bn4(lrelu(self.conv4(torch.cat((e1, e2, e3), dim=1)), 0.01))
-        if self.drop_out:
-            out = self.dropout3(out)
-        return out
+
+def arch_text(arch=None) -> str:
+    """The description as the compact JSON text a weight file's `network` metadata carries."""
+    return json.dumps(load_arch(arch), separators=(",", ":"))
+
+
+def _inputs(op: dict):
+    return op.get("inputs", [op["input"]] if "input" in op else [])
+
+
+def _module_of(op: dict) -> str:
+    name = op.get("weight") if op["op"].startswith("knn_") else op.get("param", op["name"])
+    return name.split(".")[0]
 
 
 class FourDenoiseNet(nn.Module):
-    """The full network. ``forward(current, previous)`` -> class probabilities [B, 3, H, W].
+    """The network of a description (``arch``: see ``load_arch``; default 4DenoiseNet).
+    ``forward(current, previous)`` -> class probabilities [B, 3, H, W].
 
-    Pass ``extras={}`` to collect every intermediate tensor under its NETWORK.md name.
+    Modules sit under the description's parameter names (``resBlock1.conv2``,
+    ``attentionBlock``, ``KNNBlock``), registered module by module in the description's
+    ``modules`` order, so state dicts of the published implementation load unchanged and a
+    seeded initialisation draws the same values. Pass ``extras={}`` to collect every named
+    intermediate (kNN, pooling, attention and head outputs, aliases) under its NETWORK.md name.
     """
 
-    def __init__(self, nclasses: int = 3, temporal_key: str = "range"):
+    def __init__(self, nclasses: int = 3, temporal_key: str = "range", arch=None):
         super().__init__()
+        self.arch = load_arch(arch)
         self.nclasses = nclasses
-        self.KNNBlock = KNNConvBlock(4, 32, temporal_key=temporal_key)
-        self.resBlock1 = ResBlock(32, 64, 0.2, pooling=True, drop_out=False)
-        self.resBlock_pre = ResBlock(32, 64, 0.2, pooling=True, drop_out=False)
-        self.resBlock7 = ResBlock(64, 128, 0.2, pooling=False)
-        self.upBlock6 = UpBlock(128, 32, 0.2, drop_out=False)
-        self.attentionBlock = MGABlock(64, 64)
-        self.logits = nn.Conv2d(32, nclasses, kernel_size=1)
+        self.ops = self.arch["ops"]
+        self._channels: Dict[str, int] = {"input.current": 4, "input.previous": 4}
+        for op in self.ops:
+            self._channels[op["name"]] = self._out_channels(op)
+        modules = list(self.arch.get("modules", []))
+        for op in self.ops:
+            if op["op"] not in ("concat", "avg_pool", "pixel_shuffle") and _module_of(op) not in modules:
+                modules.append(_module_of(op))
+        for module in modules:
+            self._build_module(module, temporal_key)
+        self._knn = tuple(next(op["name"] for op in self.ops if op["op"] == k)
+                          for k in ("knn_spatial", "knn_temporal"))
+        self.dropouts = nn.ModuleDict({op["name"].replace(".", "_"): nn.Dropout2d(p=op["dropout"])
+                                       for op in self.ops if op.get("dropout")})
+
+    def _out_channels(self, op: dict) -> int:
+        kind = op["op"]
+        ins = [self._channels[i] for i in _inputs(op)]
+        if kind in ("knn_spatial", "knn_temporal", "conv"):
+            return op["out"]
+        if kind == "concat":
+            return sum(ins)
+        if kind == "pixel_shuffle":
+            return ins[0] // 4
+        if kind == "head":
+            return op["classes"]
+        return ins[0]
+
+    def _build_module(self, module: str, temporal_key: str) -> None:
+        ops = [op for op in self.ops if op["op"] not in ("concat", "avg_pool", "pixel_shuffle")
+               and _module_of(op) == module]
+        if ops[0]["op"].startswith("knn_"):
+            by_kind = {op["op"]: op for op in ops}
+            self.add_module(module, KNNConvBlock(4, by_kind["knn_spatial"]["out"], temporal_key,
+                                                 by_kind["knn_temporal"]["out"]))
+            return
+        if ops[0]["op"] == "attention":
+            self.add_module(module, MGABlock(self._channels[_inputs(ops[0])[0]],
+                                             self._channels[_inputs(ops[0])[0]]))
+            return
+        if ops[0]["op"] == "head":
+            self.add_module(module, nn.Conv2d(self._channels[ops[0]["input"]], ops[0]["classes"], 1))
+            return
+        container = nn.Module()
+        self.add_module(module, container)
+        for op in ops:
+            k, d = op.get("kernel", 1), op.get("dilation", 1)
+            conv = nn.Conv2d(self._channels[op["input"]], op["out"], k, dilation=d, padding=op.get("pad", 0))
+            container.add_module(op["name"].split(".", 1)[1], conv)
+            if op.get("bn"):
+                container.add_module(op["bn"].split(".", 1)[1], nn.BatchNorm2d(op["out"]))
+
+    def _submodule(self, dotted: str) -> nn.Module:
+        m = self
+        for part in dotted.split("."):
+            m = getattr(m, part)
+        return m
 
     @property
     def temporal_key(self) -> str:
@@ -237,29 +267,45 @@ class FourDenoiseNet(nn.Module):
                              f"and {tuple(previous.shape)}")
         if current.shape[2] % 2 or current.shape[3] % 2:
             raise ValueError(f"H and W must be even, got {tuple(current.shape[2:])}")
-        spatial, temporal = self.KNNBlock(current, previous, extras)
-        down, down_skip = self.resBlock1(spatial)
-        pre_down, pre_skip = self.resBlock_pre(temporal)
-        att = self.attentionBlock(down, pre_down, extras)
-        bottom = self.resBlock7(att)
-        up = self.upBlock6(bottom, down_skip)
-        logits = self.logits(up)
+        t: Dict[str, torch.Tensor] = {"input.current": current, "input.previous": previous}
+        named: Dict[str, torch.Tensor] = {}
+        for op in self.ops:
+            kind, name = op["op"], op["name"]
+            x = [t[i] for i in _inputs(op)]
+            if kind in ("knn_spatial", "knn_temporal"):
+                if name not in t:  # one kNN pass computes both
+                    t[self._knn[0]], t[self._knn[1]] = self.KNNBlock(current, previous, extras)
+                out = t[name]
+            elif kind == "conv":
+                out = F.leaky_relu(self._submodule(name)(x[0]), LEAKY_SLOPE)
+                if op.get("bn"):
+                    out = self._submodule(op["bn"])(out)
+                if op.get("residual"):
+                    out = t[op["residual"]] + out
+            elif kind == "concat":
+                out = torch.cat(x, dim=1)
+            elif kind == "avg_pool":
+                out = F.avg_pool2d(x[0], kernel_size=3, stride=2, padding=1)
+            elif kind == "pixel_shuffle":
+                out = F.pixel_shuffle(x[0], 2)
+            elif kind == "attention":
+                out = self._submodule(op.get("param", name))(x[0], x[1], extras)
+            elif kind == "head":
+                out = self._submodule(op.get("param", name))(x[0])
+            else:
+                raise ValueError(f"unknown op {kind!r} in network {self.arch.get('name')!r}")
+            if op.get("dropout"):
+                out = self.dropouts[name.replace(".", "_")](out)
+            t[name] = out
+            if kind not in ("conv", "concat", "pixel_shuffle"):
+                named[name] = out
+            if op.get("alias"):
+                named[op["alias"]] = out
         if extras is not None:
-            extras.update({
-                "input.current.normalised": current,
-                "input.previous.normalised": previous,
-                "knn.spatial": spatial,
-                "knn.temporal": temporal,
-                "resBlock1.skip": down_skip,
-                "resBlock1.out": down,
-                "resBlock_pre.skip": pre_skip,
-                "resBlock_pre.out": pre_down,
-                "attentionBlock.out": att,
-                "resBlock7.out": bottom,
-                "upBlock6.out": up,
-                "logits": logits,
-            })
-        return logits
+            extras["input.current.normalised"] = current
+            extras["input.previous.normalised"] = previous
+            extras.update(named)
+        return t[self.ops[-1]["name"]]
 
 
 # The published code calls the top-level module NN.

@@ -366,13 +366,21 @@ class GoldenFilesAreCurrent(unittest.TestCase):
     """The committed golden files must agree with this model (regenerate with make_golden.py)."""
 
     def test_golden_reproduces(self):
-        weights = os.path.join(GOLDEN_DIR, "random_weights.safetensors")
+        """The default network's files, and those of every other description in a
+        subdirectory (make_golden.py --arch): each weight file builds its own network."""
+        dirs = [GOLDEN_DIR] + sorted(os.path.join(GOLDEN_DIR, d) for d in os.listdir(GOLDEN_DIR)
+                                     if os.path.isdir(os.path.join(GOLDEN_DIR, d)))
+        for directory in dirs:
+            with self.subTest(directory=os.path.basename(directory)):
+                self._golden_reproduces(directory)
+
+    def _golden_reproduces(self, directory):
+        weights = os.path.join(directory, "random_weights.safetensors")
         if not os.path.exists(weights):
             self.skipTest("golden files not generated")
         net = export.load_model(weights)
-        for fname in ("golden_64x256.safetensors", "golden_16x64.safetensors",
-                      "golden_16x64_previous_x.safetensors"):
-            t, meta = safetensors_io.load(os.path.join(GOLDEN_DIR, fname))
+        for fname in sorted(f for f in os.listdir(directory) if f.startswith("golden_")):
+            t, meta = safetensors_io.load(os.path.join(directory, fname))
             net.KNNBlock.temporal_key = meta["temporal_knn_key"]
             cur = model_lib.normalise(*(torch.from_numpy(t[f"input.current.{k}"]) for k in "range x y z".split()))
             pre = model_lib.normalise(*(torch.from_numpy(t[f"input.previous.{k}"]) for k in "range x y z".split()))
