@@ -93,6 +93,20 @@ TEST(CliErrors, ReadErrorShowsLibpcapsMessageAndExitsNonZero) {
   std::filesystem::remove(cut);
 }
 
+TEST(CliBench, TimesANetworkDescriptionWithRandomWeights) {
+  const auto half = ldn::test::source_file("models/arch/4denoisenet-half.json");
+  const Result r = run_cli("bench --random-weights --arch " + quoted(half) +
+                           " --size 8x32 --runs 1 --warmup 0 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  EXPECT_EQ(report["network"], "4DenoiseNet-half");
+  EXPECT_TRUE(report["stages"].contains("attention")) << r.out;  // named by the description
+  const Result with_model = run_cli("bench --model any.safetensors --arch " + quoted(half));
+  EXPECT_NE(with_model.exit_code, 0);
+  EXPECT_NE(with_model.out.find("--arch goes with --random-weights"), std::string::npos)
+      << with_model.out;
+}
+
 TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
   const Result bench = run_cli("bench --random-weights --size 4096x65536 --runs 1 --warmup 0");
   EXPECT_NE(bench.exit_code, 0) << bench.out;

@@ -4,6 +4,7 @@
 ldn_add_gtest(test_nn ALLOC_COUNTER
   SOURCES
     test_nn_weights.cpp
+    test_nn_architecture.cpp
     test_nn_arena.cpp
     test_nn_kernels.cpp
     test_nn_engine.cpp

@@ -37,10 +37,18 @@ inline void image_from_golden(const core::nn::SafeTensorsFile& g, const std::str
 
 namespace ldn::test {
 
-/// Random weights with int8 activation scales calibrated on synthetic scans.
-inline core::nn::Weights quantized_random_weights(std::uint32_t seed,
-                                                  core::RangeImageGeometry g = {32, 256, 1}) {
-  return core::nn::calibrate_on_synthetic_scans(core::nn::Weights::random(seed), g);
+/// Random weights (of `arch`, default 4DenoiseNet) with int8 activation scales calibrated on
+/// synthetic scans.
+inline core::nn::Weights quantized_random_weights(
+    std::uint32_t seed, core::RangeImageGeometry g = {32, 256, 1},
+    std::shared_ptr<const core::nn::Architecture> arch = core::nn::default_architecture()) {
+  return core::nn::calibrate_on_synthetic_scans(core::nn::Weights::random(seed, std::move(arch)),
+                                                g);
+}
+
+/// A network description of models/arch/.
+inline std::shared_ptr<const core::nn::Architecture> arch_file(const std::string& name) {
+  return core::nn::load_architecture(source_file("models/arch/" + name).string());
 }
 
 }  // namespace ldn::test

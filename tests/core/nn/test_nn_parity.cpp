@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "ldn/core/nn/engine.hpp"
@@ -19,6 +20,7 @@ struct ParityCase {
   const char* golden;
   nn::Backend backend;
   int threads;
+  const char* weights = "random_weights.safetensors";  // carries its network description
 };
 
 std::string case_name(const testing::TestParamInfo<ParityCase>& info) {
@@ -48,6 +50,7 @@ void expect_close(const std::string& name, const std::vector<float>& got,
       worst_at = i;
     }
   }
+  std::printf("%s: max |error| %.3g (tolerance %.3g)\n", name.c_str(), worst, tol);
   EXPECT_LE(worst, tol) << "layer " << name << ": max |error| " << worst << " at flat index "
                         << worst_at << " (got " << got[worst_at] << ", want " << want[worst_at]
                         << ", tolerance " << tol << ")";
@@ -58,7 +61,7 @@ void expect_close(const std::string& name, const std::vector<float>& got,
 TEST_P(NnParity, MatchesGoldenLayerByLayer) {
   const auto& param = GetParam();
   if (!nn::backend_available(param.backend)) GTEST_SKIP() << "backend not in this build";
-  const auto weights_path = ldn::test::nn_golden("random_weights.safetensors");
+  const auto weights_path = ldn::test::nn_golden(param.weights);
   const auto golden_path = ldn::test::nn_golden(param.golden);
   if (!std::filesystem::exists(weights_path) || !std::filesystem::exists(golden_path))
     GTEST_SKIP() << "golden files absent";
@@ -139,5 +142,14 @@ INSTANTIATE_TEST_SUITE_P(
                     ParityCase{"golden_64x256.safetensors", nn::Backend::kOnednn, 2},
                     ParityCase{"golden_16x64.safetensors", nn::Backend::kNative, 1},
                     ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 2}),
+                    ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 2},
+                    // models/arch/4denoisenet-half.json: no engine code of its own
+                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kPortable,
+                               1, "4denoisenet-half/random_weights.safetensors"},
+                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kOnednn, 1,
+                               "4denoisenet-half/random_weights.safetensors"},
+                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 1,
+                               "4denoisenet-half/random_weights.safetensors"},
+                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 2,
+                               "4denoisenet-half/random_weights.safetensors"}),
     case_name);

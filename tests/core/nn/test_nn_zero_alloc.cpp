@@ -27,17 +27,23 @@ struct AllocCase {
   nn::Backend backend;
   int threads;
   nn::Precision precision = nn::Precision::kFp32;
+  const char* arch = "4denoisenet.json";  // models/arch/
 };
 
 class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
 
+constexpr const char* kHalf = "4denoisenet-half.json";
+
 }  // namespace
 
 TEST_P(NnZeroAlloc, SteadyStateForwardPassAllocations) {
-  const auto [backend, threads, precision] = GetParam();
+  const auto [backend, threads, precision, arch_name] = GetParam();
   if (!nn::backend_available(backend)) GTEST_SKIP() << "backend not in this build";
-  const auto weights = precision == nn::Precision::kInt8 ? ldn::test::quantized_random_weights(5)
-                                                         : nn::Weights::random(5);
+  const auto arch = ldn::test::arch_file(arch_name);
+  const auto weights = precision == nn::Precision::kInt8
+                           ? ldn::test::quantized_random_weights(5, {32, 256, 1}, arch)
+                           : nn::Weights::random(5, arch);
+  ASSERT_EQ(weights.architecture().name, arch->name);
   nn::EngineConfig cfg;
   cfg.backend = backend;
   cfg.threads = threads;
@@ -164,8 +170,15 @@ INSTANTIATE_TEST_SUITE_P(
                     AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8},
                     AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8},
                     AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8},
-                    AllocCase{nn::Backend::kOnednn, 2, nn::Precision::kInt8}),
+                    AllocCase{nn::Backend::kOnednn, 2, nn::Precision::kInt8},
+                    // Another description, no engine code of its own: the same guarantee.
+                    AllocCase{nn::Backend::kPortable, 1, nn::Precision::kFp32, kHalf},
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kFp32, kHalf},
+                    AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8, kHalf},
+                    AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8, kHalf},
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8, kHalf}),
     [](const testing::TestParamInfo<AllocCase>& i) {
       return std::string(nn::to_string(i.param.backend)) + "_t" + std::to_string(i.param.threads) +
-             (i.param.precision == nn::Precision::kInt8 ? "_int8" : "");
+             (i.param.precision == nn::Precision::kInt8 ? "_int8" : "") +
+             (std::string(i.param.arch) == kHalf ? "_half" : "");
     });
