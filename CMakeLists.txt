@@ -25,6 +25,10 @@ option(LDN_CORE_ONLY "Build only core/ and its tests" OFF)
 # GoogleTest built from source (Debian's libgtest-dev ships it in /usr/src/googletest) instead
 # of the installed binaries, which exist for the build machine's architecture only.
 set(LDN_GTEST_SOURCE_DIR "" CACHE PATH "Build GoogleTest from this source tree (empty: find_package)")
+# libFuzzer targets of every parser (fuzz/, scripts/fuzz.sh; the `fuzz` preset): clang only.
+# Every library is instrumented for coverage and built with ASan and UBSan, so a finding in the
+# code a target calls is caught where it happens, not only in the target itself.
+option(LDN_FUZZ "Build the libFuzzer targets in fuzz/ (clang; instruments every library)" OFF)
 
 add_compile_options(-Wall -Wextra)
 # AArch64 has fused multiply-add in its baseline, and GCC contracts a * b + c into one by
@@ -36,6 +40,14 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
 endif()
 if(LDN_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(LDN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "LDN_FUZZ needs clang (libFuzzer): configure with the fuzz preset")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # Real data shared between checkouts; tests skip when it is absent.
@@ -78,6 +90,9 @@ if(LDN_BUILD_TESTS)
   endif()
   include(GoogleTest)
   add_subdirectory(tests)
+endif()
+if(LDN_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(LDN_BUILD_BENCH AND NOT LDN_CORE_ONLY)
   find_package(benchmark REQUIRED)

@@ -15,12 +15,18 @@ idlc_generate(TARGET ldn_rt_idl
   BASE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/idl
   DEFAULT_EXTENSIBILITY final)
 
+# The configuration parser alone (no threads, no DDS), also for its fuzz target (fuzz/).
+add_library(ldn_rt_config src/config.cpp)
+target_include_directories(ldn_rt_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ldn_rt_config
+  PUBLIC ldn_filters ldn_nn
+  PRIVATE ldn_io yaml-cpp)
+
 add_library(ldn_rt
   src/queues.cpp
   src/packet_ring.cpp
   src/stats.cpp
   src/filter.cpp
-  src/config.cpp
   src/sources.cpp
   src/assembler.cpp
   src/pipeline.cpp
@@ -35,7 +41,7 @@ target_include_directories(ldn_rt PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   ${CMAKE_CURRENT_BINARY_DIR})
 # The generated code is compiled into this one library only.
 target_link_libraries(ldn_rt
-  PUBLIC ldn_drivers ldn_filters ldn_nn CycloneDDS::ddsc Threads::Threads
+  PUBLIC ldn_rt_config ldn_drivers ldn_filters ldn_nn CycloneDDS::ddsc Threads::Threads
   PRIVATE ldn_rt_idl yaml-cpp nlohmann_json::nlohmann_json)
 
 if(LDN_BUILD_BENCH)

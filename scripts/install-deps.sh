@@ -19,6 +19,7 @@ packages=(
   # Debian's arm64 archive through multiarch). GoogleTest is built from libgtest-dev's sources.
   g++-aarch64-linux-gnu libc6-dev-arm64-cross libssl-dev:arm64
   clang-format  # scripts/check-format.sh (.clang-format)
+  clang libclang-rt-14-dev  # scripts/fuzz.sh: libFuzzer and the sanitizer runtimes of clang 14
 )
 # Training and golden-tensor regeneration only: LIDAR_DENOISE_WITH_TORCH=1 adds torch.
 if [[ "${LIDAR_DENOISE_WITH_TORCH:-0}" == "1" ]]; then
