@@ -68,13 +68,13 @@ run_target() {
     nice -n "${LDN_FUZZ_NICE:-0}" "$BUILD/fuzz/fuzz_$target" -max_total_time="$seconds" \
     -print_final_stats=1 -timeout=25 -rss_limit_mb=2560 -artifact_prefix="$crashes/" "$@" \
     "${dirs[@]}" >"$log" 2>&1 || rc=$?
-  local done_line
-  done_line=$(grep -E '^#[0-9]+ +DONE' "$log" | tail -1 || true)
+  local last_line  # libFuzzer's last status line: DONE, or the last before a failure
+  last_line=$(grep -E '^#[0-9]+[[:space:]].* cov: ' "$log" | tail -1 || true)
   printf 'fuzz: %-20s executions %s, exec/s %s, cov %s, ft %s\n' "$target" \
     "$(sed -n 's/^stat::number_of_executed_units: *//p' "$log")" \
     "$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log")" \
-    "$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$done_line")" \
-    "$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$done_line")"
+    "$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$last_line")" \
+    "$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last_line")"
   if [[ $rc -ne 0 ]]; then
     echo "fuzz: $target FAILED (exit $rc); input in $crashes/, report:" >&2
     grep -E -A30 'ERROR: |runtime error|SUMMARY' "$log" | head -60 >&2 || tail -40 "$log" >&2

@@ -1,5 +1,6 @@
 #include "ldn/rt/config.hpp"
 
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <array>
@@ -488,22 +489,68 @@ void reject_duplicate_keys(const YAML::Node& root, const std::string& file) {
   }
 }
 
+/// Counts the documents of a YAML stream, stopping at the second: whether there is more than
+/// one is all parse_config() needs. Not YAML::LoadAll(): the yaml-cpp of Debian 12 (0.7) loops
+/// forever on some malformed streams, "," for one, appending an empty document each turn until
+/// memory runs out (jbeder/yaml-cpp#1040, fixed upstream by stopping at the first empty
+/// document, as this does).
+class DocumentCounter final : public YAML::EventHandler {
+ public:
+  static bool more_than_one(const std::string& yaml) {
+    std::istringstream in(yaml);
+    YAML::Parser parser(in);
+    DocumentCounter counter;
+    std::size_t documents = 0;
+    while (documents < 2) {
+      counter.content_ = false;
+      if (!parser.HandleNextDocument(counter)) break;
+      if (documents > 0 && !counter.content_) break;
+      ++documents;
+    }
+    return documents > 1;
+  }
+
+  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override { content_ = true; }
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                const std::string&) override {
+    content_ = true;
+  }
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    content_ = true;
+  }
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    content_ = true;
+  }
+  void OnMapEnd() override {}
+
+ private:
+  bool content_ = false;
+};
+
 }  // namespace
 
 Config parse_config(const std::string& yaml, const std::string& name,
                     const std::filesystem::path& base_dir) {
-  std::vector<YAML::Node> documents;
+  YAML::Node root;
+  bool several_documents = false;
   try {
-    documents = YAML::LoadAll(yaml);
+    several_documents = DocumentCounter::more_than_one(yaml);
+    root = YAML::Load(yaml);
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(name + ": not valid YAML: " + e.what());
   }
   // One file configures one pipeline; a second document would otherwise be ignored.
-  if (documents.size() > 1) {
-    throw std::runtime_error(name + ": (document): " + std::to_string(documents.size()) +
-                             " YAML documents (separated by '---'); a configuration is one");
+  if (several_documents) {
+    throw std::runtime_error(name +
+                             ": (document): more than one YAML document (separated by '---'); a "
+                             "configuration is one");
   }
-  const YAML::Node root = documents.empty() ? YAML::Node() : documents.front();
   Config config;
   const Section top(root, "", name);
   if (!root || root.IsNull()) top.fail("", "empty configuration");

@@ -136,9 +136,20 @@ TEST(ConfigErrors, DuplicateKeyIsRejectedNotSilentlyDropped) {
 TEST(ConfigErrors, SecondYamlDocumentIsRejected) {
   const auto e = error_of("sensor: {model: VLP-16}\n---\nsensor: {model: HDL-32E}\n");
   EXPECT_NE(e.find("test.yaml"), std::string::npos) << e;
-  EXPECT_NE(e.find("2 YAML documents"), std::string::npos) << e;
+  EXPECT_NE(e.find("more than one YAML document"), std::string::npos) << e;
   // A leading document marker alone is one document.
   EXPECT_EQ(parse_config("---\nsensor: {model: VLP-16}\n", "t.yaml").sensor.model, "VLP-16");
+}
+
+// fuzz/corpus/rt_config/comma-stream: yaml-cpp 0.7's LoadAll never returned on a stream like
+// "," (an empty document each turn, until memory ran out). Each is refused with a message.
+TEST(ConfigErrors, StreamsThatLoopedYamlCppAreRefused) {
+  for (const std::string yaml : {",", "\n,\n", "sensor: {model: VLP-16}\n,", "---\n,\n---\n,"}) {
+    const auto e = error_of(yaml);
+    EXPECT_NE(e.find("test.yaml"), std::string::npos) << "'" << yaml << "': " << e;
+  }
+  // A second document that is empty (a trailing marker) adds nothing: still one pipeline.
+  EXPECT_EQ(parse_config("sensor: {model: VLP-16}\n---\n", "t.yaml").sensor.model, "VLP-16");
 }
 
 TEST(ConfigErrors, IntegerBeyond64BitsIsOutOfRangeNotNegativeOrNotAnInteger) {
