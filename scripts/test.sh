@@ -19,8 +19,10 @@ fuzz_seconds=${LDN_FUZZ_SECONDS:-60}
 if [[ $fuzz_seconds -gt 0 ]]; then
   ./scripts/fuzz.sh --all "$fuzz_seconds"
 fi
-# The suite under ASan + UBSan, any report failing its test. SANITIZER_EXCLUDE: the tests that
-# only time decides under ASan (see README, "Tests and real data").
+# The suite under ASan + UBSan, any report failing its test, less what the debug test preset
+# excludes: the end-to-end runs of the shipped models and the installed tree (minutes each under
+# ASan; their parts have their own tests) and the test that runs the build under qemu-user,
+# where an ASan binary does not get through start-up (README, "Tests and real data").
 if [[ ${LDN_SANITIZER_TESTS:-1} != 0 ]]; then
   cmake --preset debug
   cmake --build --preset debug -j "$(nproc)"
