@@ -9,7 +9,8 @@
 # fuzz_make_seeds writes (encoded packets, captures, a scan, a safetensors file) and real files
 # read where they lie: config/, pcaps/ and ../shared/data/ when present. A crash, leak, timeout
 # or sanitizer report stops the run, leaves the input in build-fuzz/crashes/TARGET/ and makes
-# the script fail. The last lines say executions, exec/s and coverage (edges, features).
+# the script fail (LDN_FUZZ_TIMEOUT: seconds one input may take, 25). The last lines say
+# executions, exec/s and coverage (edges, features). LDN_FUZZ_NICE runs the fuzzer niced.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -66,7 +67,7 @@ run_target() {
   local rc=0
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     nice -n "${LDN_FUZZ_NICE:-0}" "$BUILD/fuzz/fuzz_$target" -max_total_time="$seconds" \
-    -print_final_stats=1 -timeout=25 -rss_limit_mb=2560 -artifact_prefix="$crashes/" "$@" \
+    -print_final_stats=1 -timeout="${LDN_FUZZ_TIMEOUT:-25}" -rss_limit_mb=2560 -artifact_prefix="$crashes/" "$@" \
     "${dirs[@]}" >"$log" 2>&1 || rc=$?
   local last_line  # libFuzzer's last status line: DONE, or the last before a failure
   last_line=$(grep -E '^#[0-9]+[[:space:]].* cov: ' "$log" | tail -1 || true)
