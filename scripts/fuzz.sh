@@ -25,8 +25,13 @@ usage() {
 }
 
 build() {
-  [[ -f $BUILD/build.ninja ]] || cmake --preset fuzz >/dev/null
-  cmake --build --preset fuzz -j "$(nproc)" >/dev/null
+  mkdir -p "$BUILD/logs"
+  if ! { [[ -f $BUILD/build.ninja ]] || cmake --preset fuzz; } >"$BUILD/logs/build.log" 2>&1 ||
+     ! cmake --build --preset fuzz -j "$(nproc)" >>"$BUILD/logs/build.log" 2>&1; then
+    tail -40 "$BUILD/logs/build.log" >&2
+    echo "fuzz: building the targets failed (log $BUILD/logs/build.log)" >&2
+    exit 1
+  fi
 }
 
 # Real files of a target, linked (never copied) into one folder libFuzzer reads.
@@ -67,8 +72,8 @@ run_target() {
   local rc=0
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     nice -n "${LDN_FUZZ_NICE:-0}" "$BUILD/fuzz/fuzz_$target" -max_total_time="$seconds" \
-    -print_final_stats=1 -timeout="${LDN_FUZZ_TIMEOUT:-25}" -rss_limit_mb=2560 -artifact_prefix="$crashes/" "$@" \
-    "${dirs[@]}" >"$log" 2>&1 || rc=$?
+    -print_final_stats=1 -timeout="${LDN_FUZZ_TIMEOUT:-25}" -rss_limit_mb=2560 \
+    -artifact_prefix="$crashes/" "$@" "${dirs[@]}" >"$log" 2>&1 || rc=$?
   local last_line  # libFuzzer's last status line: DONE, or the last before a failure
   last_line=$(grep -E '^#[0-9]+[[:space:]].* cov: ' "$log" | tail -1 || true)
   printf 'fuzz: %-20s executions %s, exec/s %s, cov %s, ft %s\n' "$target" \
