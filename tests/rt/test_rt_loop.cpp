@@ -44,12 +44,12 @@ struct LoopCase {
 
 std::vector<LoopCase> loop_cases() {
   drivers::RouterOptions hdl64;
-  hdl64.velodyne_model = "HDL-64E-S3";
-  hdl64.velodyne_calibration = source_file("config/calibration/hdl64e-ideal.yaml");
+  hdl64.model = "HDL-64E-S3";
+  hdl64.calibration = source_file("config/calibration/hdl64e-ideal.yaml");
   drivers::RouterOptions vlp32;
-  vlp32.velodyne_model = "VLP-32C";
+  vlp32.model = "VLP-32C";
   drivers::RouterOptions os64;
-  os64.ouster_metadata = {source_file("pcaps/snowy_os1-64.json")};
+  os64.metadata = {source_file("pcaps/snowy_os1-64.json")};
   return {{"HDL64E", "pcaps/snowy_hdl64e.pcap", hdl64, 2368},
           {"VLP32C", "pcaps/snowy_vlp32c.pcap", vlp32, 2368},
           {"OS1_64", "pcaps/snowy_os1-64.pcap", os64, 7502}};
