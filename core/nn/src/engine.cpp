@@ -136,6 +136,7 @@ struct Engine::Impl {
 
   /// Normalises the input, runs the ops, times their stages, flips the input slots.
   void forward(const RangeImage& image) noexcept;
+  void run_knn(const TensorView& cur, const TensorView& prev, bool quantize) noexcept;
   void run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void run_node_int8(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
@@ -764,24 +765,33 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   current_slot = 1 - current_slot;
 }
 
+// Both kNN ops in one pass over the rows: they share the neighbour search. An int8 engine
+// quantizes each block of rows while it is still in cache.
+void Engine::Impl::run_knn(const TensorView& cur, const TensorView& prev, bool quantize) noexcept {
+  const Node& s = nodes[knn_spatial];
+  const Node& t = nodes[knn_temporal];
+  pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+    detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
+    if (quantize) {
+      detail::quantize_rows(s.out, s.q, s.aq, begin, end);
+      detail::quantize_rows(t.out, t.q, t.aq, begin, end);
+    }
+  });
+}
+
 void Engine::Impl::run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept {
   const ArchOp& op = *n.op;
   const auto input = [&](int k) -> const TensorView& { return nodes[op.inputs[k]].out; };
   switch (op.kind) {
     case OpKind::kKnnSpatial:
-    case OpKind::kKnnTemporal: {
-      const Node& s = nodes[knn_spatial];
-      const Node& t = nodes[knn_temporal];
+    case OpKind::kKnnTemporal:
       if (&n != &nodes[std::min(knn_spatial, knn_temporal)]) return;  // one fused pass
-      pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-        detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
-      });
+      run_knn(cur, prev, false);
       if (observer) {
-        observe(s);
-        observe(t);
+        observe(nodes[knn_spatial]);
+        observe(nodes[knn_temporal]);
       }
       return;
-    }
     case OpKind::kConv:
       n.conv->run();
       if (observer) observe(n);
@@ -813,17 +823,9 @@ void Engine::Impl::run_node_int8(Node& n, const TensorView& cur, const TensorVie
   const auto input = [&](int k) -> const Node& { return nodes[op.inputs[k]]; };
   switch (op.kind) {
     case OpKind::kKnnSpatial:
-    case OpKind::kKnnTemporal: {
-      const Node& s = nodes[knn_spatial];
-      const Node& t = nodes[knn_temporal];
-      if (&n != &nodes[std::min(knn_spatial, knn_temporal)]) return;  // one fused pass
-      pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-        detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
-        detail::quantize_rows(s.out, s.q, s.aq, begin, end);
-        detail::quantize_rows(t.out, t.q, t.aq, begin, end);
-      });
+    case OpKind::kKnnTemporal:
+      if (&n == &nodes[std::min(knn_spatial, knn_temporal)]) run_knn(cur, prev, true);
       return;
-    }
     case OpKind::kConv: n.qconv->run(); break;
     case OpKind::kConcat: return;  // a list of sources of the convolutions reading it
     case OpKind::kAvgPool:
