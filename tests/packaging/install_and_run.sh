@@ -44,7 +44,9 @@ def find(d, key):
     return None
 published = find(t, "frames_published")
 removed = find(t, "points_removed")
-assert published and published >= 8, f"expected the capture's frames published, got {published}"
+# The capture holds 6 rotations with points; its first and last frames are empty slivers,
+# which the pipeline never publishes.
+assert published and published >= 6, f"expected the capture's 6 frames published, got {published}"
 assert removed and removed > 0, f"the shipped model removed no snow: {removed}"
 PY
 
