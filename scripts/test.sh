@@ -19,12 +19,19 @@ fuzz_seconds=${LDN_FUZZ_SECONDS:-60}
 if [[ $fuzz_seconds -gt 0 ]]; then
   ./scripts/fuzz.sh --all "$fuzz_seconds"
 fi
-# The suite under ASan + UBSan, any report failing its test, less what the debug test preset
-# excludes: the end-to-end runs of the shipped models and the installed tree (minutes each under
-# ASan; their parts have their own tests) and the test that runs the build under qemu-user,
-# where an ASan binary does not get through start-up (README, "Tests and real data").
-if [[ ${LDN_SANITIZER_TESTS:-1} != 0 ]]; then
+# Under ASan + UBSan, any report failing its test: in CI the suites of what reads outside input
+# (core, the classical filters, pcap/UDP, Velodyne and Ouster decoding, the stream router),
+# which keeps .ci/run within its time; LDN_SANITIZER_TESTS=all builds and runs the whole suite,
+# less what the debug test preset excludes (README, "Tests and real data").
+sanitizer_tests=${LDN_SANITIZER_TESTS:-inputs}
+if [[ $sanitizer_tests != 0 ]]; then
   cmake --preset debug
-  cmake --build --preset debug -j "$(nproc)"
-  ctest --preset debug
+  if [[ $sanitizer_tests == all ]]; then
+    cmake --build --preset debug -j "$(nproc)"
+    ctest --preset debug
+  else
+    cmake --build --preset debug -j "$(nproc)" --target test_core test_filters test_io \
+      test_drivers test_velodyne test_ouster
+    ctest --preset debug -L '^(core|core/filters|drivers|drivers/io|drivers/velodyne|drivers/ouster)$'
+  fi
 fi
