@@ -96,12 +96,7 @@ ldn::core::RangeImage ouster_image(const os::SensorMetadata& m) {
 
 // The option byte's profile and window bits follow ouster_packet.cpp.
 void ouster_seeds(const fs::path& dir) {
-  constexpr std::array<os::Profile, 6> kProfiles{os::Profile::kLegacy,
-                                                 os::Profile::kRng19Rfl8Sig16Nir16,
-                                                 os::Profile::kRng19Rfl8Sig16Nir16Dual,
-                                                 os::Profile::kRng15Rfl8Nir8,
-                                                 os::Profile::kRng15Rfl8Nir8Dual,
-                                                 os::Profile::kFusaRng15Rfl8Nir8Dual};
+  constexpr const auto& kProfiles = ldn::test::ouster::kAllProfiles;
   for (std::uint8_t p = 0; p < kProfiles.size(); ++p) {
     for (const bool windowed : {false, true}) {
       const std::array<std::uint32_t, 2> window = windowed

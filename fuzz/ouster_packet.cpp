@@ -14,12 +14,7 @@ namespace {
 
 namespace os = ldn::drivers::ouster;
 
-constexpr std::array<os::Profile, 6> kProfiles{os::Profile::kLegacy,
-                                               os::Profile::kRng19Rfl8Sig16Nir16,
-                                               os::Profile::kRng19Rfl8Sig16Nir16Dual,
-                                               os::Profile::kRng15Rfl8Nir8,
-                                               os::Profile::kRng15Rfl8Nir8Dual,
-                                               os::Profile::kFusaRng15Rfl8Nir8Dual};
+constexpr const auto& kProfiles = ldn::test::ouster::kAllProfiles;
 
 class DiscardFrames final : public ldn::drivers::FrameSink {
  public:

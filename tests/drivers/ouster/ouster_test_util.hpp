@@ -2,6 +2,7 @@
 // Helpers shared by the Ouster test files: synthetic metadata.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -13,6 +14,14 @@
 namespace ldn::test::ouster {
 
 namespace os = ldn::drivers::ouster;
+
+/// Every lidar UDP profile the decoder knows.
+inline constexpr std::array<os::Profile, 6> kAllProfiles{os::Profile::kLegacy,
+                                                         os::Profile::kRng19Rfl8Sig16Nir16,
+                                                         os::Profile::kRng19Rfl8Sig16Nir16Dual,
+                                                         os::Profile::kRng15Rfl8Nir8,
+                                                         os::Profile::kRng15Rfl8Nir8Dual,
+                                                         os::Profile::kFusaRng15Rfl8Nir8Dual};
 
 /// Metadata of a made-up sensor: altitude angles deliberately not in packet order (pairs
 /// swapped) so that row sorting is exercised; a staggered pixel shift; non-trivial transforms.

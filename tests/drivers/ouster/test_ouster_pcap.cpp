@@ -202,6 +202,16 @@ std::array<double, 3> vendor_xyz(const os::SensorMetadata& m, std::uint32_t beam
 class OusterXyz : public ::testing::TestWithParam<FileCase> {};
 class OusterDestagger : public ::testing::TestWithParam<FileCase> {};
 
+// The captures of one frame each that the geometry checks run on.
+const std::vector<FileCase> kOneFrameCaptures{
+    {"OS-1-64_1024x10_fw20.pcap", "OS-1-64_sensor_config_reduced.json", 1, 64},
+    {"OS-2-128-U1_v2.3.0_1024x10.pcap", "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
+    {"OS-0-128-U1_v2.3.0_1024x10.pcap", "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}};
+
+std::string case_name(const ::testing::TestParamInfo<FileCase>& info) {
+  return std::string("case") + std::to_string(info.index);
+}
+
 TEST_P(OusterXyz, MatchesIndependentVendorFormula) {
   const auto c = GetParam();
   LDN_REQUIRE_SHARED_DATA(pcap_dir() / c.pcap);
@@ -235,16 +245,7 @@ TEST_P(OusterXyz, MatchesIndependentVendorFormula) {
   EXPECT_GT(checked, f.count_valid(0) * 9 / 10);
 }
 
-INSTANTIATE_TEST_SUITE_P(Captures, OusterXyz,
-                         ::testing::Values(FileCase{"OS-1-64_1024x10_fw20.pcap",
-                                                    "OS-1-64_sensor_config_reduced.json", 1, 64},
-                                           FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap",
-                                                    "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
-                                           FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap",
-                                                    "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
-                         [](const ::testing::TestParamInfo<FileCase>& info) {
-                           return std::string("case") + std::to_string(info.index);
-                         });
+INSTANTIATE_TEST_SUITE_P(Captures, OusterXyz, ::testing::ValuesIn(kOneFrameCaptures), case_name);
 
 // Mean |range difference| between vertically adjacent pixels (same column, rows r and r + 1)
 // with returns. A per-row shift leaves horizontal neighbours unchanged, so the staggering shows
@@ -289,16 +290,8 @@ TEST_P(OusterDestagger, DestaggeredColumnsAreGeometricallyContinuous) {
   EXPECT_LT(d_de * 2.0, d_st) << "destaggered " << d_de << " m, staggered " << d_st << " m";
 }
 
-INSTANTIATE_TEST_SUITE_P(Captures, OusterDestagger,
-                         ::testing::Values(FileCase{"OS-1-64_1024x10_fw20.pcap",
-                                                    "OS-1-64_sensor_config_reduced.json", 1, 64},
-                                           FileCase{"OS-2-128-U1_v2.3.0_1024x10.pcap",
-                                                    "OS-2-128-U1_v2.3.0_1024x10.json", 1, 64},
-                                           FileCase{"OS-0-128-U1_v2.3.0_1024x10.pcap",
-                                                    "OS-0-128-U1_v2.3.0_1024x10.json", 1, 64}),
-                         [](const ::testing::TestParamInfo<FileCase>& info) {
-                           return std::string("case") + std::to_string(info.index);
-                         });
+INSTANTIATE_TEST_SUITE_P(Captures, OusterDestagger, ::testing::ValuesIn(kOneFrameCaptures),
+                         case_name);
 
 TEST(OusterPcapFacts, Os232PacketsSayTwentyHertz) {
   const std::string pcap = "OS-2-32-U0_v2.0.0_1024x10.pcap";
