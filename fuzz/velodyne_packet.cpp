@@ -31,6 +31,10 @@ vd::DecoderConfig config_of(std::uint8_t options) {
   config.azimuth_rule = (options & 0x20u) != 0 ? vd::AzimuthRule::kNebulaReference
                                                : vd::AzimuthRule::kFiringTime;
   config.reorder_window = (options & 0x40u) != 0 ? 0 : 8;
+  // A coarse grid (several firings per column): every input opens, clears and releases whole
+  // images, and at the sensors' own 1800-4000 columns that took most of each execution. The
+  // parsing and frame assembly are the same; more returns land in occupied columns.
+  config.columns = 256;
   return config;
 }
 

@@ -28,6 +28,10 @@ struct Datagram {
   }
 };
 
+/// The payload, for the shared fault makers (tests/common/fault_table.hpp).
+inline std::vector<std::uint8_t>& bytes_of(Datagram& d) { return d.payload; }
+inline const std::vector<std::uint8_t>& bytes_of(const Datagram& d) { return d.payload; }
+
 inline std::vector<Datagram> read_datagrams(const std::filesystem::path& path,
                                             drivers::io::UdpFilter filter = {}) {
   std::vector<Datagram> out;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "common/alloc_counter.hpp"
+#include "common/udp_sender.hpp"
 #include "io_test_util.hpp"
 #include "ldn/drivers/io/udp_receiver.hpp"
 
@@ -22,44 +23,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-/// A plain sending socket, optionally bound to a given loopback address.
-class Sender {
- public:
-  explicit Sender(const char* bind_ip = nullptr) {
-    fd_ = ::socket(AF_INET, SOCK_DGRAM, 0);
-    if (bind_ip != nullptr) {
-      sockaddr_in local{};
-      local.sin_family = AF_INET;
-      local.sin_addr.s_addr = htonl(io::parse_ipv4(bind_ip));
-      bound_ = ::bind(fd_, reinterpret_cast<sockaddr*>(&local), sizeof(local)) == 0;
-    }
-  }
-  ~Sender() { ::close(fd_); }
-  Sender(const Sender&) = delete;
-  Sender& operator=(const Sender&) = delete;
-
-  bool send(const std::vector<std::uint8_t>& bytes, std::uint16_t port,
-            const char* to = "127.0.0.1") const {
-    sockaddr_in dst{};
-    dst.sin_family = AF_INET;
-    dst.sin_port = htons(port);
-    dst.sin_addr.s_addr = htonl(io::parse_ipv4(to));
-    return ::sendto(fd_, bytes.data(), bytes.size(), 0, reinterpret_cast<sockaddr*>(&dst),
-                    sizeof(dst)) == static_cast<ssize_t>(bytes.size());
-  }
-  [[nodiscard]] std::uint16_t port() const {
-    sockaddr_in local{};
-    socklen_t size = sizeof(local);
-    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&local), &size);
-    return ntohs(local.sin_port);
-  }
-  [[nodiscard]] int fd() const { return fd_; }
-  [[nodiscard]] bool bound() const { return bound_; }
-
- private:
-  int fd_ = -1;
-  bool bound_ = false;
-};
+using Sender = ldn::test::UdpSender;
 
 io::UdpReceiverConfig loopback_config() {
   io::UdpReceiverConfig config;

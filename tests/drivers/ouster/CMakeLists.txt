@@ -6,6 +6,7 @@ ldn_add_gtest(test_ouster ALLOC_COUNTER
     test_ouster_pcap.cpp
     test_ouster_digest.cpp
     test_ouster_alloc.cpp
+    test_ouster_fault_table.cpp
   LIBS ldn_ouster ldn_io nlohmann_json::nlohmann_json)
 
 # The vendor's _digest.json files are MD5 hashes of decoded fields; the digest test needs MD5.

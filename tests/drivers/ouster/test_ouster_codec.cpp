@@ -274,19 +274,21 @@ TEST_F(OusterFrames, MinRangeDropsCloseReturns) {
 }
 
 TEST_F(OusterFrames, FullCacheReleasesTheIncompleteFrame) {
+  const std::uint32_t cache = os::DecoderConfig{}.cache_size;
+  ASSERT_LT(cache, b_.size());
   Packets stream(a_.begin(), a_.begin() + 10);
-  stream.insert(stream.end(), b_.begin(), b_.begin() + 3);
+  stream.insert(stream.end(), b_.begin(), b_.begin() + (cache - 1));
   auto dec = os::make_decoder(meta_);
   FrameCollector sink;
   feed_all(*dec, stream, sink);
   EXPECT_EQ(sink.frames.size(), 0u);
-  EXPECT_EQ(dec->cached_packets(), 3u);
-  EXPECT_EQ(dec->feed(b_[3], 0, sink), PacketStatus::kOk);  // the 4th fills the cache
+  EXPECT_EQ(dec->cached_packets(), cache - 1);
+  EXPECT_EQ(dec->feed(b_[cache - 1], 0, sink), PacketStatus::kOk);  // this one fills the cache
   ASSERT_EQ(sink.frames.size(), 1u);
   EXPECT_FALSE(sink.frames[0].info.complete);
   EXPECT_EQ(sink.frames[0].info.packets_received, 10u);
   EXPECT_EQ(dec->cached_packets(), 0u);
-  feed_all(*dec, Packets(b_.begin() + 4, b_.end()), sink);
+  feed_all(*dec, Packets(b_.begin() + cache, b_.end()), sink);
   ASSERT_EQ(sink.frames.size(), 2u);
   expect_same_image(sink.frames[1], ref_b_);
   EXPECT_EQ(dec->stats().frames_partial, 1u);
@@ -368,14 +370,15 @@ TEST_F(OusterFrames, LatePacketOfAReleasedFrameIsStaleNotARestart) {
   auto dec = os::make_decoder(meta_);
   FrameCollector sink;
   // Frame a without its last packets, released when the cache fills with frame b's.
+  const std::uint32_t cache = os::DecoderConfig{}.cache_size;
   feed_all(*dec, Packets(a_.begin(), a_.end() - 6), sink);
-  feed_all(*dec, Packets(b_.begin(), b_.begin() + 4), sink);
+  feed_all(*dec, Packets(b_.begin(), b_.begin() + cache), sink);
   ASSERT_EQ(sink.frames.size(), 1u);
   for (auto it = a_.end() - 6; it != a_.end(); ++it) {
     EXPECT_EQ(dec->feed(*it, 0, sink), PacketStatus::kStale);
   }
   EXPECT_EQ(dec->stats().stream_restarts, 0u);
-  feed_all(*dec, Packets(b_.begin() + 4, b_.end()), sink);
+  feed_all(*dec, Packets(b_.begin() + cache, b_.end()), sink);
   ASSERT_EQ(sink.frames.size(), 2u);
   expect_same_image(sink.frames[1], ref_b_);
 }

@@ -21,6 +21,10 @@ struct CapturedPacket {
   std::uint16_t dst_port = 0;
 };
 
+/// The payload, for the shared fault makers (tests/common/fault_table.hpp).
+inline std::vector<std::uint8_t>& bytes_of(CapturedPacket& p) { return p.bytes; }
+inline const std::vector<std::uint8_t>& bytes_of(const CapturedPacket& p) { return p.bytes; }
+
 /// Every UDP payload of a capture, in file order.
 inline std::vector<CapturedPacket> read_capture(const std::filesystem::path& path) {
   drivers::io::PcapReader reader(path);

@@ -51,8 +51,10 @@ struct DecoderConfig {
   double gap_timeout_s = 0.2;      ///< poll() releases a frame idle for longer than this
   float min_range_m = 0.0f;        ///< returns closer than this are dropped (vendor: no limit)
   std::uint32_t sensor_id = 0;     ///< copied into FrameInfo::sensor_id
-  std::uint32_t cache_size = 4;    ///< future-frame packets held while a frame is open (vendor: 4)
-  bool check_serial = true;        ///< reject non-legacy packets whose prod_sn != metadata serial
+  /// Future-frame packets held while a frame is open: reordering within this many packets
+  /// across a frame boundary costs nothing, as the Velodyne decoder's reorder window (vendor: 4).
+  std::uint32_t cache_size = 8;
+  bool check_serial = true;  ///< reject non-legacy packets whose prod_sn != metadata serial
 };
 
 /// One LUT entry: p = range_mm * (dx, dy, dz) + (ox, oy, oz), metres.
