@@ -1,7 +1,7 @@
 #pragma once
 // Direct convolution, NHWC, no im2col and no library: the project's own float kernel, written
 // once over a vector type and instantiated per ISA (avx512/conv_avx512.cpp,
-// avx2/conv_avx2.cpp), inside each file's target region. The reference im2col + Eigen kernel
+// avx2/conv_avx2.cpp, neon/conv_neon.cpp), inside each file's target region. The reference im2col + Eigen kernel
 // stays the oracle; oneDNN is the other backend.
 // Weights are repacked once at start-up to [oc block][tap][ic][Lanes * V] so one (tap, input
 // channel) step is V vector loads; P output pixels of one row share those loads and each
@@ -13,7 +13,10 @@
 //
 // `Simd` provides: kLanes, kIsa, kConvName, the vector type F and zero, load, broadcast, fmadd,
 // add, mul, max, load_first(p, live) (lanes >= live read as 0, never touching their memory),
-// store_first(p, v, live) (writes lanes < live only). `Tiles` is a RegisterTiles.
+// store_first(p, v, live) (writes lanes < live only). An ISA that multiplies by one lane of a
+// vector (NEON) also provides kLaneGroup and fma_by_lane: groups of kLaneGroup input channels
+// then take one input load per pixel instead of a broadcast per channel, with the same FMAs
+// in the same order. `Tiles` is a RegisterTiles.
 
 #include <algorithm>
 #include <stdexcept>
@@ -85,7 +88,13 @@ class DirectConv final : public ConvKernel {
         const float* wt =
             packed_.data() +
             (static_cast<std::size_t>(block) * taps_ + ky * spec_.kw + kx) * in_c * (V * kLanes);
-        for (int i = 0; i < in_c; ++i, wt += V * kLanes) {
+        int i = 0;
+        if constexpr (requires { Simd::kLaneGroup; }) {
+          constexpr int kGroup = Simd::kLaneGroup;
+          for (; i + kGroup <= in_c; i += kGroup, wt += kGroup * V * kLanes)
+            Simd::template fma_by_lane<V, P>(acc, in, i, wt, V * kLanes);
+        }
+        for (; i < in_c; ++i, wt += V * kLanes) {
           F wv[V];
 #pragma GCC unroll 4
           for (int v = 0; v < V; ++v) wv[v] = Simd::load(wt + v * kLanes);
@@ -102,10 +111,15 @@ class DirectConv final : public ConvKernel {
   }
 
  private:
+  // Inlined, with constant loop bounds, so that the unrolled loops index the accumulators with
+  // constants and they stay in registers through the whole tile (a call, or a variable
+  // index, keeps them in memory).
   template <int V, int P>
-  void store(const F (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const F (&acc)[P][V], int y, int x0, int n,
+                                    int block) const noexcept {
     const F slope = Simd::broadcast(kLeakySlope);
     const int c0 = block * V * kLanes;
+#pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int c = c0 + v * kLanes;
       const int live = std::min(kLanes, spec_.out_c - c);
@@ -113,7 +127,9 @@ class DirectConv final : public ConvKernel {
       const F bias = Simd::load(bias_.data() + c);
       const F scale = Simd::load(scale_.data() + c);
       const F shift = Simd::load(shift_.data() + c);
-      for (int p = 0; p < n; ++p) {
+#pragma GCC unroll 16
+      for (int p = 0; p < P; ++p) {
+        if (p >= n) break;
         F r = Simd::add(acc[p][v], bias);
         if (spec_.leaky) r = Simd::max(r, Simd::mul(r, slope));  // slope < 1
         r = Simd::fmadd(r, scale, shift);

@@ -1,0 +1,76 @@
+#pragma once
+// AArch64 Advanced SIMD vectors for the generic float convolution (direct_conv.hpp): 4 float
+// lanes. Besides the broadcast step every ISA has, NEON multiplies a vector by one lane of
+// another (FMLA by element): each pixel then loads 4 input channels as one vector instead of
+// 4 broadcasts (kLaneGroup, fma_by_lane). Advanced SIMD is part of the AArch64 baseline:
+// include it after <arm_neon.h>, no target region needed.
+
+#include "ldn/core/nn/isa.hpp"
+
+namespace ldn::core::nn::detail {
+namespace {
+
+struct NeonVectors {
+  static constexpr int kLanes = 4;
+  static constexpr Isa kIsa = Isa::kNeon;
+  static constexpr const char* kConvName = "neon:direct";
+  using F = float32x4_t;
+
+  static F zero() noexcept { return vdupq_n_f32(0.0f); }
+  static F load(const float* p) noexcept { return vld1q_f32(p); }
+  static F broadcast(float v) noexcept { return vdupq_n_f32(v); }
+  static F fmadd(F a, F b, F c) noexcept { return vfmaq_f32(c, a, b); }
+  static F add(F a, F b) noexcept { return vaddq_f32(a, b); }
+  static F sub(F a, F b) noexcept { return vsubq_f32(a, b); }
+  static F mul(F a, F b) noexcept { return vmulq_f32(a, b); }
+  static F max(F a, F b) noexcept { return vmaxq_f32(a, b); }
+  static F min(F a, F b) noexcept { return vminq_f32(a, b); }
+  static F load_first(const float* p, int live) noexcept {
+    if (live == kLanes) return vld1q_f32(p);
+    float lanes[kLanes] = {};
+    for (int k = 0; k < live; ++k) lanes[k] = p[k];
+    return vld1q_f32(lanes);
+  }
+  static void store_first(float* p, F v, int live) noexcept {
+    if (live == kLanes) {
+      vst1q_f32(p, v);
+      return;
+    }
+    float lanes[kLanes];
+    vst1q_f32(lanes, v);
+    for (int k = 0; k < live; ++k) p[k] = lanes[k];
+  }
+
+  /// Input channels one fma_by_lane step takes.
+  static constexpr int kLaneGroup = 4;
+  /// acc[p][v] += w[c][v] * in[p][i + c] for the 4 channels c of the group: `wt` holds their
+  /// packed weights one after the other, `step` floats apart.
+  template <int V, int P>
+  [[gnu::always_inline]] static void fma_by_lane(F (&acc)[P][V], const float* const (&in)[P], int i,
+                                                 const float* wt, int step) noexcept {
+    F a[P];
+#pragma GCC unroll 16
+    for (int p = 0; p < P; ++p) a[p] = vld1q_f32(in[p] + i);
+    lane<V, P, 0>(acc, a, wt);
+    lane<V, P, 1>(acc, a, wt + step);
+    lane<V, P, 2>(acc, a, wt + 2 * step);
+    lane<V, P, 3>(acc, a, wt + 3 * step);
+  }
+
+ private:
+  // Inlined before the accumulators are split into registers: called out of line, or inlined
+  // late, it leaves them in memory, loaded and stored around every input step.
+  template <int V, int P, int Lane>
+  [[gnu::always_inline]] static void lane(F (&acc)[P][V], const F (&a)[P],
+                                          const float* wt) noexcept {
+#pragma GCC unroll 4
+    for (int v = 0; v < V; ++v) {
+      const F wv = vld1q_f32(wt + v * kLanes);
+#pragma GCC unroll 16
+      for (int p = 0; p < P; ++p) acc[p][v] = vfmaq_laneq_f32(acc[p][v], wv, a[p], Lane);
+    }
+  }
+};
+
+}  // namespace
+}  // namespace ldn::core::nn::detail
