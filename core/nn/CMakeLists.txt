@@ -54,6 +54,7 @@ add_library(ldn_nn
   src/kernels/avx2/qconv_avx2.cpp
   src/kernels/avx2/knn_avx2.cpp
   src/kernels/neon/conv_neon.cpp
+  src/kernels/neon/knn_neon.cpp
   src/kernels/neon/qconv_neon_dot.cpp
   src/quantization.cpp
   src/returns.cpp

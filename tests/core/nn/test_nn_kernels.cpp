@@ -474,3 +474,8 @@ TEST(NnKernels, Avx2KnnMatchesScalarReferenceOnOddShapesAndTies) {
   if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
   check_vector_knn(d::knn_block_rows_avx2, d::knn_indices_rows_avx2);
 }
+
+TEST(NnKernels, NeonKnnMatchesScalarReferenceOnOddShapesAndTies) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU with Advanced SIMD";
+  check_vector_knn(d::knn_block_rows_neon, d::knn_indices_rows_neon);
+}

@@ -120,12 +120,22 @@ void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const Ten
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
                            int row_end) noexcept;
 
-/// AVX2 + FMA kernel, 8 pixels per register (avx2/knn_avx2.cpp), the AVX-512 kernel's
-/// algorithm; the same guarantees. Call only when avx2_available().
+/// AVX2 + FMA kernel, 8 pixels per register (avx2/knn_avx2.cpp, the generic knn_vector.hpp),
+/// the AVX-512 kernel's algorithm; the same guarantees. Call only when avx2_available().
 void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                          const TensorView& spatial, const TensorView& temporal, int row_begin,
                          int row_end) noexcept;
 void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
+                           std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
+                           int row_end) noexcept;
+
+/// AArch64 Advanced SIMD kernel, 4 pixels per register (neon/knn_neon.cpp, the generic
+/// knn_vector.hpp); the same guarantees. Call only when neon_available(); elsewhere it
+/// forwards to the reference.
+void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
+                         const TensorView& spatial, const TensorView& temporal, int row_begin,
+                         int row_end) noexcept;
+void knn_indices_rows_neon(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                            std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept;
 

@@ -1,6 +1,6 @@
 #pragma once
-// AVX2 + FMA vectors for the generic kernels (direct_conv.hpp, direct_qconv.hpp): 8 float or
-// int32 lanes. Include it inside an AVX2 target region, after <immintrin.h>.
+// AVX2 + FMA vectors for the generic kernels (direct_conv.hpp, direct_qconv.hpp,
+// knn_vector.hpp): 8 float or int32 lanes. Include it inside an AVX2 target region, after <immintrin.h>.
 
 #include "ldn/core/nn/isa.hpp"
 
@@ -37,7 +37,47 @@ struct Avx2Vectors {
       _mm256_maskstore_ps(p, first_lanes(live), v);
   }
 
+  static F div(F a, F b) noexcept { return _mm256_div_ps(a, b); }
+  static F fmsub(F a, F b, F c) noexcept { return _mm256_fmsub_ps(a, b, c); }
+  static F sqrt(F a) noexcept { return _mm256_sqrt_ps(a); }
+  static F abs(F a) noexcept { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a); }
+  static void store(float* p, F v) noexcept { _mm256_storeu_ps(p, v); }
+
+  /// Compare results: all ones in the lanes where true.
+  using M = __m256;
+  static M less(F a, F b) noexcept { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+  static M greater(F a, F b) noexcept { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+  static F blend(F if_false, F if_true, M mask) noexcept {
+    return _mm256_blendv_ps(if_false, if_true, mask);
+  }
+  static I select(I if_false, I if_true, M mask) noexcept {
+    return _mm256_castps_si256(
+        _mm256_blendv_ps(_mm256_castsi256_ps(if_false), _mm256_castsi256_ps(if_true), mask));
+  }
+  static F keep(M mask, F v) noexcept { return _mm256_and_ps(mask, v); }
+
+  /// 8 pixels x 4 interleaved channels -> 4 planar vectors: a 4 x 4 transpose in each 128-bit
+  /// half after pairing pixels (i, i + 4) in the halves.
+  static void deinterleave4(const float* p, F (&out)[4]) noexcept {
+    const __m256 a = _mm256_loadu_ps(p), b = _mm256_loadu_ps(p + 8);
+    const __m256 e = _mm256_loadu_ps(p + 16), f = _mm256_loadu_ps(p + 24);
+    // Halves: pixels (0, 4), (1, 5), (2, 6), (3, 7).
+    const __m256 p04 = _mm256_permute2f128_ps(a, e, 0x20), p15 = _mm256_permute2f128_ps(a, e, 0x31);
+    const __m256 p26 = _mm256_permute2f128_ps(b, f, 0x20), p37 = _mm256_permute2f128_ps(b, f, 0x31);
+    const __m256d lo01 = _mm256_castps_pd(_mm256_unpacklo_ps(p04, p15));
+    const __m256d hi01 = _mm256_castps_pd(_mm256_unpackhi_ps(p04, p15));
+    const __m256d lo23 = _mm256_castps_pd(_mm256_unpacklo_ps(p26, p37));
+    const __m256d hi23 = _mm256_castps_pd(_mm256_unpackhi_ps(p26, p37));
+    out[0] = _mm256_castpd_ps(_mm256_unpacklo_pd(lo01, lo23));
+    out[1] = _mm256_castpd_ps(_mm256_unpackhi_pd(lo01, lo23));
+    out[2] = _mm256_castpd_ps(_mm256_unpacklo_pd(hi01, hi23));
+    out[3] = _mm256_castpd_ps(_mm256_unpackhi_pd(hi01, hi23));
+  }
+
   static I zero_i() noexcept { return _mm256_setzero_si256(); }
+  static void store_i(std::int32_t* p, I v) noexcept {
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
+  }
   static I load_i(const std::int32_t* p) noexcept {
     return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
   }

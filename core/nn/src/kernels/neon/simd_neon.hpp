@@ -1,9 +1,11 @@
 #pragma once
-// AArch64 Advanced SIMD vectors for the generic float convolution (direct_conv.hpp): 4 float
-// lanes. Besides the broadcast step every ISA has, NEON multiplies a vector by one lane of
+// AArch64 Advanced SIMD vectors for the generic float convolution (direct_conv.hpp) and kNN
+// block (knn_vector.hpp): 4 float or int32 lanes. Besides the broadcast step every ISA has, NEON multiplies a vector by one lane of
 // another (FMLA by element): each pixel then loads 4 input channels as one vector instead of
 // 4 broadcasts (kLaneGroup, fma_by_lane). Advanced SIMD is part of the AArch64 baseline:
 // include it after <arm_neon.h>, no target region needed.
+
+#include <cstdint>
 
 #include "ldn/core/nn/isa.hpp"
 
@@ -25,6 +27,37 @@ struct NeonVectors {
   static F mul(F a, F b) noexcept { return vmulq_f32(a, b); }
   static F max(F a, F b) noexcept { return vmaxq_f32(a, b); }
   static F min(F a, F b) noexcept { return vminq_f32(a, b); }
+  static F div(F a, F b) noexcept { return vdivq_f32(a, b); }
+  /// a * b - c, fused: -(c - a * b) is the same rounding.
+  static F fmsub(F a, F b, F c) noexcept { return vnegq_f32(vfmsq_f32(c, a, b)); }
+  static F sqrt(F a) noexcept { return vsqrtq_f32(a); }
+  static F abs(F a) noexcept { return vabsq_f32(a); }
+  static void store(float* p, F v) noexcept { vst1q_f32(p, v); }
+
+  using I = int32x4_t;
+  static I zero_i() noexcept { return vdupq_n_s32(0); }
+  static I broadcast_i(std::int32_t v) noexcept { return vdupq_n_s32(v); }
+  static void store_i(std::int32_t* p, I v) noexcept { vst1q_s32(p, v); }
+
+  /// Compare results: all ones in the lanes where true.
+  using M = uint32x4_t;
+  static M less(F a, F b) noexcept { return vcltq_f32(a, b); }
+  static M greater(F a, F b) noexcept { return vcgtq_f32(a, b); }
+  static F blend(F if_false, F if_true, M mask) noexcept {
+    return vbslq_f32(mask, if_true, if_false);
+  }
+  static I select(I if_false, I if_true, M mask) noexcept {
+    return vbslq_s32(mask, if_true, if_false);
+  }
+  static F keep(M mask, F v) noexcept {
+    return vreinterpretq_f32_u32(vandq_u32(mask, vreinterpretq_u32_f32(v)));
+  }
+  /// 4 pixels x 4 interleaved channels -> 4 planar vectors (LD4).
+  static void deinterleave4(const float* p, F (&out)[4]) noexcept {
+    const float32x4x4_t planar = vld4q_f32(p);
+    for (int ch = 0; ch < 4; ++ch) out[ch] = planar.val[ch];
+  }
+
   static F load_first(const float* p, int live) noexcept {
     if (live == kLanes) return vld1q_f32(p);
     float lanes[kLanes] = {};

@@ -80,6 +80,8 @@ void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView
     knn_block_rows_avx512(w, cur, prev, spatial, temporal, row_begin, row_end);
   else if (avx2_available())
     knn_block_rows_avx2(w, cur, prev, spatial, temporal, row_begin, row_end);
+  else if (neon_available())
+    knn_block_rows_neon(w, cur, prev, spatial, temporal, row_begin, row_end);
   else
     knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
