@@ -69,13 +69,16 @@ struct Recorder::Impl {
   Event wake;
   std::thread thread;
   std::atomic<bool> stopping{false};
+  std::chrono::milliseconds stop_drain_limit;
+  std::chrono::steady_clock::time_point stop_deadline{};  // written before `stopping` is set
   bool started = false;
   bool stopped = false;
   bool failed = false;                                 // recorder thread only
   std::array<std::uint32_t, kMaxChannels> sequence{};  // per channel, by its one producer
   std::array<bool, kMaxChannels> channel_is_cloud{};
 
-  std::atomic<std::uint64_t> messages{0}, clouds_written{0}, dropped{0}, clouds_dropped{0};
+  std::atomic<std::uint64_t> messages{0}, clouds_written{0}, dropped{0}, clouds_dropped{0},
+      dropped_at_stop{0};
   std::atomic<std::uint64_t> chunks{0}, bytes{0}, thread_cpu{0}, serialize_cpu{0};
   mutable std::mutex error_mutex;
   std::string error;
@@ -83,7 +86,8 @@ struct Recorder::Impl {
   explicit Impl(const RecorderOptions& o)
       : writer(o.path, McapWriterOptions{.compression = o.compression}),
         clouds(o.cloud_slots, o.cloud_slot_bytes),
-        status(o.status_slots, 64u << 10) {
+        status(o.status_slots, 64u << 10),
+        stop_drain_limit(o.stop_drain_limit) {
     bytes.store(writer.stats().bytes);
   }
 
@@ -103,23 +107,36 @@ struct Recorder::Impl {
     writer.write_message(s.channel, s.sequence, s.log_time_ns, s.publish_time_ns, parts);
   }
 
-  /// Writes every queued slot of `l`; returns whether there was one.
+  /// stop() was called and its drain limit has passed.
+  [[nodiscard]] bool past_stop_deadline() const noexcept {
+    return stopping.load(std::memory_order_acquire) &&
+           std::chrono::steady_clock::now() >= stop_deadline;
+  }
+
+  /// Writes every queued slot of `l` (past the stop deadline: drops and counts it); returns
+  /// whether there was one.
   bool drain(LaneState& l) {
     bool any = false;
     std::uint32_t index = 0;
     while (l.filled.pop(index)) {
       any = true;
       const Slot& s = l.slots[index];
-      if (!failed) {
+      const bool too_late = !failed && past_stop_deadline();
+      bool written = false;
+      if (!failed && !too_late) {
         try {
           write(s);
+          written = true;
           messages.fetch_add(1, std::memory_order_relaxed);
           if (channel_is_cloud[s.channel]) clouds_written.fetch_add(1, std::memory_order_relaxed);
         } catch (const std::exception& e) {
           fail(e.what());
         }
       }
-      if (failed) count_drop(s.channel);
+      if (!written) {
+        count_drop(s.channel);
+        if (too_late) dropped_at_stop.fetch_add(1, std::memory_order_relaxed);
+      }
       (void)l.free.push(index);
     }
     return any;
@@ -203,6 +220,7 @@ void Recorder::stop() {
     }
     return;
   }
+  m.stop_deadline = std::chrono::steady_clock::now() + m.stop_drain_limit;
   m.stopping.store(true, std::memory_order_release);
   m.wake.notify();
   m.thread.join();
@@ -248,6 +266,7 @@ RecorderStats Recorder::stats() const {
   s.clouds = m.clouds_written.load(r);
   s.dropped = m.dropped.load(r);
   s.clouds_dropped = m.clouds_dropped.load(r);
+  s.dropped_at_stop = m.dropped_at_stop.load(r);
   s.chunks = m.chunks.load(r);
   s.bytes = m.bytes.load(r);
   s.thread_cpu_ns = m.thread_cpu.load(r);

@@ -111,14 +111,20 @@ RunSummary run_pipeline(const Config& config, std::unique_ptr<PacketSource> sour
   pipeline.join();
   summary.totals = pipeline.snapshot();
   publisher.publish_status(summary.totals);
+  summary.warnings = pipeline.warnings();
   if (recorder) {
     recorder->stop();
     summary.record = recorder->stats();
     if (!summary.record->error.empty()) {
       summary.warnings.push_back("recording: " + summary.record->error);
     }
+    if (summary.record->dropped_at_stop > 0) {
+      summary.warnings.push_back(
+          "recording: " + std::to_string(summary.record->dropped_at_stop) +
+          " queued messages were not written within the stop limit (the disk is slower than "
+          "the stream); they are counted as dropped");
+    }
   }
-  summary.warnings = pipeline.warnings();
   summary.error = pipeline.error();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
@@ -168,6 +174,7 @@ std::string summary_json(const RunSummary& summary) {
         {"clouds", r.clouds},
         {"dropped", r.dropped},
         {"clouds_dropped", r.clouds_dropped},
+        {"dropped_at_stop", r.dropped_at_stop},
         {"chunks", r.chunks},
         {"bytes", r.bytes},
         {"bytes_per_cloud", r.clouds > 0 ? static_cast<double>(r.bytes) / r.clouds : 0.0},

@@ -265,6 +265,59 @@ TEST(Recorder, SlowDiskDropsAndCountsInsteadOfBlocking) {
   }
 }
 
+// Stopping on a disk far slower than the stream: what is queued is written for at most the
+// stop limit, the rest dropped and counted, and the file still closes as valid MCAP.
+TEST(Recorder, StopOnASlowDiskWritesForItsLimitThenDropsAndCountsTheRest) {
+  const auto fifo = temp_file("slow-stop.fifo");
+  std::filesystem::remove(fifo);
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  std::atomic<bool> fast{false};
+  std::vector<std::uint8_t> received;
+  std::thread reader([&] {
+    const int fd = open(fifo.c_str(), O_RDONLY);
+    std::uint8_t buffer[1 << 16];
+    for (ssize_t n; (n = read(fd, buffer, fast.load() ? sizeof(buffer) : 4096)) > 0;) {
+      received.insert(received.end(), buffer, buffer + n);
+      if (!fast.load()) std::this_thread::sleep_for(5ms);  // under 1 MB/s
+    }
+    close(fd);
+  });
+  RecorderOptions options;
+  options.path = fifo;
+  options.compression = McapCompression::kNone;
+  options.cloud_slots = 8;
+  options.cloud_slot_bytes = 2u << 20;
+  options.stop_drain_limit = 100ms;
+  constexpr int kClouds = 8;
+  RecorderStats stats;
+  {
+    Recorder recorder(options);
+    const std::uint16_t channel = recorder.add_channel(
+        "/slow/points", point_cloud2_definition().name, point_cloud2_definition().text);
+    recorder.start();
+    CloudSample cloud(1536u << 10);  // 12 MiB queued: over 12 s at the reader's pace
+    for (int i = 0; i < kClouds; ++i) {
+      ASSERT_TRUE(recorder.record(Recorder::Lane::kClouds, channel, &cloud.sample,
+                                  sensor_msgs_msg_dds__PointCloud2__desc, i));
+    }
+    // The disk speeds up once the limit has passed, so that closing the file is quick.
+    std::thread speed_up([&] {
+      std::this_thread::sleep_for(300ms);
+      fast.store(true);
+    });
+    recorder.stop();
+    speed_up.join();
+    stats = recorder.stats();
+  }
+  reader.join();
+  EXPECT_GT(stats.dropped_at_stop, 0u);
+  EXPECT_EQ(stats.dropped, stats.dropped_at_stop);
+  EXPECT_EQ(stats.messages + stats.dropped, static_cast<std::uint64_t>(kClouds));
+  EXPECT_TRUE(stats.error.empty()) << stats.error;
+  std::map<std::uint16_t, std::string> topics;
+  EXPECT_EQ(read_uncompressed_mcap(received, topics).size(), stats.messages);
+}
+
 TEST(Recorder, UnwritablePathIsAClearError) {
   RecorderOptions options;
   options.path = "/nonexistent/dir/x.mcap";

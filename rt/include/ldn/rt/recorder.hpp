@@ -15,6 +15,7 @@
 /// log_time is the publish time (system clock), publish_time the sample's header stamp.
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -34,6 +35,10 @@ struct RecorderOptions {
   std::uint32_t cloud_slots = 8;  ///< clouds that may wait for the disk
   std::uint32_t status_slots = 4;
   std::size_t cloud_slot_bytes = 4u << 20;  ///< initial size of a cloud slot (grows if needed)
+  /// How long stop() keeps writing what is still queued. On a disk slower than the stream the
+  /// queue can hold minutes of writing; past this limit the rest is dropped and counted
+  /// (RecorderStats::dropped_at_stop) and the file is closed, so a stop never hangs on it.
+  std::chrono::milliseconds stop_drain_limit{10'000};
 };
 
 struct RecorderStats {
@@ -41,6 +46,8 @@ struct RecorderStats {
   std::uint64_t clouds = 0;          ///< of which clouds
   std::uint64_t dropped = 0;         ///< not recorded: no free slot (slow disk) or write error
   std::uint64_t clouds_dropped = 0;  ///< of which clouds
+  /// Of the dropped: queued when stop() was called, and not written within its drain limit.
+  std::uint64_t dropped_at_stop = 0;
   std::uint64_t chunks = 0;
   std::uint64_t bytes = 0;
   std::uint64_t thread_cpu_ns = 0;     ///< the recorder thread (compression, CRCs, writes)
