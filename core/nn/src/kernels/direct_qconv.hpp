@@ -1,7 +1,7 @@
 #pragma once
 // int8 direct convolution, the int8 counterpart of direct_conv.hpp, written once over a vector
 // type and a dot-product step and instantiated per ISA (avx512/qconv_vnni.cpp,
-// avx2/qconv_avx2.cpp) inside each file's target region.
+// avx2/qconv_avx2.cpp, neon/qconv_neon_dot.cpp) inside each file's target region.
 // Weights are repacked to [oc block][tap][ic / 4][V vectors], each vector holding the weights
 // of 4 input channels for Lanes output channels in the layout the ISA's dot product wants.
 // One (tap, group of 4 input channels) step is V weight loads shared by P output pixels, each
@@ -17,7 +17,11 @@
 // sub_i, to_float, to_int, load_first_u8, store_first_u8.
 // `Dot`: kName, kIsa, the weight element type W, kWeightsPerVector, packed_index(lane, k) (k: channel in
 // the group of 4), the packed-vector type WVec with load_weights(), operand(four input bytes)
-// and dot(acc, operand, weights): acc + sum over k of weight[k] * byte[k], exactly.
+// and dot(acc, operand, weights): acc + sum over k of weight[k] * (byte[k] - kInputOffset),
+// exactly (a dot product of signed bytes only sees q - 128: kInputOffset 128, folded into the
+// compensation). A Dot that multiplies by one lane of a vector (NEON SDOT by element) also
+// provides kLaneGroupChannels and dot_by_lane: each pixel then loads that many input channels
+// at once and serves several groups of 4 from its lanes.
 
 #include <algorithm>
 #include <cstring>
@@ -65,7 +69,8 @@ class DirectQConv final : public QConvKernel {
           const std::size_t group = (static_cast<std::size_t>(b) * taps_ + t) * groups_ + i / 4;
           const std::size_t vector = group * shape_.vectors + v;
           packed_[vector * kVector + Dot::packed_index(lane, i % 4)] = wq;
-          compensation[oc] += static_cast<std::int32_t>(wq) * spec.input_zero_point[i];
+          compensation[oc] +=
+              static_cast<std::int32_t>(wq) * (spec.input_zero_point[i] - Dot::kInputOffset);
         }
     }
     compensation_ = std::move(compensation);
@@ -129,7 +134,13 @@ class DirectQConv final : public QConvKernel {
           for (int p = 0; p < P; ++p)
             in[p] = pixel[p] >= 0 ? src.data + pixel[p] * src.ld : padding;
           const int groups = src.c / 4;
-          for (int g = 0; g < groups; ++g, wt += V * kVector) {
+          int g = 0;
+          if constexpr (requires { Dot::kLaneGroupChannels; }) {
+            constexpr int kGroups = Dot::kLaneGroupChannels / 4;
+            for (; g + kGroups <= groups; g += kGroups, wt += kGroups * V * kVector)
+              Dot::template dot_by_lane<V, P>(acc, in, 4 * g, wt, V * kVector);
+          }
+          for (; g < groups; ++g, wt += V * kVector) {
             typename Dot::WVec wv[V];
 #pragma GCC unroll 4
             for (int v = 0; v < V; ++v) wv[v] = Dot::load_weights(wt + v * kVector);
@@ -150,8 +161,11 @@ class DirectQConv final : public QConvKernel {
 
  private:
   // The reference's epilogue (qconv_ref.cpp), one vector of output channels at a time.
+  // Inlined, with constant loop bounds, so that the accumulators stay in registers (see
+  // direct_conv.hpp).
   template <int V, int P>
-  void store(const I (&acc)[P][V], int y, int x0, int n, int block) const noexcept {
+  [[gnu::always_inline]] void store(const I (&acc)[P][V], int y, int x0, int n,
+                                    int block) const noexcept {
     const F slope = Simd::broadcast(kLeakySlope);
     const F inv_out = Simd::broadcast(1.0f / spec_.output.scale);
     const F out_zero = Simd::broadcast(static_cast<float>(spec_.output.zero_point));
@@ -162,6 +176,7 @@ class DirectQConv final : public QConvKernel {
     const I residual_zero = Simd::broadcast_i(spec_.residual.zero_point);
     const bool bn = !spec_.bn_scale.empty();
     const int c0 = block * V * kLanes;
+#pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       const int c = c0 + v * kLanes;
       const int live = std::min(kLanes, spec_.out_c - c);
@@ -171,7 +186,9 @@ class DirectQConv final : public QConvKernel {
       const F bias = Simd::load(bias_.data() + c);
       const F scale = Simd::load(bn_scale_.data() + c);
       const F shift = Simd::load(bn_shift_.data() + c);
-      for (int p = 0; p < n; ++p) {
+#pragma GCC unroll 16
+      for (int p = 0; p < P; ++p) {
+        if (p >= n) break;
         F r = Simd::fmadd(Simd::to_float(Simd::sub_i(acc[p][v], comp)), ws, bias);
         if (spec_.leaky) r = Simd::max(r, Simd::mul(r, slope));
         if (bn) r = Simd::fmadd(r, scale, shift);

@@ -42,6 +42,7 @@ struct Avx2PairDot {
   static constexpr Isa kIsa = Isa::kAvx2;
   using W = std::int16_t;
   static constexpr int kWeightsPerVector = 32;  // 8 output channels x 4 input channels
+  static constexpr int kInputOffset = 0;        // the input bytes as they are
   struct WVec {
     __m256i even, odd;  ///< weights of input channels (0, 2) and (1, 3), per output lane
   };

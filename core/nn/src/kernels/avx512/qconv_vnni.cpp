@@ -40,6 +40,7 @@ struct VnniDot {
   static constexpr Isa kIsa = Isa::kAvx512Vnni;
   using W = std::int8_t;
   static constexpr int kWeightsPerVector = 64;  // 16 output channels x 4 input channels
+  static constexpr int kInputOffset = 0;        // the input bytes as they are
   using WVec = __m512i;
   using Operand = __m512i;
 

@@ -1,11 +1,12 @@
 #pragma once
-// AArch64 Advanced SIMD vectors for the generic float convolution (direct_conv.hpp) and kNN
-// block (knn_vector.hpp): 4 float or int32 lanes. Besides the broadcast step every ISA has, NEON multiplies a vector by one lane of
+// AArch64 Advanced SIMD vectors for the generic kernels (direct_conv.hpp, direct_qconv.hpp,
+// knn_vector.hpp): 4 float or int32 lanes. Besides the broadcast step every ISA has, NEON multiplies a vector by one lane of
 // another (FMLA by element): each pixel then loads 4 input channels as one vector instead of
 // 4 broadcasts (kLaneGroup, fma_by_lane). Advanced SIMD is part of the AArch64 baseline:
 // include it after <arm_neon.h>, no target region needed.
 
 #include <cstdint>
+#include <cstring>
 
 #include "ldn/core/nn/isa.hpp"
 
@@ -38,6 +39,25 @@ struct NeonVectors {
   static I zero_i() noexcept { return vdupq_n_s32(0); }
   static I broadcast_i(std::int32_t v) noexcept { return vdupq_n_s32(v); }
   static void store_i(std::int32_t* p, I v) noexcept { vst1q_s32(p, v); }
+  static I load_i(const std::int32_t* p) noexcept { return vld1q_s32(p); }
+  static I sub_i(I a, I b) noexcept { return vsubq_s32(a, b); }
+  static F to_float(I v) noexcept { return vcvtq_f32_s32(v); }
+  /// Exact for the integral floats of 0..255 it is given.
+  static I to_int(F v) noexcept { return vcvtq_s32_f32(v); }
+  /// `live` bytes at p, zero-extended to int32 lanes.
+  static I load_first_u8(const std::uint8_t* p, int live) noexcept {
+    std::uint32_t bytes = 0;
+    std::memcpy(&bytes, p, static_cast<std::size_t>(live));
+    const uint16x4_t words = vget_low_u16(vmovl_u8(vcreate_u8(bytes)));
+    return vreinterpretq_s32_u32(vmovl_u16(words));
+  }
+  /// The low byte of lanes < live, each lane in 0..255.
+  static void store_first_u8(std::uint8_t* p, I v, int live) noexcept {
+    const uint16x4_t words = vmovn_u32(vreinterpretq_u32_s32(v));
+    const uint8x8_t narrow = vmovn_u16(vcombine_u16(words, words));
+    const std::uint32_t bytes = vget_lane_u32(vreinterpret_u32_u8(narrow), 0);
+    std::memcpy(p, &bytes, static_cast<std::size_t>(live));
+  }
 
   /// Compare results: all ones in the lanes where true.
   using M = uint32x4_t;
