@@ -24,7 +24,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         ds::read_scan(points_path, labels_path,
                       (options & 1u) != 0 ? ds::Layout::kSnowyKitti : ds::Layout::kSemanticKitti);
     ldn::core::nn::SphericalProjector projector({}, scan.points.size());
-    ldn::core::RangeImage image(ldn::core::RangeImageGeometry{64, 2048, 1});
+    // One image for every input (project() clears it): allocating 64 x 2048 pixels per input
+    // took most of each execution.
+    static ldn::core::RangeImage image(ldn::core::RangeImageGeometry{64, 2048, 1});
     std::vector<std::int32_t> pixel_of_point(scan.points.size());
     (void)ds::project_scan(projector, scan.points, image, pixel_of_point);
   } catch (const std::exception&) {
