@@ -69,11 +69,9 @@ TEST(OusterFaultTable, UntouchedColumnsAreBitIdenticalAndCountersTellTheFault) {
     const auto restarted = [&format, init_id](const Stream& p) {
       Stream twice = fed_twice(p, 2'000'000'000);
       if (format.legacy) return twice;
-      const Stream second(twice.begin() + static_cast<std::ptrdiff_t>(p.size()), twice.end());
-      Stream out(p);
-      for (const Datagram& d : with_field(second, format.init_id, (init_id + 1) & 0xFFFFFF))
-        out.push_back(d);
-      return out;
+      for (std::size_t i = p.size(); i < twice.size(); ++i)
+        format.init_id.set(twice[i].payload.data(), (init_id + 1) & 0xFFFFFF);
+      return twice;
     };
     // Another sensor of the same kind: its rotation half a capture out of phase, and (where the
     // profile carries one) its own serial number.
