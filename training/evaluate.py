@@ -62,6 +62,9 @@ def main(argv=None) -> int:
     p.add_argument("--filters", default=",".join(FILTERS))
     p.add_argument("--precision", default="fp32", choices=("fp32", "int8"),
                    help="of the 4dn runs; int8 needs a model made by `lidar-denoise quantize`")
+    p.add_argument("--rings", default=None,
+                   help="projection of the test sets: eval's --rings (a Velodyne model name, a "
+                        "calibration or metadata file, auto); default: eval's uniform 64 x 2048")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     global PRECISION
@@ -86,18 +89,26 @@ def main(argv=None) -> int:
             print(row(f"{filt}, jitter 1 cm, collisions: own pixel", r), flush=True)
         print()
     if args.test:
-        print("## Simulated test set (procedural HDL-64E, seeds never trained on)\n")
+        rings = ["--rings", args.rings] if args.rings else []
+        print(f"## Simulated test set (procedural, seeds never trained on; projection: {args.rings or 'uniform 64 x 2048'})\n")
         print("| snowfall | filter | snow IoU | precision | recall | non-snow removed % | ms/scan |")
         print("|---|---|---|---|---|---|---|")
+        every_level = {}
         for level in ("light", "medium", "heavy"):
             level_dir = os.path.join(args.test, level)
             seqs = sorted(os.path.join(level_dir, d) for d in os.listdir(level_dir))
-            for filt in ("4dn", "dror", "freespace+dror"):
+            for filt in ("4dn", "dror", "dsor", "freespace+dror"):
                 if filt not in filters:
                     continue
-                r = pooled([run_eval(args.cli, s, filt, args.model, ["--snow-label", "110"]) for s in seqs])
+                results = [run_eval(args.cli, s, filt, args.model, ["--snow-label", "110", *rings]) for s in seqs]
+                every_level.setdefault(filt, []).extend(results)
+                r = pooled(results)
                 table["test"][f"{level}/{filt}"] = r
                 print(row(f"{level} | {filt}", r), flush=True)
+        for filt, results in every_level.items():
+            r = pooled(results)
+            table["test"][f"all/{filt}"] = r
+            print(row(f"all | {filt}", r), flush=True)
         print()
     print(f"({time.time() - t0:.0f} s)")
     if args.json:

@@ -7,15 +7,23 @@ wins. Empty pixels are 0 in every output channel (the network's convention), not
 
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
 
 def project(points: np.ndarray, height: int = 64, width: int = 2048,
-            fov_up_deg: float = 3.0, fov_down_deg: float = -25.0) -> Dict[str, np.ndarray]:
+            fov_up_deg: float = 3.0, fov_down_deg: float = -25.0,
+            ring_elevations_deg: Optional[Sequence[float]] = None,
+            ring_origin_height_m: float = 0.0) -> Dict[str, np.ndarray]:
     """points: [N, >=3] (x, y, z, ...) in metres. Returns float32 [H, W] 'range', 'x', 'y', 'z',
     bool 'mask', and int64 [N] 'row', 'col' (pixel of each input point; -1 for dropped points).
+
+    With `ring_elevations_deg` (the sensor's rings, descending, at most `height` of them) the
+    rows are the rings instead of a uniform field of view: a point goes to the ring nearest to
+    its elevation seen from `ring_origin_height_m` above the origin, as the C++
+    `SphericalProjector` does with a ring table (`eval --rings`); rows below the last ring stay
+    empty.
 
     Points with non-finite coordinates or zero range are dropped. Equal ranges keep the input
     order (stable sort), so the result is deterministic.
@@ -41,7 +49,17 @@ def project(points: np.ndarray, height: int = 64, width: int = 2048,
     yaw = -np.arctan2(xyz[idx, 1], xyz[idx, 0])
     pitch = np.arcsin(np.clip(xyz[idx, 2] / d, -1.0, 1.0))
     col = np.floor(0.5 * (yaw / np.pi + 1.0) * width)
-    row = np.floor((1.0 - (pitch + abs(fov_down)) / fov) * height)
+    if ring_elevations_deg is not None:
+        rings = np.asarray(ring_elevations_deg, dtype=np.float64)
+        if rings.size < 1 or rings.size > height or np.any(np.diff(rings) >= 0):
+            raise ValueError(f"ring table: {rings.size} elevations for {height} rows, "
+                             "expected 1..rows, strictly descending")
+        elevation = np.arctan2(xyz[idx, 2] - ring_origin_height_m, np.hypot(xyz[idx, 0], xyz[idx, 1]))
+        # float32 boundaries and comparison, as the C++ projector computes them
+        boundaries = (0.5 * (rings[:-1] + rings[1:]) / 180.0 * np.pi).astype(np.float32)
+        row = np.count_nonzero(boundaries[None, :] >= elevation.astype(np.float32)[:, None], axis=1)
+    else:
+        row = np.floor((1.0 - (pitch + abs(fov_down)) / fov) * height)
     col = np.clip(col, 0, width - 1).astype(np.int64)
     row = np.clip(row, 0, height - 1).astype(np.int64)
     row_all[idx] = row

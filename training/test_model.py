@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
@@ -344,6 +345,23 @@ class Projection(unittest.TestCase):
         self.assertAlmostEqual(float(out["x"][row0, 1024]), 5.0, places=5)
         self.assertEqual(int(out["mask"].sum()), 2)
 
+    def test_ring_table_puts_each_point_on_its_nearest_ring(self):
+        rings = [15.0, 10.0, 2.0, 1.0, -1.0, -8.0, -25.0]  # non-uniform, as a VLP-32C's
+        elevations = np.array([15.0, 12.6, 12.4, 1.6, 1.4, 0.1, -4.4, -4.6, -30.0, 40.0])
+        expected = [0, 0, 1, 2, 3, 3, 4, 5, 6, 0]
+        rad = np.radians(elevations)
+        pts = np.stack([10 * np.cos(rad), np.zeros_like(rad), 10 * np.sin(rad)], axis=1)
+        pts[:, 1] = np.arange(len(pts)) * 0.01  # distinct columns
+        out = projection.project(pts, 8, 2048, ring_elevations_deg=rings)
+        self.assertEqual(out["row"].tolist(), expected)
+        self.assertFalse(out["mask"][7].any())  # below the last ring: empty
+        # The elevation is seen from the rings' apex: 0.5 m up turns the 0.1 deg point at 10 m into -2.8 deg.
+        raised = projection.project(pts[5:6], 8, 2048, ring_elevations_deg=rings, ring_origin_height_m=0.5)
+        self.assertEqual(int(raised["row"][0]), 4)
+        for bad in ([1.0, 2.0], [], list(range(9, 0, -1))):
+            with self.assertRaises(ValueError, msg=str(bad)):
+                projection.project(pts, 8, 2048, ring_elevations_deg=bad)
+
     def test_snowykitti_rows_match_laser_rows(self):
         path = os.path.join(HERE, "..", "..", "shared", "data", "snowykitti-dev", "sequences", "22",
                             "snow_velodyne", "000000.bin")
@@ -435,6 +453,28 @@ class TrainerSources(unittest.TestCase):
             for bad in (f"path={d},height=127", f"path={d},fov_up=-30", f"path={d},colour=red", "share=1"):
                 with self.assertRaises(SystemExit, msg=bad):
                     train.parse_source(bad)
+
+    def test_rings_key_reads_the_table_eval_wrote(self):
+        import train
+        with tempfile.TemporaryDirectory() as d:
+            self._write_sequence(d)
+            table = os.path.join(d, "rings.json")
+            with open(table, "w") as f:  # the shape of `eval --rings ... --json`
+                json.dump({"projection": {"rows": 3, "cols": 1800, "rings": "table",
+                                          "ring_elevations_deg": [2.0, 0.0, -2.0],
+                                          "ring_origin_height_m": 0.1}}, f)
+            seq = train.parse_source(f"path={d},rings={table}").sequences[0]
+            geometry = seq.projection
+            self.assertEqual((geometry.height, geometry.width), (4, 1800))  # odd ring count: padded
+            self.assertEqual(geometry.ring_elevations_deg, (2.0, 0.0, -2.0))
+            self.assertAlmostEqual(geometry.ring_origin_height_m, 0.1)
+            x, _, _ = train.to_image(seq.scans[0].points, seq.scans[0].snow, geometry)
+            self.assertEqual(tuple(x.shape), (4, 4, 1800))
+            self.assertEqual(train.parse_source(f"path={d},rings={table},width=1024").sequences[0].projection.width, 1024)
+            with open(table, "w") as f:
+                json.dump({"rows": 64}, f)
+            with self.assertRaises(SystemExit):
+                train.parse_source(f"path={d},rings={table}")
 
     def test_thin_weight_raises_the_loss_of_misclassified_thin_pixels(self):
         import train

@@ -65,6 +65,8 @@ class Projection:
     width: int = model_lib.DEFAULT_WIDTH
     fov_up_deg: float = model_lib.FOV_UP_DEG
     fov_down_deg: float = model_lib.FOV_DOWN_DEG
+    ring_elevations_deg: Optional[Tuple[float, ...]] = None  # one row per ring (descending)
+    ring_origin_height_m: float = 0.0
 
 
 @dataclass
@@ -154,7 +156,8 @@ def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: O
     """Network input [4, H, W], per-pixel class [H, W] (label of the point that won the pixel)
     and per-pixel thin-structure mask [H, W] (bool)."""
     height, width = geometry.height, geometry.width
-    proj = projection.project(points, height, width, geometry.fov_up_deg, geometry.fov_down_deg)
+    proj = projection.project(points, height, width, geometry.fov_up_deg, geometry.fov_down_deg,
+                              geometry.ring_elevations_deg, geometry.ring_origin_height_m)
     target = np.zeros((height, width), dtype=np.int64)
     target[proj["mask"]] = NON_SNOW
     # The nearest point wins a pixel; its label must be the one scored.
@@ -190,6 +193,9 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
             cur_thin = cur_thin[k1] if cur_thin is not None else None
         yaw = rng.uniform(-math.pi, math.pi) if rng.random() < 0.5 else 0.0
         t = (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-0.2, 0.2)) if rng.random() < 0.5 else (0, 0, 0)
+        if seq.projection.ring_elevations_deg is not None:
+            # A shifted point no longer lies on its ring's cone; rotation and flip keep it there.
+            t = (0, 0, 0)
         flip = rng.random() < 0.5
         cur_pts = rigid(cur_pts, yaw, t, flip)
         pre_pts = rigid(pre_pts, yaw, t, flip)
@@ -321,7 +327,7 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--source", action="append", default=[], metavar="SPEC",
                    help="a labelled source with its own projection and sampling share: "
-                        "path=DIR[,share=S][,frames=A-B][,height=H][,width=W][,fov_up=U][,fov_down=D]"
+                        "path=DIR[,share=S][,frames=A-B][,height=H][,width=W][,fov_up=U][,fov_down=D][,rings=EVAL.json]"
                         "[,jitter=M][,static=0|1][,snow_label=L] (repeatable; SemanticKITTI or SnowyKITTI layout)")
     p.add_argument("--val-source", action="append", default=[], metavar="SPEC",
                    help="held-out source, same syntax as --source (share ignored); logged as val:<name>")
@@ -348,6 +354,25 @@ class Source:
     share: float
 
 
+def ring_projection(path: str, width: Optional[int]) -> Projection:
+    """The ring table `lidar-denoise eval --rings ... --json` used (its `projection` object, or
+    the whole output): one row per ring, the sensor's columns unless `width` is given. An odd
+    ring count gets one empty row below the last ring (the network pools rows in pairs)."""
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"train.py: rings={path}: {e}")
+    data = data.get("projection", data)
+    rings = data.get("ring_elevations_deg")
+    if not rings or "cols" not in data:
+        raise SystemExit(f"train.py: rings={path}: no ring_elevations_deg and cols "
+                         "(write it with `lidar-denoise eval --rings ... --json`)")
+    return Projection(len(rings) + len(rings) % 2, width or int(data["cols"]),
+                      ring_elevations_deg=tuple(float(e) for e in rings),
+                      ring_origin_height_m=float(data.get("ring_origin_height_m", 0.0)))
+
+
 def parse_source(spec: str) -> Source:
     """`path=DIR,share=0.4,height=128,fov_up=15.5,...` -> the sequences under DIR."""
     fields = {}
@@ -356,7 +381,8 @@ def parse_source(spec: str) -> Source:
         if not sep or not value:
             raise SystemExit(f"train.py: --source {spec!r}: '{part}' is not key=value")
         fields[key.strip()] = value.strip()
-    known = {"path", "share", "frames", "height", "width", "fov_up", "fov_down", "jitter", "static", "snow_label", "name"}
+    known = {"path", "share", "frames", "height", "width", "fov_up", "fov_down", "rings", "jitter", "static",
+             "snow_label", "name"}
     unknown = set(fields) - known
     if unknown or "path" not in fields:
         raise SystemExit(f"train.py: --source {spec!r}: needs path=, unknown keys {sorted(unknown)}")
@@ -364,6 +390,8 @@ def parse_source(spec: str) -> Source:
                           int(fields.get("width", model_lib.DEFAULT_WIDTH)),
                           float(fields.get("fov_up", model_lib.FOV_UP_DEG)),
                           float(fields.get("fov_down", model_lib.FOV_DOWN_DEG)))
+    if "rings" in fields:
+        geometry = ring_projection(fields["rings"], int(fields["width"]) if "width" in fields else None)
     if geometry.height % 2 or geometry.width % 2 or geometry.fov_up_deg <= geometry.fov_down_deg:
         raise SystemExit(f"train.py: --source {spec!r}: height and width must be even, fov_up > fov_down")
     frames = frame_range(fields["frames"]) if "frames" in fields else None
