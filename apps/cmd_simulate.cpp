@@ -64,6 +64,8 @@ struct SimulateArgs {
   std::uint64_t seed = 1;
   double speed = 8.0;
   double turn_deg = 0.0;
+  std::uint32_t pedestrians = 8;          ///< people walking on the sidewalks (procedural scenes)
+  std::string return_mode = "strongest";  ///< Velodyne procedural captures: strongest or dual
   std::string out;
   std::string pcap;
   std::string calibration;  ///< HDL-64E: the Velodyne calibration of the simulated unit
@@ -192,6 +194,7 @@ sim::Scene make_procedural_scene(const SimulateArgs& args, double rate_hz) {
   scene_config.seed = args.seed;
   scene_config.ego_speed_m_s = args.speed;
   scene_config.turn_angle_rad = args.turn_deg * M_PI / 180.0;
+  scene_config.pedestrians = args.pedestrians;
   scene_config.duration_s = args.frames / rate_hz + 1.0;
   return sim::Scene(scene_config);
 }
@@ -231,6 +234,19 @@ struct SimulatedFrames {
   std::vector<std::vector<std::uint32_t>> labels;
 };
 
+/// `clean` (one layer, as the raycaster renders it) as layer 0 of a two-layer image of
+/// `geometry`: each return the one echo of its firing (Velodyne dual: strongest = last).
+void as_dual_return_image(const core::RangeImage& clean, const core::RangeImageGeometry& geometry,
+                          core::RangeImage& out) {
+  out.allocate(geometry);
+  out.info = clean.info;
+  for (std::size_t p = 0; p < clean.geometry().pixels(); ++p) {
+    if (!clean.valid(p)) continue;
+    out.set_pixel(p, clean.range_m[p], clean.x_m[p], clean.y_m[p], clean.z_m[p], clean.intensity[p],
+                  core::ReturnType::kBoth, clean.time_offset_ns[p]);
+  }
+}
+
 SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& sensor,
                               const core::RangeImageGeometry& geometry) {
   const sim::Scene scene = make_procedural_scene(args, sensor.rate_hz);
@@ -243,17 +259,24 @@ SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& 
   simulated.labels.resize(args.frames);
   std::vector<sim::SemanticClass> semantic(pixels);
   std::vector<std::uint32_t> instance(pixels);
-  std::vector<std::uint8_t> snow(pixels);
+  std::vector<std::uint8_t> snow(geometry.pixels());
+  core::RangeImage clean;  // dual return: the raycaster's one layer
   ProgressBar progress("simulating", args.frames);
   for (std::uint32_t f = 0; f < args.frames; ++f) {
     core::RangeImage& image = simulated.images[f];
-    image.allocate(geometry);
-    raycaster.render(f, image, semantic, instance);
+    if (geometry.layers == 1) {
+      image.allocate(geometry);
+      raycaster.render(f, image, semantic, instance);
+    } else {
+      raycaster.render(f, clean, semantic, instance);
+      as_dual_return_image(clean, geometry, image);
+    }
     snow_models.apply(image, f, static_cast<double>(image.info.start_time_ns) * 1e-9, snow);
+    // A second layer's return is snow or the surface its pixel's first return hid.
     auto& labels = simulated.labels[f];
-    labels.assign(pixels, 0);
-    for (std::size_t p = 0; p < pixels; ++p) {
-      if (image.valid(p)) labels[p] = pixel_label(snow[p], semantic[p]);
+    labels.assign(geometry.pixels(), 0);
+    for (std::size_t p = 0; p < geometry.pixels(); ++p) {
+      if (image.valid(p)) labels[p] = pixel_label(snow[p], semantic[p % pixels]);
     }
     progress.update(f + 1);
   }
@@ -287,43 +310,49 @@ LabelledCapture write_decoded_dataset(const SimulateArgs& args, const SimulatedF
                              " simulated rotations");
   }
   const std::filesystem::path sequence = output_sequence(args);
-  const std::size_t pixels = geometry.pixels_per_layer();
   LabelledCapture out;
   constexpr int kSearchColumns = 2;
   for (std::uint32_t f = 0; f < args.frames; ++f) {
     const core::RangeImage& image = decoded[f];
     const core::RangeImage& source = simulated.images[f];
+    if (image.layers() != geometry.layers || source.layers() != geometry.layers) {
+      throw std::runtime_error("simulate: the decoder released " + std::to_string(image.layers()) +
+                               " return layers for " + std::to_string(geometry.layers) +
+                               " simulated");
+    }
     std::vector<core::nn::Point> points;
     std::vector<std::uint32_t> labels;
-    std::vector<std::uint8_t> pixel_labels(pixels, 0);
-    for (std::uint32_t r = 0; r < geometry.rows; ++r) {
-      for (std::uint32_t c = 0; c < geometry.cols; ++c) {
-        const std::size_t p = image.index(0, r, c);
-        if (!image.valid(p)) continue;
-        std::uint32_t label = 0;
-        float best = 0.01f;  // a different return is never within a centimetre by accident
-        for (int dc = 0; dc <= kSearchColumns && label == 0; ++dc) {
-          for (const int sign : {1, -1}) {
-            const auto col = static_cast<std::uint32_t>(
-                (static_cast<int>(c) + sign * dc + static_cast<int>(geometry.cols)) %
-                static_cast<int>(geometry.cols));
-            const std::size_t q = source.index(0, r, col);
-            const float error = std::abs(source.range_m[q] - image.range_m[p]);
-            if (source.valid(q) && error < best) {
-              best = error;
-              label = simulated.labels[f][q];
+    std::vector<std::uint8_t> pixel_labels(geometry.pixels(), 0);
+    for (std::uint32_t layer = 0; layer < geometry.layers; ++layer) {
+      for (std::uint32_t r = 0; r < geometry.rows; ++r) {
+        for (std::uint32_t c = 0; c < geometry.cols; ++c) {
+          const std::size_t p = image.index(layer, r, c);
+          if (!image.valid(p)) continue;
+          std::uint32_t label = 0;
+          float best = 0.01f;  // a different return is never within a centimetre by accident
+          for (int dc = 0; dc <= kSearchColumns && label == 0; ++dc) {
+            for (const int sign : {1, -1}) {
+              const auto col = static_cast<std::uint32_t>(
+                  (static_cast<int>(c) + sign * dc + static_cast<int>(geometry.cols)) %
+                  static_cast<int>(geometry.cols));
+              const std::size_t q = source.index(layer, r, col);
+              const float error = std::abs(source.range_m[q] - image.range_m[p]);
+              if (source.valid(q) && error < best) {
+                best = error;
+                label = simulated.labels[f][q];
+              }
+              if (dc == 0) break;
             }
-            if (dc == 0) break;
           }
+          if (label == 0) {
+            ++out.unmatched;
+            continue;  // counted and left out of the dataset rather than guessed
+          }
+          points.push_back({image.x_m[p], image.y_m[p], image.z_m[p], image.intensity[p]});
+          labels.push_back(label);
+          pixel_labels[p] = label == kSnowLabel ? 2 : 1;
+          out.snow_points += label == kSnowLabel;
         }
-        if (label == 0) {
-          ++out.unmatched;
-          continue;  // counted and left out of the dataset rather than guessed
-        }
-        points.push_back({image.x_m[p], image.y_m[p], image.z_m[p], image.intensity[p]});
-        labels.push_back(label);
-        pixel_labels[p] = label == kSnowLabel ? 2 : 1;
-        out.snow_points += label == kSnowLabel;
       }
     }
     out.total_points += points.size();
@@ -394,6 +423,8 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
   velodyne::EncoderConfig encoder_config;
   encoder_config.model = model;
   encoder_config.rpm = 600.0;
+  encoder_config.return_mode = args.return_mode == "dual" ? velodyne::ReturnMode::kDual
+                                                          : velodyne::ReturnMode::kStrongest;
   encoder_config.start_time_ns = kCaptureStartNs;
   if (!args.calibration.empty()) {
     encoder_config.calibration =
@@ -427,6 +458,7 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
 
   nlohmann::json report = capture_report(args, velodyne::model_name(model), geometry, capture);
   report["returns_collided"] = decoder.stats().returns_collided;
+  report["return_mode"] = velodyne::return_mode_name(encoder_config.return_mode);
   if (!args.calibration.empty()) report["calibration"] = args.calibration;
   if (!args.pcap.empty()) {
     drivers::io::PcapWriter writer(args.pcap);
@@ -437,8 +469,8 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
     }
     writer.close();
     const std::string sidecar_path = args.pcap + ".labels";
-    core::dataset::write_label_sidecar(sidecar_path,
-                                       {geometry.rows, geometry.cols, capture.sidecar});
+    core::dataset::write_label_sidecar(sidecar_path, {geometry.rows, geometry.cols, capture.sidecar,
+                                                      geometry.layers});
     report["pcap"] = args.pcap;
     report["packets"] = packets.size();
     report["labels"] = sidecar_path;
@@ -862,7 +894,10 @@ nlohmann::json simulate(const SimulateArgs& args) {
   check_snow_mode(args.snow);
   if (args.scene == "capture") {
     // The sensor and, through --calibration and --metadata, its decoding are the capture's.
-    reject_given_options(args, {"--speed", "--turn", "--sensor", "--input-snow-label"}, "capture");
+    reject_given_options(args,
+                         {"--speed", "--turn", "--pedestrians", "--return-mode", "--sensor",
+                          "--input-snow-label"},
+                         "capture");
     if (!args.pcap.empty()) {
       throw std::runtime_error("simulate: --pcap is not supported for capture scenes yet");
     }
@@ -882,6 +917,12 @@ nlohmann::json simulate(const SimulateArgs& args) {
     reject_given_options(args, {"--input", "--start", "--input-snow-label", "--metadata"},
                          "procedural");
     if (choice.velodyne) return simulate_velodyne_capture(args, choice.kind, *choice.velodyne);
+    if (args.return_mode != "strongest") {
+      throw std::runtime_error("simulate: --return-mode " + args.return_mode +
+                               " is for the Velodyne sensors (VLP-16, VLP-32C, VLS-128, HDL-64E "
+                               "with --calibration); " +
+                               args.sensor + " has one return here");
+    }
     if (choice.ouster) return simulate_ouster_capture(args, choice.kind);
     return simulate_procedural_image(args, choice.kind);
   }
@@ -892,7 +933,8 @@ nlohmann::json simulate(const SimulateArgs& args) {
     if (!args.calibration.empty()) {
       throw std::runtime_error("simulate: --calibration is not supported with --scene dir yet");
     }
-    reject_given_options(args, {"--speed", "--turn", "--metadata"}, "dir");
+    reject_given_options(
+        args, {"--speed", "--turn", "--pedestrians", "--return-mode", "--metadata"}, "dir");
     return simulate_dataset_scene(args, choice.kind);
   }
   throw std::runtime_error("simulate: --scene '" + args.scene +
@@ -945,6 +987,18 @@ void add_simulate_command(CLI::App& app) {
                                "Heading change of the road's turn, degrees (procedural scenes "
                                "only)")
                    ->default_val(0.0);
+  auto* pedestrians =
+      cmd->add_option("--pedestrians", args->pedestrians,
+                      "People walking on the sidewalks (0 to 200; procedural scenes only)")
+          ->default_val(8)
+          ->check(CLI::Range(0, 200));
+  auto* return_mode =
+      cmd->add_option("--return-mode", args->return_mode,
+                      "Velodyne procedural captures (VLP-16, VLP-32C, VLS-128, HDL-64E with "
+                      "--calibration): strongest, or dual (strongest and last return as the two "
+                      "layers of every frame, both in the dataset and the label sidecar)")
+          ->default_val("strongest")
+          ->check(CLI::IsMember({"strongest", "dual"}));
   auto* input = cmd->add_option("--input", args->input,
                                 "dir scenes: the dataset (SemanticKITTI or SnowyKITTI layout, "
                                 "detected; its first sequence is used); capture scenes: the "
@@ -977,10 +1031,12 @@ void add_simulate_command(CLI::App& app) {
                   "(Velodyne) or 7502 (Ouster); procedural scenes only, HDL-64E needs "
                   "--calibration");
   cmd->add_flag("--json", args->json, "Print the summary as JSON");
-  cmd->callback([args, sensor, speed, turn, input, start, snow_label, input_snow_label, metadata] {
+  cmd->callback([args, sensor, speed, turn, pedestrians, return_mode, input, start, snow_label,
+                 input_snow_label, metadata] {
     // Which options the user gave, not their defaults, decide what does not fit the scene.
     args->given.clear();
-    for (const CLI::Option* option : {sensor, speed, turn, input, start, snow_label, metadata}) {
+    for (const CLI::Option* option :
+         {sensor, speed, turn, pedestrians, return_mode, input, start, snow_label, metadata}) {
       if (option->count() > 0) args->given.push_back(option->get_name());
     }
     args->input_snow_label.reset();

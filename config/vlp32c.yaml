@@ -7,11 +7,15 @@ sensor:
   return_mode: strongest
   rpm: 600
 filter:
-  # DROR with the sensor's own azimuth resolution, beta 10, k 1 removes 0.36 % of a clean
-  # VLP-32C scan (nebula capture; 0.11 % of the bundled simulated street, whose snowy version
-  # loses 5.1 %); the paper's beta 3, k 3 removed 10.6 % (README, "Classical filters on clean
-  # scans").
-  type: dror
+  type: 4dn
+  model: ../models/4denoisenet-vlp32c.safetensors
+  precision: fp32
+  threads: 2
+  threshold: 0.5
+  # The degraded-mode fallback: DROR with the sensor's own azimuth resolution, beta 10, k 1
+  # removes 0.36 % of a clean VLP-32C scan (nebula capture; 0.11 % of the bundled simulated
+  # street, whose snowy version loses 5.1 %); the paper's beta 3, k 3 removed 10.6 % (README,
+  # "Classical filters on clean scans").
   dror:
     radius_multiplier: 10.0
     min_neighbours: 1

@@ -19,6 +19,9 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr std::uint64_t kPhaseStream = 0x636C6F75642D7068ull;
 constexpr std::uint64_t kGenerationStream = 0x636C6F75642D6765ull;
 constexpr std::uint64_t kBeamStream = 0x636C6F75642D6265ull;
+// The second particles of dual-return beams draw from their own stream, so that every other
+// draw of a scan is the same in one- and two-layer images.
+constexpr std::uint64_t kSecondParticleStream = 0x6265686966642D32ull;
 constexpr std::uint64_t kWindStream = 0x636C6F75642D7769ull;
 
 /// A hit this close in front of the surface merges with the surface's own echo (the physics
@@ -100,6 +103,8 @@ void SnowCloudConfig::validate() const {
                                 "puffs_per_passing_vehicle + gusts) exceed " +
                                 std::to_string(SnowCloudScratch::kMaxPuffs));
   }
+  require(dual_separation_m >= 0.0 && dual_separation_m <= 10.0, "dual_separation_m",
+          dual_separation_m, "[0, 10] m");
   if (dual_naming != DualReturnNaming::kStrongestLast &&
       dual_naming != DualReturnNaming::kFirstSecond) {
     throw std::invalid_argument("SnowCloudConfig: unknown dual_naming");
@@ -350,10 +355,11 @@ bool still_detected(const SensorModel& sensor, double original, double dimmed,
   return !sensor.detectable(original, range) || sensor.detectable(dimmed, range);
 }
 
-/// The beams' draws of one scan: their own stream per (seed, time), bit for bit.
-Rng beam_rng(std::uint64_t seed, double time_s) noexcept {
+/// The beams' draws of one scan: their own stream per (seed, time), bit for bit; `stream`
+/// tells the kinds of draw apart.
+Rng beam_rng(std::uint64_t seed, double time_s, std::uint64_t stream = kBeamStream) noexcept {
   const auto microseconds = static_cast<std::int64_t>(std::round(time_s * 1e6));
-  return Rng(mix_seed(seed ^ kBeamStream ^ mix_seed(static_cast<std::uint64_t>(microseconds))));
+  return Rng(mix_seed(seed ^ stream ^ mix_seed(static_cast<std::uint64_t>(microseconds))));
 }
 
 /// A snow return drawn for a beam that crosses puffs: where its particle is (with the sensor's
@@ -362,15 +368,19 @@ struct SnowDraw {
   double range_m = 0.0;
   double share = 0.0;
   double intensity = 0.0;
+  double depth = 0.0;  ///< optical depth along the beam where the particle sits
 };
 
-/// Draws whether the beam meets a particle before `limit` (see the file comment); no draw
-/// beyond the first one when it does not.
+/// Draws whether the beam meets a particle before `limit` (see the file comment), where the
+/// optical depth passes `depth_before` plus an Exp(1) draw (0: the beam's first particle; a
+/// first particle's depth: the next one behind it); no draw beyond the first one when it does
+/// not.
 bool draw_snow(const Crossings& c, double limit, const SensorModel& sensor,
                const SnowCloudConfig& config, const SnowCloudScratch& scratch, Rng& rng,
-               SnowDraw& out) noexcept {
-  const double draw = rng.exponential(1.0);
+               SnowDraw& out, double depth_before = 0.0) noexcept {
+  const double draw = depth_before + rng.exponential(1.0);
   if (!(draw < c.depth)) return false;
+  out.depth = draw;
   const double at = locate(c, draw, scratch);
   const double rate = 1.0 / (config.particle_mean_diameter_mm * 1e-3);
   double diameter = rng.exponential(rate);
@@ -398,6 +408,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
   }
   place_puffs(seed, time_s, scratch);
   Rng rng = beam_rng(seed, time_s);
+  Rng behind_rng = beam_rng(seed, time_s, kSecondParticleStream);
   SnowCloudStats local;
   const bool dual = image.layers() == 2;
   const bool first_second = config_.dual_naming == DualReturnNaming::kFirstSecond;
@@ -442,15 +453,35 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
       SnowDraw drawn;
       const bool snow = draw_snow(c, has_target ? range - kMergeWindowM : end, sensor_, config_,
                                   scratch, rng, drawn);
+      // Where the beam keeps nothing behind its snow, a two-layer image may hold the next
+      // particle of the cloud as its second return (see the file comment).
+      const auto second_particle = [&](std::uint32_t time_offset_ns) {
+        const std::size_t q = image.index(1, row, col);
+        if (!dual || !config_.dual_return_snow || image.valid(q)) return false;
+        SnowDraw behind;
+        if (!draw_snow(c, end, sensor_, config_, scratch, behind_rng, behind, drawn.depth) ||
+            behind.range_m < drawn.range_m + config_.dual_separation_m) {
+          return false;
+        }
+        const auto r = static_cast<float>(behind.range_m);
+        image.set_pixel(q, r, r * d[0], r * d[1], r * d[2],
+                        sensor_.quantize_intensity(behind.intensity * (1.0 - drawn.share)),
+                        surface_type_dual, time_offset_ns);
+        ++local.second_snow;
+        if (!outcome.empty()) outcome[q] = SnowOutcome::kSnowInEmpty;
+        if (!label.empty()) label[q] = kLabelSnow;
+        return true;
+      };
       if (!has_target) {
         if (!snow) continue;
         const std::uint32_t t = added_return_time_offset_ns(image, sensor_, col);
+        const bool two_returns = second_particle(t);
         const auto r = static_cast<float>(drawn.range_m);
-        image.set_pixel(p, r, r * d[0], r * d[1], r * d[2],
-                        sensor_.quantize_intensity(drawn.intensity),
-                        dual ? (first_second ? core::ReturnType::kFirst : core::ReturnType::kBoth)
-                             : core::ReturnType::kSingle,
-                        t);
+        const core::ReturnType one_echo = first_second ? core::ReturnType::kFirst
+                                                       : core::ReturnType::kBoth;
+        image.set_pixel(
+            p, r, r * d[0], r * d[1], r * d[2], sensor_.quantize_intensity(drawn.intensity),
+            dual ? (two_returns ? snow_type_dual : one_echo) : core::ReturnType::kSingle, t);
         ++local.snow_in_empty;
         if (!outcome.empty()) outcome[p] = SnowOutcome::kSnowInEmpty;
         if (!label.empty()) label[p] = kLabelSnow;
@@ -485,6 +516,8 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         if (!label.empty()) label[q] = label[p];
       } else {
         ++local.surfaces_hidden;
+        // The surface's end of the beam is gone: a particle up to it may be the last echo.
+        if (!surface_detected) (void)second_particle(image.time_offset_ns[p]);
       }
       const core::ReturnType type = dual ? snow_type_dual : image.return_type[p];
       const auto r = static_cast<float>(drawn.range_m);

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 namespace {
@@ -27,6 +28,15 @@ Result run(const std::string& arguments, bool with_stderr) {
   const int status = pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
+}
+
+/// `p` in single quotes, one shell word. Built piece by piece: GCC 12's -Wrestrict misreads
+/// the chain "'" + p + "'".
+inline std::string quoted(const std::filesystem::path& p) {
+  std::string out(1, '\'');
+  out += p.native();
+  out += '\'';
+  return out;
 }
 
 }  // namespace

@@ -23,14 +23,6 @@ namespace {
 Result run_cli(const std::string& arguments) { return run(arguments, true); }
 Result run_cli_stdout(const std::string& arguments) { return run(arguments, false); }
 
-// Appended piece by piece: GCC 12 warns (-Wrestrict, a false positive) on "'" + s + "'".
-std::string quoted(const std::filesystem::path& p) {
-  std::string out(1, '\'');
-  out += p.native();
-  out += '\'';
-  return out;
-}
-
 }  // namespace
 
 TEST(CliHelp, EverySubcommandHasHelp) {

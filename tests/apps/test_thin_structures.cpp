@@ -2,17 +2,22 @@
 // model runs, through the CLI as users run it, on a small simulated street in snowfall with
 // poles, signs and pedestrians in the sensor's own sampling, and may remove at most 0.5 % of
 // the points of each thin class (the filter's own decisions and every point), while it still
-// removes the snow.
+// removes the snow. Every shipped configuration whose filter is 4dn does the same with its own
+// model and precision on its own sensor's street, in the snow clouds a moving car sees.
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "apps/cli_runner.hpp"
 #include "common/test_data.hpp"
+#include "ldn/core/nn/engine.hpp"
+#include "ldn/rt/config.hpp"
 
 namespace {
 
@@ -28,6 +33,8 @@ constexpr ShippedModel kShippedModels[] = {
     {"models/4denoisenet-realsnow-int8.safetensors", "int8"},
     {"models/4denoisenet-vlp32c.safetensors", "fp32"},
     {"models/4denoisenet-vlp32c-int8.safetensors", "int8"},
+    {"models/4denoisenet-lidar.safetensors", "fp32"},
+    {"models/4denoisenet-lidar-int8.safetensors", "int8"},
 };
 
 // SemanticKITTI labels of the structures a few points wide that a vehicle must see.
@@ -40,6 +47,44 @@ const nlohmann::json* find_class(const nlohmann::json& classes, int label) {
   for (const auto& c : classes)
     if (c.at("label").get<int>() == label) return &c;
   return nullptr;
+}
+
+/// Checks every thin class of an `eval --per-class --json` result against the limit, in both
+/// views; `what` names the run in the failure messages.
+void expect_thin_classes_kept(const nlohmann::json& result, const std::string& what) {
+  for (const char* view : {"decided", "all"}) {
+    const auto& classes = result.at("per_class").at(view);
+    for (const int label : kThinClasses) {
+      const nlohmann::json* c = find_class(classes, label);
+      ASSERT_NE(c, nullptr) << what << ": the scene has no points of class " << label;
+      EXPECT_GE(c->at("points").get<int>(), 100)
+          << what << ": " << c->at("name") << ": too few points to measure";
+      EXPECT_LE(c->at("removed_pct").get<double>(), kThinRemovedLimitPct)
+          << what << " removed " << c->at("removed").get<int>() << " of "
+          << c->at("points").get<int>() << " " << c->at("name").get<std::string>() << " points ("
+          << view << ")";
+    }
+  }
+}
+
+/// simulate and eval options that put a configuration's sensor on a street and project its
+/// scans with that sensor's rings; empty when the simulator has no model of the sensor.
+struct SensorSetup {
+  std::string simulate;  ///< --sensor ... [--calibration ...]
+  std::string rings;     ///< eval --rings ...
+};
+
+std::optional<SensorSetup> sensor_setup(const ldn::rt::SensorConfig& sensor) {
+  const std::string& model = sensor.model;
+  for (const char* velodyne : {"VLP-16", "VLP-32C", "VLS-128"})
+    if (model == velodyne) return SensorSetup{"--sensor " + model, model};
+  for (const char* ouster : {"OS-1-64", "OS-1-128"})
+    if (model == ouster) return SensorSetup{"--sensor " + model, "auto"};
+  if (model.rfind("HDL-64E", 0) == 0 && !sensor.calibration.empty()) {
+    const std::string calibration = quoted(sensor.calibration);
+    return SensorSetup{"--sensor HDL-64E --calibration " + calibration, calibration};
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -63,19 +108,47 @@ TEST(ThinStructures, ShippedModelsKeepPolesSignsAndPeopleInSnowfall) {
     ASSERT_EQ(r.exit_code, 0) << model.file << ": " << r.out;
     const auto result = nlohmann::json::parse(r.out);
     EXPECT_GE(result.at("recall").get<double>(), kSnowRecallFloor) << model.file;
-    for (const char* view : {"decided", "all"}) {
-      const auto& classes = result.at("per_class").at(view);
-      for (const int label : kThinClasses) {
-        const nlohmann::json* c = find_class(classes, label);
-        ASSERT_NE(c, nullptr) << "the scene has no points of class " << label;
-        EXPECT_GE(c->at("points").get<int>(), 100)
-            << c->at("name") << ": too few points to measure";
-        EXPECT_LE(c->at("removed_pct").get<double>(), kThinRemovedLimitPct)
-            << model.file << " removed " << c->at("removed").get<int>() << " of "
-            << c->at("points").get<int>() << " " << c->at("name").get<std::string>() << " points ("
-            << view << ")";
-      }
-    }
+    expect_thin_classes_kept(result, model.file);
   }
   std::filesystem::remove_all(scene);
+}
+
+TEST(ThinStructures, EveryFourDnConfigKeepsThemOnItsOwnSensorInSnowClouds) {
+  // Clustered snow is the hard case (a cloud beside a pole looks like a pole beside a cloud);
+  // the recall floor only says that the model removes snow at all.
+  constexpr double kClusteredRecallFloor = 0.6;
+  const auto root = std::filesystem::temp_directory_path() / "ldn_thin_structures_configs";
+  std::filesystem::remove_all(root);
+  int checked = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(ldn::test::source_file("config"))) {
+    if (entry.path().extension() != ".yaml") continue;
+    const std::string name = entry.path().filename().string();
+    const ldn::rt::Config config = ldn::rt::load_config(entry.path());
+    if (config.filter.type != ldn::rt::FilterType::kDenoiseNet) continue;
+    SCOPED_TRACE(name);
+    const auto setup = sensor_setup(config.sensor);
+    ASSERT_TRUE(setup.has_value()) << name << ": no simulated sensor for " << config.sensor.model;
+    const auto scene = root / name;
+    const Result simulated = run("simulate --scene procedural " + setup->simulate +
+                                     " --snow both --frames 3 --seed 31000 --speed 8 "
+                                     "--pedestrians 60 --out " +
+                                     quoted(scene) + " --json",
+                                 false);
+    ASSERT_EQ(simulated.exit_code, 0) << simulated.out;
+    const Result r = run("eval --dataset " + quoted(scene) + " --filter 4dn --model " +
+                             quoted(config.filter.model) + " --precision " +
+                             ldn::core::nn::to_string(config.filter.precision) + " --rings " +
+                             setup->rings + " --threads 2 --snow-label 110 --per-class --json",
+                         false);
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto result = nlohmann::json::parse(r.out);
+    std::printf("%s (%s): snow IoU %.3f, recall %.3f\n", name.c_str(),
+                config.filter.model.filename().c_str(), result.at("snow_iou").get<double>(),
+                result.at("recall").get<double>());
+    EXPECT_GE(result.at("recall").get<double>(), kClusteredRecallFloor);
+    expect_thin_classes_kept(result, name);
+    ++checked;
+  }
+  EXPECT_GE(checked, 1) << "no shipped configuration uses 4dn";
+  std::filesystem::remove_all(root);
 }

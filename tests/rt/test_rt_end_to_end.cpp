@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <mutex>
 
 #include "dds_test_support.hpp"
@@ -81,7 +84,7 @@ class TapFilter final : public FrameFilter {
 struct EndToEndResult {
   PipelineSnapshot snapshot;
   std::vector<std::vector<std::uint8_t>> samples;
-  /// Per complete frame, per pixel of layer 0: 1 when the filter did not keep the pixel (no
+  /// Per complete frame, per pixel of every layer: 1 when the filter did not keep the pixel (no
   /// return, or removed); where a label sidecar says there is a return, 1 means removed.
   std::vector<std::vector<std::uint8_t>> removed;
 };
@@ -143,7 +146,7 @@ void replay_and_check(const std::string& sensor_yaml, const std::filesystem::pat
     out->samples = samples;
     for (std::size_t f = 0; f < tap->frames(); ++f) {
       if (!tap->complete(f)) continue;
-      std::vector<std::uint8_t> removed(geometry->pixels_per_layer());
+      std::vector<std::uint8_t> removed(geometry->pixels());
       for (std::size_t p = 0; p < removed.size(); ++p) removed[p] = std::isnan(tap->xyz(f)[3 * p]);
       out->removed.push_back(std::move(removed));
     }
@@ -331,6 +334,68 @@ TEST(RtEndToEnd, ShippedModelRemovesTheBundledSnow) {
 
 TEST(RtEndToEnd, ShippedInt8ModelRemovesTheBundledSnow) {
   check_shipped_model("models/4denoisenet-hdl64-int8.safetensors", "int8");
+}
+
+// Both returns end to end: a simulated VLP-32C street in snow clouds with both returns of every
+// firing (`simulate --return-mode dual`: the surface behind a flake, or a second particle, as
+// the last return), replayed through the drivers, the shipped VLP-32C configuration's filter
+// and DDS, and scored per layer against the capture's two-layer label sidecar. The network sees
+// each pixel's nearest return; the second layer is decided by the rule of core/nn/returns.hpp.
+TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_e2e_dual_return";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto pcap = dir / "dual.pcap";
+  const std::string simulate = std::string(LDN_RT_CLI) +
+                               " simulate --sensor VLP-32C --return-mode dual --snow both "
+                               "--frames 4 --seed 31001 --speed 8 --out " +
+                               (dir / "scans").string() + " --pcap " + pcap.string() +
+                               " >/dev/null";
+  ASSERT_EQ(std::system(simulate.c_str()), 0) << simulate;
+  const Config shipped = load_config(ldn::test::source_file("config/vlp32c.yaml"));
+  ASSERT_EQ(shipped.filter.type, FilterType::kDenoiseNet) << "config/vlp32c.yaml filters with 4dn";
+  const auto labels = core::dataset::read_label_sidecar(pcap.string() + ".labels");
+  ASSERT_EQ(labels.layers, 2u);
+  EndToEndResult result;
+  replay_and_check("sensor: {model: VLP-32C, port: 2368, return_mode: dual}\n", pcap,
+                   "{type: 4dn, model: " + shipped.filter.model.string() + ", precision: " +
+                       core::nn::to_string(shipped.filter.precision) + ", threads: 2}",
+                   CloudLayout::kOrganized, 3, &result);
+  ASSERT_EQ(result.removed.size(), labels.frames.size());
+  struct Counts {
+    std::uint64_t tp = 0, fp = 0, fn = 0, nonsnow = 0;
+  } layer[2];
+  const std::size_t per_layer = static_cast<std::size_t>(labels.rows) * labels.cols;
+  for (std::size_t f = 0; f < labels.frames.size(); ++f) {
+    const auto truth = labels.frame(f);
+    ASSERT_EQ(truth.size(), result.removed[f].size());
+    for (std::size_t p = 0; p < truth.size(); ++p) {
+      if (truth[p] == 0) continue;
+      Counts& c = layer[p / per_layer];
+      const bool snow = truth[p] == 2, removed = result.removed[f][p] != 0;
+      c.tp += snow && removed;
+      c.fp += !snow && removed;
+      c.fn += snow && !removed;
+      c.nonsnow += !snow;
+    }
+  }
+  for (int l = 0; l < 2; ++l) {
+    const Counts& c = layer[l];
+    std::printf("layer %d: %llu snow, recall %.3f, %llu non-snow, removed %.2f %%\n", l,
+                static_cast<unsigned long long>(c.tp + c.fn),
+                static_cast<double>(c.tp) /
+                    static_cast<double>(std::max<std::uint64_t>(c.tp + c.fn, 1)),
+                static_cast<unsigned long long>(c.nonsnow),
+                100.0 * static_cast<double>(c.fp) /
+                    static_cast<double>(std::max<std::uint64_t>(c.nonsnow, 1)));
+  }
+  const Counts& second = layer[1];
+  ASSERT_GE(second.tp + second.fn, 200u) << "the second layer must carry snow to remove";
+  ASSERT_GE(second.nonsnow, 1000u) << "and the surfaces behind flakes";
+  EXPECT_GE(static_cast<double>(second.tp) / static_cast<double>(second.tp + second.fn), 0.5);
+  EXPECT_LE(100.0 * static_cast<double>(second.fp) / static_cast<double>(second.nonsnow), 5.0);
+  EXPECT_GE(static_cast<double>(layer[0].tp) / static_cast<double>(layer[0].tp + layer[0].fn), 0.5);
+  std::filesystem::remove_all(dir);
 }
 
 TEST(RtEndToEndErrors, Int8NeedsAQuantizedModel) {

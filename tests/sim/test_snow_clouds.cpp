@@ -328,9 +328,15 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
     ASSERT_GT(s.stats.second_returns, 500u);
     const std::size_t n = s.image.geometry().pixels_per_layer();
     const bool ouster = naming == DualReturnNaming::kFirstSecond;
-    std::size_t pairs = 0;
+    std::size_t pairs = 0, two_particles = 0;
     for (std::size_t p = 0; p < n; ++p) {
       if (s.outcome[p] != SnowOutcome::kScattered || !s.image.valid(p + n)) continue;
+      if (s.label[p + n] == kLabelSnow) {  // a second particle, the surface lost behind both
+        ++two_particles;
+        EXPECT_GE(s.image.range_m[p + n], s.image.range_m[p] + config.dual_separation_m);
+        EXPECT_LT(s.image.range_m[p + n], clean.image.range_m[p]);
+        continue;
+      }
       ++pairs;
       EXPECT_EQ(s.label[p], kLabelSnow);
       EXPECT_EQ(s.label[p + n], kLabelNotSnow);
@@ -343,6 +349,7 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
       EXPECT_LE(s.image.intensity[p + n], clean.image.intensity[p]);
     }
     EXPECT_EQ(pairs, s.stats.second_returns);
+    EXPECT_LE(two_particles, s.stats.second_snow);  // the others are in front of the sky
     // Snow in front of a surface mostly keeps it as the second return (real: 77 % of falling
     // snow is the nearer return of a pair; the rest is in front of the sky or lost surfaces).
     EXPECT_GT(static_cast<double>(pairs) / s.stats.snow, 0.6);
@@ -353,6 +360,35 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
     EXPECT_EQ(single.stats.snow, s.stats.snow);
     EXPECT_EQ(single.stats.surfaces_hidden, single.stats.snow);
   }
+}
+
+TEST(SnowCloudScan, DualReturnBeamsWithNothingBehindTheirSnowMayMeetASecondParticle) {
+  const auto& clean = clean_frame(SensorKind::kHdl64e, 3);
+  SnowCloudConfig config = city_clouds();
+  const CloudyFrame dual = cloudy(clean, 3, config, 2, 2);
+  const std::size_t n = dual.image.geometry().pixels_per_layer();
+  ASSERT_GT(dual.stats.second_snow, 100u);
+  std::size_t second = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    if (!dual.image.valid(p + n) || dual.label[p + n] != kLabelSnow) continue;
+    ++second;
+    EXPECT_EQ(dual.label[p], kLabelSnow) << "the nearer return is the first particle";
+    EXPECT_GE(dual.image.range_m[p + n], dual.image.range_m[p] + config.dual_separation_m);
+    EXPECT_EQ(dual.image.return_type[p], core::ReturnType::kStrongest);
+    EXPECT_EQ(dual.image.return_type[p + n], core::ReturnType::kLast);
+  }
+  EXPECT_EQ(second, dual.stats.second_snow);
+  // Every other draw is the one the single-layer image makes, and the rule can be switched off.
+  const CloudyFrame single = cloudy(clean, 3, config, 1, 2);
+  EXPECT_EQ(single.stats.second_snow, 0u);
+  EXPECT_EQ(single.stats.snow, dual.stats.snow);
+  EXPECT_EQ(single.stats.snow_in_empty, dual.stats.snow_in_empty);
+  config.dual_return_snow = false;
+  const CloudyFrame off = cloudy(clean, 3, config, 2, 2);
+  EXPECT_EQ(off.stats.second_snow, 0u);
+  EXPECT_EQ(off.stats.second_returns, dual.stats.second_returns);
+  config.dual_separation_m = 11.0;
+  EXPECT_THROW(config.validate(), std::invalid_argument);
 }
 
 TEST(SnowCloudScan, DarkReturnsTheNoiseFloorModelWouldNotDetectAreNotLostBehindClouds) {

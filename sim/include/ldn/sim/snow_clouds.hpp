@@ -38,6 +38,13 @@
 ///   echo clears the sensor's noise floor (SensorModel::detectable), else it is lost; in a
 ///   single-layer image the snow return replaces it. A second layer that already holds a
 ///   return (a real dual-return capture) is left as it is.
+/// - Two particles in one beam: in a two-layer image whose beam keeps no surface behind its
+///   snow (sky, or a surface under the noise floor), the beam goes on through the cloud and
+///   meets a second particle where the optical depth reaches the first one's plus another
+///   Exp(1) draw, at least dual_separation_m beyond the first (the sensor's two returns of one
+///   firing are resolved only that far apart); its echo loses the first particle's share of the
+///   spot, and it becomes the second layer (Velodyne last, Ouster second return). Single-layer
+///   images draw nothing for it, so their snow is what it was without this rule.
 /// - A beam that crosses a cloud unhit keeps its surface dimmed by the same two-way
 ///   transmission; under the noise floor it is lost. A clean return the noise-floor model would
 ///   not have detected in the first place (real scans report dark surfaces at 0) is never lost
@@ -105,6 +112,8 @@ struct SnowCloudConfig {
   double particle_reflectivity = 0.9;      ///< as the physics model's flakes, (0, 1]
 
   bool dual_return_surface = true;  ///< two-layer images keep the surface behind snow
+  bool dual_return_snow = true;     ///< two-layer images: a second particle as the second layer
+  double dual_separation_m = 1.0;   ///< nearest two returns of one firing may be, [0, 10]
   DualReturnNaming dual_naming = DualReturnNaming::kStrongestLast;
 
   /// Total puffs (wake + spray + passing vehicles x their puffs + gusts).
@@ -140,6 +149,7 @@ struct SnowCloudStats {
   std::size_t snow = 0;             ///< surfaces replaced by (or moved behind) a snow return
   std::size_t snow_in_empty = 0;    ///< snow in beams that had no return
   std::size_t second_returns = 0;   ///< surfaces kept as the second layer behind snow
+  std::size_t second_snow = 0;      ///< second particles of a beam, as the second layer
   std::size_t surfaces_lost = 0;    ///< surfaces dimmed under the noise floor by a cloud (removed)
   std::size_t surfaces_hidden = 0;  ///< surfaces behind snow not kept (one layer, or too dim)
   std::size_t attenuated = 0;       ///< surfaces dimmed by a cloud they were seen through
