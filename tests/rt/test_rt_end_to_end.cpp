@@ -393,7 +393,9 @@ TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
   ASSERT_GE(second.tp + second.fn, 200u) << "the second layer must carry snow to remove";
   ASSERT_GE(second.nonsnow, 1000u) << "and the surfaces behind flakes";
   EXPECT_GE(static_cast<double>(second.tp) / static_cast<double>(second.tp + second.fn), 0.5);
-  EXPECT_LE(100.0 * static_cast<double>(second.fp) / static_cast<double>(second.nonsnow), 5.0);
+  // Measured 0.01 %: a surface far behind a flake is kept (returns.hpp, kMaxVoteDistanceM);
+  // without that rule 2.3 % of them went.
+  EXPECT_LE(100.0 * static_cast<double>(second.fp) / static_cast<double>(second.nonsnow), 0.5);
   EXPECT_GE(static_cast<double>(layer[0].tp) / static_cast<double>(layer[0].tp + layer[0].fn), 0.5);
   std::filesystem::remove_all(dir);
 }

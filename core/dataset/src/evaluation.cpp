@@ -266,13 +266,14 @@ bool shows(const RangeImage& image, std::size_t pixel, const Point& p) noexcept 
 }
 
 /// For a point that lost pixel `px` to a nearer one: the pixel of the 3 x 3 neighbourhood
-/// (columns wrap around the rotation) whose point lies nearest to it. The point that won `px`
-/// (same coordinates) keeps `px`.
+/// (columns wrap around the rotation) whose point lies nearest to it, or -1 (kept) when that
+/// point is farther than nn::kMaxVoteDistanceM. The point that won `px` (same coordinates)
+/// keeps `px`.
 std::int32_t nearest_pixel(const RangeImage& image, const Point& p, std::int32_t px) {
   if (shows(image, static_cast<std::size_t>(px), p)) return px;
   // The product decides a pixel's other returns with the same rule (returns.hpp).
-  return static_cast<std::int32_t>(
-      nn::nearest_neighbour_pixel(image, static_cast<std::size_t>(px), p.x, p.y, p.z));
+  const std::size_t voter = nn::voting_pixel(image, static_cast<std::size_t>(px), p.x, p.y, p.z);
+  return voter == nn::kNoVotingPixel ? -1 : static_cast<std::int32_t>(voter);
 }
 
 /// For every pixel: the point it shows (the one whose coordinates the image holds; of exact

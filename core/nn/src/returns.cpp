@@ -27,8 +27,15 @@ int nearest_return_layer(const RangeImage& image, std::size_t pixel) noexcept {
   return best;
 }
 
-std::size_t nearest_neighbour_pixel(const RangeImage& image, std::size_t pixel, float x, float y,
-                                    float z) noexcept {
+namespace {
+
+struct Neighbour {
+  std::size_t pixel;
+  float distance_squared;  ///< infinity when no pixel of the neighbourhood has a return
+};
+
+Neighbour nearest_neighbour(const RangeImage& image, std::size_t pixel, float x, float y,
+                            float z) noexcept {
   const int rows = static_cast<int>(image.rows()), cols = static_cast<int>(image.cols());
   const std::size_t plane = image.geometry().pixels_per_layer();
   const int r0 = static_cast<int>(pixel / static_cast<std::size_t>(cols));
@@ -53,7 +60,20 @@ std::size_t nearest_neighbour_pixel(const RangeImage& image, std::size_t pixel, 
       }
     }
   }
-  return best;
+  return {best, best_d2};
+}
+
+}  // namespace
+
+std::size_t nearest_neighbour_pixel(const RangeImage& image, std::size_t pixel, float x, float y,
+                                    float z) noexcept {
+  return nearest_neighbour(image, pixel, x, y, z).pixel;
+}
+
+std::size_t voting_pixel(const RangeImage& image, std::size_t pixel, float x, float y,
+                         float z) noexcept {
+  const Neighbour n = nearest_neighbour(image, pixel, x, y, z);
+  return n.distance_squared <= kMaxVoteDistanceM * kMaxVoteDistanceM ? n.pixel : kNoVotingPixel;
 }
 
 float return_snow_probability(const RangeImage& image, std::span<const float> pixel_probability,
@@ -62,8 +82,8 @@ float return_snow_probability(const RangeImage& image, std::span<const float> pi
   if (!usable(image, i)) return 0.0f;
   if (image.layers() == 1 || static_cast<int>(layer) == nearest_return_layer(image, pixel))
     return pixel_probability[pixel];
-  return pixel_probability[nearest_neighbour_pixel(image, pixel, image.x_m[i], image.y_m[i],
-                                                   image.z_m[i])];
+  const std::size_t voter = voting_pixel(image, pixel, image.x_m[i], image.y_m[i], image.z_m[i]);
+  return voter == kNoVotingPixel ? 0.0f : pixel_probability[voter];
 }
 
 bool per_return_snow_probability(const RangeImage& image, std::span<const float> pixel_probability,

@@ -138,3 +138,21 @@ TEST(NnReturns, CleanRemovesSnowInEveryLayer) {
   // Random weights put both decisions among the second returns.
   EXPECT_GT(removed_second + kept_second, 0u);
 }
+
+TEST(NnReturns, AReturnFarFromEverythingTheNetworkJudgedIsKept) {
+  // A flake at 4 m hides a wall 40 m away, and every neighbour's nearest return is a flake of
+  // the same cloud: no judged point lies within kMaxVoteDistanceM of the wall, so it stays.
+  RangeImage image({3, 3, 2});
+  for (std::uint32_t r = 0; r < 3; ++r)
+    for (std::uint32_t c = 0; c < 3; ++c) put(image, 0, r, c, 4.0f + 0.1f * static_cast<float>(c));
+  put(image, 1, 1, 1, 40.0f);                                // the wall, far behind
+  put(image, 1, 0, 1, 4.0f + nn::kMaxVoteDistanceM - 0.5f);  // a second particle within reach
+  const std::vector<float> pixel_p(9, 0.97f);                // the network calls every flake snow
+  const std::size_t wall = 1 * 3 + 1, particle = 0 * 3 + 1;
+  EXPECT_EQ(nn::voting_pixel(image, wall, image.x_m[image.index(1, 1, 1)],
+                             image.y_m[image.index(1, 1, 1)], image.z_m[image.index(1, 1, 1)]),
+            nn::kNoVotingPixel);
+  EXPECT_FLOAT_EQ(nn::return_snow_probability(image, pixel_p, 1, wall), 0.0f);
+  EXPECT_FLOAT_EQ(nn::return_snow_probability(image, pixel_p, 1, particle), 0.97f);
+  EXPECT_FLOAT_EQ(nn::return_snow_probability(image, pixel_p, 0, wall), 0.97f);
+}
