@@ -9,6 +9,8 @@ scores an int8 model (`lidar-denoise quantize`) instead of the float one.
 
 `--test` is the OUT/test folder of `make_training_data.py --test-sequences N` (seeds no
 training or validation sequence uses). Counts are pooled over the sequences of a level.
+`--per-class NAME=ARGS` adds the points removed per SemanticKITTI class of a labelled set
+(e.g. the clean kitti-raw-clean/01, or `@models/real-snow-eval.args`) for every filter.
 Prints markdown tables; `--json` also writes every number.
 """
 
@@ -28,7 +30,8 @@ PRECISION = "fp32"  # of the 4dn runs (--precision)
 
 
 def run_eval(cli: str, dataset: str, filt: str, model: str, extra: list) -> dict:
-    cmd = [cli, "eval", "--dataset", dataset, "--filter", filt, "--json", *extra]
+    """`eval --json` of one filter; `dataset` empty when `extra` names it."""
+    cmd = [cli, "eval", *(["--dataset", dataset] if dataset else []), "--filter", filt, "--json", *extra]
     if filt == "4dn":
         cmd += ["--model", model, "--threads", "2", "--precision", PRECISION]
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -48,6 +51,51 @@ def pooled(results: list) -> dict:
             "ms_per_scan": sum(r["ms_per_scan"] * r["scans"] for r in results) / max(sum(r["scans"] for r in results), 1)}
 
 
+# eval options the per-class sets may not set: evaluate.py sets them for every filter.
+_SET_BY_US = {"--filter": 1, "--model": 1, "--precision": 1, "--threads": 1, "--json": 0,
+              "--dataset": 0}
+
+
+def per_class_arguments(text: str) -> list:
+    """eval arguments of a per-class set: `text`, or the one line of the file `@FILE`, with the
+    options evaluate.py sets removed (their values too); --dataset stays."""
+    if text.startswith("@"):
+        with open(text[1:]) as f:
+            text = f.readline()
+    words, out, skip = text.split(), [], 0
+    for w in words:
+        if skip:
+            skip -= 1
+            continue
+        if w in _SET_BY_US and w != "--dataset":
+            skip = _SET_BY_US[w]
+            continue
+        out.append(w)
+    return out + ["--per-class"]
+
+
+def per_class_table(results: dict) -> str:
+    """Markdown: one row per filter, one column per class with removed points, the classes in
+    the order of the first filter's most removed points."""
+    def by_label(r, view):
+        return {c["label"]: c for c in r.get("per_class", {}).get(view, [])}
+    first = next(iter(results.values()))
+    labels = sorted(by_label(first, "all"), key=lambda lab: -max(
+        by_label(r, "all").get(lab, {}).get("removed", 0) for r in results.values()))
+    names = {lab: c["name"] for lab, c in by_label(first, "all").items()}
+    head = "| filter | snow IoU | non-snow removed % | " + " | ".join(names[lab] for lab in labels) + " |"
+    lines = [head, "|" + "---|" * (3 + len(labels))]
+    for filt, r in results.items():
+        dec, all_ = by_label(r, "decided"), by_label(r, "all")
+        cells = []
+        for lab in labels:
+            d = dec.get(lab, {}).get("removed_pct")
+            a = all_.get(lab, {}).get("removed_pct")
+            cells.append("—" if a is None else (f"{d:.2f} / {a:.2f}" if d is not None else f"— / {a:.2f}"))
+        lines.append(f"| {filt} | {r['snow_iou']:.3f} | {r['nonsnow_removed']:.3f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def row(name: str, r: dict) -> str:
     return (f"| {name} | {r['snow_iou']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | "
             f"{r['nonsnow_removed']:.2f} | {r['ms_per_scan']:.0f} |")
@@ -65,6 +113,13 @@ def main(argv=None) -> int:
     p.add_argument("--rings", default=None,
                    help="projection of the test sets: eval's --rings (a Velodyne model name, a "
                         "calibration or metadata file, auto); default: eval's uniform 64 x 2048")
+    p.add_argument("--per-class", action="append", default=[], metavar="NAME=EVAL-ARGS",
+                   help="a labelled set scored per SemanticKITTI class (eval --per-class) for "
+                        "every filter: NAME, then eval's own arguments for it, without --filter, "
+                        "--model, --precision and --threads (repeatable), e.g. "
+                        "'clean=--dataset ../shared/data/kitti-raw-clean/sequences/01 --snow-label 110'; "
+                        "@FILE reads the arguments from FILE (models/real-snow-eval.args: its "
+                        "filter, model and precision are replaced)")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     global PRECISION
@@ -109,6 +164,14 @@ def main(argv=None) -> int:
             r = pooled(results)
             table["test"][f"all/{filt}"] = r
             print(row(f"all | {filt}", r), flush=True)
+        print()
+    for spec in args.per_class:
+        name, _, eval_args = spec.partition("=")
+        words = per_class_arguments(eval_args)
+        print(f"## {name}: points removed per class, decided (won their pixel) / all (%)\n")
+        results = {filt: run_eval(args.cli, "", filt, args.model, words) for filt in filters}
+        table.setdefault("per_class", {})[name] = results
+        print(per_class_table(results))
         print()
     print(f"({time.time() - t0:.0f} s)")
     if args.json:
