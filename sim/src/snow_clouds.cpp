@@ -6,6 +6,7 @@
 #include <numbers>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "ldn/sim/random.hpp"
 
@@ -472,6 +473,21 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         if (!label.empty()) label[q] = kLabelSnow;
         return true;
       };
+      // Ouster DUAL profiles send the stronger echo of a pair first (in a real OS-0-32 dual
+      // capture the second return is the nearer one in 21 of 57 pairs of a frame): the two
+      // returns written here trade layers when the farther one is the stronger. Velodyne's
+      // strongest block already holds the nearer echo then (strongest = last is sent once).
+      const auto stronger_first = [&](std::size_t first, std::size_t second) {
+        if (!first_second || !(image.intensity[second] > image.intensity[first])) return;
+        std::swap(image.range_m[first], image.range_m[second]);
+        std::swap(image.x_m[first], image.x_m[second]);
+        std::swap(image.y_m[first], image.y_m[second]);
+        std::swap(image.z_m[first], image.z_m[second]);
+        std::swap(image.intensity[first], image.intensity[second]);
+        std::swap(image.time_offset_ns[first], image.time_offset_ns[second]);
+        if (!outcome.empty()) std::swap(outcome[first], outcome[second]);
+        if (!label.empty()) std::swap(label[first], label[second]);
+      };
       if (!has_target) {
         if (!snow) continue;
         const std::uint32_t t = added_return_time_offset_ns(image, sensor_, col);
@@ -485,6 +501,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         ++local.snow_in_empty;
         if (!outcome.empty()) outcome[p] = SnowOutcome::kSnowInEmpty;
         if (!label.empty()) label[p] = kLabelSnow;
+        if (two_returns) stronger_first(p, image.index(1, row, col));
         continue;
       }
       // The surface's echo crosses the cloud twice, less the particle's share when one was hit.
@@ -507,6 +524,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         continue;
       }
       const std::size_t q = dual ? image.index(1, row, col) : p;
+      bool pair = false;  // this pixel's two returns are written here
       if (dual && config_.dual_return_surface && !image.valid(q) && surface_detected) {
         image.set_pixel(q, range, image.x_m[p], image.y_m[p], image.z_m[p],
                         sensor_.quantize_intensity(surface), surface_type_dual,
@@ -514,10 +532,11 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
         ++local.second_returns;
         if (!outcome.empty()) outcome[q] = SnowOutcome::kAttenuated;
         if (!label.empty()) label[q] = label[p];
+        pair = true;
       } else {
         ++local.surfaces_hidden;
         // The surface's end of the beam is gone: a particle up to it may be the last echo.
-        if (!surface_detected) (void)second_particle(image.time_offset_ns[p]);
+        if (!surface_detected) pair = second_particle(image.time_offset_ns[p]);
       }
       const core::ReturnType type = dual ? snow_type_dual : image.return_type[p];
       const auto r = static_cast<float>(drawn.range_m);
@@ -526,6 +545,7 @@ bool SnowClouds::apply(core::RangeImage& image, std::uint64_t seed, double time_
       ++local.snow;
       if (!outcome.empty()) outcome[p] = SnowOutcome::kScattered;
       if (!label.empty()) label[p] = kLabelSnow;
+      if (pair) stronger_first(p, q);
     }
   }
   if (stats != nullptr) *stats = local;

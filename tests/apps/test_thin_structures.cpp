@@ -50,14 +50,15 @@ const nlohmann::json* find_class(const nlohmann::json& classes, int label) {
 }
 
 /// Checks every thin class of an `eval --per-class --json` result against the limit, in both
-/// views; `what` names the run in the failure messages.
-void expect_thin_classes_kept(const nlohmann::json& result, const std::string& what) {
+/// views; `what` names the run in the failure messages; a class needs `min_points` points.
+void expect_thin_classes_kept(const nlohmann::json& result, const std::string& what,
+                              int min_points = 100) {
   for (const char* view : {"decided", "all"}) {
     const auto& classes = result.at("per_class").at(view);
     for (const int label : kThinClasses) {
       const nlohmann::json* c = find_class(classes, label);
       ASSERT_NE(c, nullptr) << what << ": the scene has no points of class " << label;
-      EXPECT_GE(c->at("points").get<int>(), 100)
+      EXPECT_GE(c->at("points").get<int>(), min_points)
           << what << ": " << c->at("name") << ": too few points to measure";
       EXPECT_LE(c->at("removed_pct").get<double>(), kThinRemovedLimitPct)
           << what << " removed " << c->at("removed").get<int>() << " of "
@@ -146,7 +147,8 @@ TEST(ThinStructures, EveryFourDnConfigKeepsThemOnItsOwnSensorInSnowClouds) {
                 config.filter.model.filename().c_str(), result.at("snow_iou").get<double>(),
                 result.at("recall").get<double>());
     EXPECT_GE(result.at("recall").get<double>(), kClusteredRecallFloor);
-    expect_thin_classes_kept(result, name);
+    // A 16-ring sensor sees a sign plate in a few dozen points: then none of them may go.
+    expect_thin_classes_kept(result, name, 30);
     ++checked;
   }
   EXPECT_GE(checked, 1) << "no shipped configuration uses 4dn";

@@ -328,27 +328,43 @@ TEST(SnowCloudScan, DualReturnImagesKeepTheSurfaceBehindTheSnowAsTheSecondReturn
     ASSERT_GT(s.stats.second_returns, 500u);
     const std::size_t n = s.image.geometry().pixels_per_layer();
     const bool ouster = naming == DualReturnNaming::kFirstSecond;
-    std::size_t pairs = 0, two_particles = 0;
+    std::size_t pairs = 0, two_particles = 0, surface_first = 0;
     for (std::size_t p = 0; p < n; ++p) {
-      if (s.outcome[p] != SnowOutcome::kScattered || !s.image.valid(p + n)) continue;
-      if (s.label[p + n] == kLabelSnow) {  // a second particle, the surface lost behind both
-        ++two_particles;
-        EXPECT_GE(s.image.range_m[p + n], s.image.range_m[p] + config.dual_separation_m);
-        EXPECT_LT(s.image.range_m[p + n], clean.image.range_m[p]);
+      const bool scattered = s.outcome[p] == SnowOutcome::kScattered ||
+                             s.outcome[p + n] == SnowOutcome::kScattered;
+      if (!scattered || !s.image.valid(p) || !s.image.valid(p + n)) continue;
+      if (s.label[p] == kLabelSnow && s.label[p + n] == kLabelSnow) {
+        ++two_particles;  // a second particle, the surface lost behind both
+        EXPECT_GE(std::abs(s.image.range_m[p + n] - s.image.range_m[p]), config.dual_separation_m);
         continue;
       }
       ++pairs;
-      EXPECT_EQ(s.label[p], kLabelSnow);
-      EXPECT_EQ(s.label[p + n], kLabelNotSnow);
+      // Velodyne: the flake in the strongest block, the surface as the last return. Ouster:
+      // the stronger echo first, which is the surface wherever it outshines the flake.
+      const std::size_t flake = s.label[p] == kLabelSnow ? p : p + n;
+      const std::size_t surface = flake == p ? p + n : p;
+      if (!ouster) {
+        EXPECT_EQ(flake, p);
+      }
+      if (flake != p) ++surface_first;
+      EXPECT_EQ(s.label[flake], kLabelSnow);
+      EXPECT_EQ(s.label[surface], kLabelNotSnow);
+      if (ouster) {
+        EXPECT_GE(s.image.intensity[p], s.image.intensity[p + n]) << "stronger first";
+      }
       EXPECT_EQ(s.image.return_type[p],
                 ouster ? core::ReturnType::kFirst : core::ReturnType::kStrongest);
       EXPECT_EQ(s.image.return_type[p + n],
                 ouster ? core::ReturnType::kSecond : core::ReturnType::kLast);
-      EXPECT_EQ(s.image.range_m[p + n], clean.image.range_m[p]);  // the surface, in place
-      EXPECT_LT(s.image.range_m[p], s.image.range_m[p + n]);      // snow is the nearer return
-      EXPECT_LE(s.image.intensity[p + n], clean.image.intensity[p]);
+      EXPECT_EQ(s.image.range_m[surface], clean.image.range_m[p]);  // the surface, in place
+      EXPECT_LT(s.image.range_m[flake], s.image.range_m[surface]);  // snow is the nearer return
+      EXPECT_LE(s.image.intensity[surface], clean.image.intensity[p]);
     }
     EXPECT_EQ(pairs, s.stats.second_returns);
+    // Snow echoes are weak (mostly 0): an Ouster sends most surfaces behind a flake first.
+    if (ouster) {
+      EXPECT_GT(surface_first, pairs / 2);
+    }
     EXPECT_LE(two_particles, s.stats.second_snow);  // the others are in front of the sky
     // Snow in front of a surface mostly keeps it as the second return (real: 77 % of falling
     // snow is the nearer return of a pair; the rest is in front of the sky or lost surfaces).

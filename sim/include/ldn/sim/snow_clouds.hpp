@@ -34,7 +34,8 @@
 ///   (real: 98.7 % exactly 0, max about 22).
 /// - The surface behind: its echo crosses the cloud twice, exp(-2 tau(target)), and loses the
 ///   particle's share of the spot. In a two-layer (dual return) image it becomes the second
-///   layer (Velodyne last return, Ouster DUAL second return) when that layer is free and the
+///   layer (Velodyne last return; Ouster DUAL second return, the two swapped when the surface
+///   echo is the stronger, as Ouster sends the strongest first) when that layer is free and the
 ///   echo clears the sensor's noise floor (SensorModel::detectable), else it is lost; in a
 ///   single-layer image the snow return replaces it. A second layer that already holds a
 ///   return (a real dual-return capture) is left as it is.
@@ -68,7 +69,7 @@ namespace ldn::sim {
 /// How the two returns of a dual-return image are named.
 enum class DualReturnNaming : std::uint8_t {
   kStrongestLast,  ///< Velodyne dual: layer 0 strongest, layer 1 last
-  kFirstSecond,    ///< Ouster DUAL profiles: layer 0 first, layer 1 second return
+  kFirstSecond,    ///< Ouster DUAL profiles: layer 0 the stronger echo, layer 1 the other
 };
 
 /// Where a puff comes from.
