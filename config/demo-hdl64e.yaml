@@ -12,7 +12,7 @@ sensor:
   rpm: 600
 filter:
   type: 4dn
-  model: ../models/4denoisenet-hdl64-int8.safetensors
+  model: ../models/4denoisenet-lidar-int8.safetensors
   precision: int8
   backend: native
   threads: 2

@@ -10,8 +10,9 @@ sensor:
   rpm: 600
 filter:
   type: 4dn
-  model: ../models/4denoisenet-hdl64-int8.safetensors   # int8: keeps up with 10 Hz on 2 cores
-  precision: int8            # fp32 with ../models/4denoisenet-hdl64.safetensors
+  model: ../models/4denoisenet-lidar-int8.safetensors   # int8: keeps up with 10 Hz on 2 cores (AVX-512)
+  precision: int8            # fp32: ../models/4denoisenet-lidar.safetensors; SnowyKITTI-style
+                             #   physics snow only: ../models/4denoisenet-hdl64-int8.safetensors
   threads: 2
   threshold: 0.5
   dror:                      # the degraded-mode fallback: with beta 5 (and the sensor's own

@@ -16,21 +16,23 @@ sensor:
                              #   wall time only with a GPS/PTP-synchronised sensor)
 
 filter:
-  type: dror                 # passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn
-                             #   DROR as set below removes 0.49 % of a clean VLP-16 scan (README,
-                             #   "Classical filters on clean scans"); the paper's beta 3, k 3
-                             #   removed 2.46 %
-  model: ""                  # 4DenoiseNet weights, required for type 4dn
-  precision: fp32            # 4dn: fp32, or int8 with a model made by `lidar-denoise quantize`
+  type: 4dn                  # passthrough | dror | dsor | lior | freespace | freespace+dror | 4dn
+  model: ../models/4denoisenet-lidar-int8.safetensors  # 4DenoiseNet weights, required for 4dn:
+                             #   the sensor-agnostic model (models/README.md), int8
+  precision: int8            # 4dn: fp32 (../models/4denoisenet-lidar.safetensors), or int8 with
+                             #   a model made by `lidar-denoise quantize`
   backend: native            # native | onednn | portable (4dn convolutions). native: own AVX-512
                              #   kernels, no heap allocation per frame; onednn: the library (a few
                              #   allocations inside every convolution); portable: plain C++/Eigen
-  threads: 1                 # engine threads (4dn)
+  threads: 2                 # engine threads (4dn)
   threshold: 0.5             # snow probability above which a point is removed (4dn)
   # Classical filters (core::filters). Every section has the neighbour search window:
   # (2 * half_window_rows + 1) x (2 * half_window_cols + 1) pixels of the range image, columns
   # wrapping around the rotation when wrap_columns is true.
-  dror:                      # types dror and freespace+dror, and the degraded-mode fallback
+  dror:                      # types dror and freespace+dror, and the degraded-mode fallback:
+                             #   as set below it removes 0.49 % of a clean VLP-16 scan (README,
+                             #   "Classical filters on clean scans"); the paper's beta 3, k 3
+                             #   removed 2.46 %
     radius_multiplier: 10.0       # not a default (3): search radius = max(min_search_radius_m,
     azimuth_resolution_deg: auto  #   radius_multiplier * range * azimuth resolution);
                                   #   auto = the sensor's: 360 deg / columns of its frame
@@ -72,7 +74,7 @@ pipeline:
   packet_ring_bytes: 16777216
   stats_period_s: 1.0        # console report; 0 = off
   degraded:
-    enabled: false           # switch to the DROR fallback after repeated deadline misses
+    enabled: true            # switch to the DROR fallback after repeated deadline misses
     after_misses: 3
     recover_after: 20
   stages:                    # cpu: -1 = no affinity; priority: 1..99 = SCHED_FIFO, 0 = normal

@@ -8,8 +8,8 @@ sensor:
   rpm: 600
 filter:
   type: 4dn
-  model: ../models/4denoisenet-vlp32c.safetensors
-  precision: fp32
+  model: ../models/4denoisenet-lidar-int8.safetensors   # the sensor-agnostic model, int8
+  precision: int8            # fp32 with ../models/4denoisenet-lidar.safetensors
   threads: 2
   threshold: 0.5
   # The degraded-mode fallback: DROR with the sensor's own azimuth resolution, beta 10, k 1
@@ -22,6 +22,8 @@ filter:
 pipeline:
   deadline_ms: 0
   overload: drop_oldest
+  degraded:
+    enabled: true            # fall back to DROR if the network falls behind
 dds:
   prefix: lidar
   frame_id: velodyne

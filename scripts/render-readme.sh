@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's before/after pictures: frame 2 of the bundled snowy VLP-32C capture
-# (pcaps/snowy_vlp32c.pcap) through the shipped VLP-32C 4DenoiseNet model, drawn by
+# (pcaps/snowy_vlp32c.pcap) through the VLP-32C 4DenoiseNet model (models/4denoisenet-vlp32c), drawn by
 # `lidar-denoise render` into docs/images/ (range image before and after, bird's-eye view).
 #
 #   scripts/render-readme.sh [BUILD_DIR]     (default: build; the binary must be built)

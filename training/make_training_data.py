@@ -49,13 +49,19 @@ def main(argv=None) -> int:
                    help="snow model of every sequence (simulate --snow), or mixed: the training "
                         "sequences alternate physics, clustered and both, validation and test "
                         "sequences use both")
+    p.add_argument("--pedestrians", type=int, default=None,
+                   help="people on the sidewalks of the procedural training sequences (simulate's "
+                        "default when not given)")
+    p.add_argument("--first-seed", type=int, default=1000,
+                   help="scene seed of the first procedural training sequence")
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
 
     rng = np.random.default_rng(args.seed)
     jobs = []
     for k in range(args.sequences):
-        jobs.append(("train", k, ["--scene", "procedural", "--seed", str(1000 + k),
+        people = ["--pedestrians", str(args.pedestrians)] if args.pedestrians is not None else []
+        jobs.append(("train", k, ["--scene", "procedural", "--seed", str(args.first_seed + k), *people,
                                   "--frames", str(args.frames),
                                   "--speed", f"{rng.choice([0.0, rng.uniform(0, 20)]) if k % 5 == 0 else rng.uniform(0, 20):.2f}",
                                   "--turn", f"{rng.uniform(-90, 90) if rng.random() < 0.5 else 0.0:.1f}",

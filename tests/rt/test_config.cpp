@@ -23,21 +23,26 @@ std::string error_of(const std::string& yaml) {
 TEST(ConfigExamples, EveryShippedConfigParses) {
   const auto dir = ldn::test::source_file("config");
   int count = 0;
-  for (const auto& name : {"vlp16.yaml", "vlp32c.yaml", "hdl64e.yaml", "os1-64.yaml",
-                           "os1-128.yaml", "demo-hdl64e.yaml"}) {
-    SCOPED_TRACE(name);
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().filename().string());
     Config c;
-    ASSERT_NO_THROW(c = load_config(dir / name));
-    EXPECT_EQ(c.source, dir / name);
+    ASSERT_NO_THROW(c = load_config(entry.path()));
+    EXPECT_EQ(c.source, entry.path());
+    // Every sensor's configuration filters with a shipped model (models/README.md).
+    EXPECT_EQ(c.filter.type, FilterType::kDenoiseNet);
+    EXPECT_TRUE(std::filesystem::exists(c.filter.model)) << c.filter.model;
     ++count;
   }
-  EXPECT_EQ(count, 6);
+  EXPECT_EQ(count, 7);  // vlp16, vlp32c, vls128, hdl64e, demo-hdl64e, os1-64, os1-128
   const Config vlp = load_config(dir / "vlp16.yaml");
   EXPECT_EQ(vlp.sensor.model, "VLP-16");
   EXPECT_EQ(vlp.sensor.port, 2368);
   ASSERT_TRUE(vlp.sensor.rpm.has_value());
   EXPECT_DOUBLE_EQ(*vlp.sensor.rpm, 600.0);
-  EXPECT_EQ(vlp.filter.type, FilterType::kDror);
+  EXPECT_EQ(vlp.filter.type, FilterType::kDenoiseNet);
+  EXPECT_EQ(vlp.filter.precision, core::nn::Precision::kInt8);
+  EXPECT_EQ(vlp.filter.model.filename(), "4denoisenet-lidar-int8.safetensors");
   // The documented file spells out every classical key; spot-check that they land.
   // auto: the sensor's own resolution, from the range image the filter is prepared for.
   EXPECT_FLOAT_EQ(vlp.filter.classical.dror.azimuth_resolution_deg, 0.0f);
@@ -50,7 +55,7 @@ TEST(ConfigExamples, EveryShippedConfigParses) {
   EXPECT_FLOAT_EQ(vlp.filter.classical.free_space.margin_m, 0.3f);
   EXPECT_EQ(vlp.filter.classical.free_space.empty_previous, core::filters::EmptyPrevious::kIgnore);
   EXPECT_EQ(vlp.pipeline.overload, OverloadPolicy::kDropOldest);
-  EXPECT_FALSE(vlp.pipeline.degraded_enabled);
+  EXPECT_TRUE(vlp.pipeline.degraded_enabled);  // DROR when the network falls behind
   EXPECT_EQ(vlp.dds.prefix, "lidar");
   EXPECT_TRUE(vlp.dds.points);
   EXPECT_FALSE(vlp.dds.points_raw);
@@ -66,7 +71,7 @@ TEST(ConfigExamples, EveryShippedConfigParses) {
   EXPECT_EQ(hdl.pipeline.queue_depth, 2u);
   EXPECT_EQ(hdl.filter.type, FilterType::kDenoiseNet);
   EXPECT_EQ(hdl.filter.precision, core::nn::Precision::kInt8);
-  EXPECT_EQ(hdl.filter.model.filename(), "4denoisenet-hdl64-int8.safetensors");
+  EXPECT_EQ(hdl.filter.model.filename(), "4denoisenet-lidar-int8.safetensors");
 }
 
 TEST(ConfigExamples, MinimalConfigTakesDefaults) {

@@ -41,6 +41,7 @@ struct ScanCase {
 std::vector<ScanCase> cases() {
   const auto vlp16 = shared_data("velodyne/mrpt/sample_velodyne_vlp16_gps.pcap").string();
   const auto vlp32 = shared_data("velodyne/nebula/vlp32/1713492677464078412.pcap").string();
+  const auto vls128 = shared_data("velodyne/nebula/vls128/1614315746471294674.pcap").string();
   const auto os64 = shared_data("ouster/pcaps/OS-1-64_1024x10_fw20.pcap").string();
   const auto os128 = shared_data("ouster/pcaps/OS-1-128_v2.3.0_1024x10_lb_n3.pcap").string();
   const auto hdl64 = source_file("pcaps/snowy_hdl64e.pcap").string();
@@ -49,6 +50,7 @@ std::vector<ScanCase> cases() {
       {"vlp16.yaml", vlp16, false, "VLP-16, mrpt sample (real)"},
       {"vlp32c.yaml", vlp32, false, "VLP-32C, nebula (real, 180 deg field of view)"},
       {"vlp32c.yaml", vlp32_sim, true, "VLP-32C, pcaps/snowy_vlp32c.pcap (simulated)"},
+      {"vls128.yaml", vls128, false, "VLS-128, nebula (real)"},
       {"hdl64e.yaml", hdl64, true, "HDL-64E, pcaps/snowy_hdl64e.pcap (simulated)"},
       {"demo-hdl64e.yaml", hdl64, true, "HDL-64E, pcaps/snowy_hdl64e.pcap (simulated)"},
       {"os1-64.yaml", os64, false, "OS-1-64, ouster-sdk fw 2.0 (real)"},
