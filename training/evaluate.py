@@ -51,14 +51,14 @@ def pooled(results: list) -> dict:
             "ms_per_scan": sum(r["ms_per_scan"] * r["scans"] for r in results) / max(sum(r["scans"] for r in results), 1)}
 
 
-# eval options the per-class sets may not set: evaluate.py sets them for every filter.
-_SET_BY_US = {"--filter": 1, "--model": 1, "--precision": 1, "--threads": 1, "--json": 0,
-              "--dataset": 0}
+# eval options the per-class sets may not set (and how many values follow each): evaluate.py
+# sets them for every filter.
+_SET_BY_US = {"--filter": 1, "--model": 1, "--precision": 1, "--threads": 1, "--json": 0}
 
 
 def per_class_arguments(text: str) -> list:
     """eval arguments of a per-class set: `text`, or the one line of the file `@FILE`, with the
-    options evaluate.py sets removed (their values too); --dataset stays."""
+    options evaluate.py sets removed (their values too)."""
     if text.startswith("@"):
         with open(text[1:]) as f:
             text = f.readline()
@@ -67,7 +67,7 @@ def per_class_arguments(text: str) -> list:
         if skip:
             skip -= 1
             continue
-        if w in _SET_BY_US and w != "--dataset":
+        if w in _SET_BY_US:
             skip = _SET_BY_US[w]
             continue
         out.append(w)
