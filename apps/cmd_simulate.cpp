@@ -180,10 +180,14 @@ class SnowModels {
   std::unique_ptr<sim::SnowCloudScratch> cloud_scratch_ = std::make_unique<sim::SnowCloudScratch>();
 };
 
-/// Clouds for a procedural scene: the ego speed and sensor height of that scene.
-sim::SnowCloudConfig procedural_clouds(const SimulateArgs& args) {
+/// Clouds for a procedural scene: the ego speed and sensor height of that scene, and the order in
+/// which the sensor names the two echoes of a dual-return firing.
+sim::SnowCloudConfig procedural_clouds(
+    const SimulateArgs& args,
+    sim::DualReturnNaming naming = sim::DualReturnNaming::kStrongestLast) {
   sim::SnowCloudConfig config;
   config.ego_speed_m_s = args.speed;
+  config.dual_naming = naming;
   config.sensor_height_m = sim::SceneConfig{}.sensor_height_m;
   config.validate();
   return config;
@@ -235,11 +239,15 @@ struct SimulatedFrames {
 };
 
 /// `clean` (one layer, as the raycaster renders it) as layer 0 of a two-layer image of
-/// `geometry`: each return the one echo of its firing (Velodyne dual: strongest = last).
+/// `geometry`: each return the one echo of its firing (Velodyne dual: strongest = last; Ouster
+/// DUAL: the first return, the second empty).
 void as_dual_return_image(const core::RangeImage& clean, const core::RangeImageGeometry& geometry,
                           core::RangeImage& out) {
   out.allocate(geometry);
   out.info = clean.info;
+  for (std::uint32_t c = 0; c < geometry.cols; ++c) {
+    if (clean.column_valid[c] != 0) out.set_column(c, clean.column_time_ns[c]);
+  }
   for (std::size_t p = 0; p < clean.geometry().pixels(); ++p) {
     if (!clean.valid(p)) continue;
     out.set_pixel(p, clean.range_m[p], clean.x_m[p], clean.y_m[p], clean.z_m[p], clean.intensity[p],
@@ -247,11 +255,13 @@ void as_dual_return_image(const core::RangeImage& clean, const core::RangeImageG
   }
 }
 
-SimulatedFrames render_frames(const SimulateArgs& args, const sim::SensorModel& sensor,
-                              const core::RangeImageGeometry& geometry) {
+SimulatedFrames render_frames(
+    const SimulateArgs& args, const sim::SensorModel& sensor,
+    const core::RangeImageGeometry& geometry,
+    sim::DualReturnNaming naming = sim::DualReturnNaming::kStrongestLast) {
   const sim::Scene scene = make_procedural_scene(args, sensor.rate_hz);
   sim::Raycaster raycaster(scene, sensor);
-  SnowModels snow_models(args, sensor, procedural_clouds(args));
+  SnowModels snow_models(args, sensor, procedural_clouds(args, naming));
 
   const std::size_t pixels = geometry.pixels_per_layer();
   SimulatedFrames simulated;
@@ -303,11 +313,17 @@ struct LabelledCapture {
 /// firings into one column).
 LabelledCapture write_decoded_dataset(const SimulateArgs& args, const SimulatedFrames& simulated,
                                       const std::vector<core::RangeImage>& decoded,
-                                      const core::RangeImageGeometry& geometry) {
+                                      const core::RangeImageGeometry& geometry,
+                                      const drivers::DecoderStats& stats) {
   if (decoded.size() != args.frames) {
-    throw std::runtime_error("simulate: the decoder released " + std::to_string(decoded.size()) +
-                             " complete frames for " + std::to_string(args.frames) +
-                             " simulated rotations");
+    throw std::runtime_error(
+        "simulate: the decoder released " + std::to_string(decoded.size()) +
+        " complete frames for " + std::to_string(args.frames) + " simulated rotations (packets: " +
+        std::to_string(stats.packets) + " fed, " + std::to_string(stats.packets_decoded) +
+        " decoded, " + std::to_string(stats.packets_rejected) + " rejected, " +
+        std::to_string(stats.packets_stale) + " stale, " + std::to_string(stats.packets_lost) +
+        " lost; frames: " + std::to_string(stats.frames_partial) + " partial, " +
+        std::to_string(stats.frames_dropped) + " dropped)");
   }
   const std::filesystem::path sequence = output_sequence(args);
   LabelledCapture out;
@@ -454,7 +470,8 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
                                     encoder_config.rpm);
   for (const auto& packet : packets) decoder.feed(packet.bytes, packet.time_ns, decoded);
   decoder.flush(decoded);
-  const LabelledCapture capture = write_decoded_dataset(args, simulated, decoded.frames, geometry);
+  const LabelledCapture capture =
+      write_decoded_dataset(args, simulated, decoded.frames, geometry, decoder.stats());
 
   nlohmann::json report = capture_report(args, velodyne::model_name(model), geometry, capture);
   report["returns_collided"] = decoder.stats().returns_collided;
@@ -482,11 +499,14 @@ nlohmann::json simulate_velodyne_capture(const SimulateArgs& args, sim::SensorKi
 nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind kind) {
   sim::SensorModel sensor = sim::make_sensor_model(kind);
   const std::string prod_line = kind == sim::SensorKind::kOs1_128 ? "OS-1-128" : "OS-1-64";
-  const ouster::SensorMetadata metadata = sim::simulated_ouster_metadata(sensor, prod_line);
+  const bool dual = args.return_mode == "dual";
+  const ouster::SensorMetadata metadata = sim::simulated_ouster_metadata(
+      sensor, prod_line,
+      dual ? ouster::Profile::kRng19Rfl8Sig16Nir16Dual : ouster::Profile::kLegacy);
   const ouster::Encoder encoder(metadata);
   auto decoder = ouster::make_decoder(metadata);
   const core::RangeImageGeometry geometry{metadata.pixels_per_column, metadata.columns_per_frame,
-                                          1};
+                                          dual ? 2u : 1u};
   // Destaggered column c holds measurement (c - shift) of every beam, which the vendor's LUT
   // points at one azimuth; the simulated grid gives column c the centre azimuth
   // first - 2 pi (c + 1/2) / W, so its first column starts half a column before that azimuth.
@@ -495,7 +515,9 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
   const ouster::XyzEntry& first = decoder->lut().at(0, first_measurement);
   sensor.first_column_azimuth_rad = std::atan2(first.dy, first.dx) + M_PI / geometry.cols;
 
-  const SimulatedFrames simulated = render_frames(args, sensor, geometry);
+  // DUAL profiles send the stronger echo of a pair first (measured on a real OS-0-32 capture).
+  const SimulatedFrames simulated =
+      render_frames(args, sensor, geometry, sim::DualReturnNaming::kFirstSecond);
 
   // Each packet is received when its last column has been measured.
   std::vector<std::uint8_t> bytes;
@@ -518,11 +540,13 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
     decoder->feed(std::span(bytes).subspan(k * packet_size, packet_size), packet_times[k], decoded);
   }
   decoder->flush(decoded);
-  const LabelledCapture capture = write_decoded_dataset(args, simulated, decoded.frames, geometry);
+  const LabelledCapture capture =
+      write_decoded_dataset(args, simulated, decoded.frames, geometry, decoder->stats());
 
   nlohmann::json report = capture_report(
       args, prod_line + " " + metadata.lidar_mode + " " + metadata.udp_profile_lidar_name, geometry,
       capture);
+  report["return_mode"] = dual ? "dual" : "strongest";
   if (!args.pcap.empty()) {
     drivers::io::PcapWriter writer(args.pcap);
     const std::uint32_t sensor_ip = drivers::io::parse_ipv4(kSensorAddress);
@@ -533,8 +557,8 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
     }
     writer.close();
     const std::string sidecar_path = args.pcap + ".labels";
-    core::dataset::write_label_sidecar(sidecar_path,
-                                       {geometry.rows, geometry.cols, capture.sidecar});
+    core::dataset::write_label_sidecar(sidecar_path, {geometry.rows, geometry.cols, capture.sidecar,
+                                                      geometry.layers});
     const std::string metadata_path =
         std::filesystem::path(args.pcap).replace_extension(".json").string();
     std::ofstream json_out(metadata_path, std::ios::binary | std::ios::trunc);
@@ -917,13 +941,13 @@ nlohmann::json simulate(const SimulateArgs& args) {
     reject_given_options(args, {"--input", "--start", "--input-snow-label", "--metadata"},
                          "procedural");
     if (choice.velodyne) return simulate_velodyne_capture(args, choice.kind, *choice.velodyne);
+    if (choice.ouster) return simulate_ouster_capture(args, choice.kind);
     if (args.return_mode != "strongest") {
       throw std::runtime_error("simulate: --return-mode " + args.return_mode +
-                               " is for the Velodyne sensors (VLP-16, VLP-32C, VLS-128, HDL-64E "
-                               "with --calibration); " +
-                               args.sensor + " has one return here");
+                               " is for the sensors with packets (VLP-16, VLP-32C, VLS-128, "
+                               "OS-1-64, OS-1-128, HDL-64E with --calibration); " +
+                               args.sensor + " without --calibration has one return here");
     }
-    if (choice.ouster) return simulate_ouster_capture(args, choice.kind);
     return simulate_procedural_image(args, choice.kind);
   }
   if (args.scene == "dir") {
@@ -994,9 +1018,11 @@ void add_simulate_command(CLI::App& app) {
           ->check(CLI::Range(0, 200));
   auto* return_mode =
       cmd->add_option("--return-mode", args->return_mode,
-                      "Velodyne procedural captures (VLP-16, VLP-32C, VLS-128, HDL-64E with "
-                      "--calibration): strongest, or dual (strongest and last return as the two "
-                      "layers of every frame, both in the dataset and the label sidecar)")
+                      "procedural captures with packets (VLP-16, VLP-32C, VLS-128, OS-1-64, "
+                      "OS-1-128, HDL-64E with --calibration): strongest, or dual (both returns "
+                      "as the two layers of every frame, in the dataset and the label sidecar: "
+                      "Velodyne dual mode, strongest and last; Ouster "
+                      "RNG19_RFL8_SIG16_NIR16_DUAL, the stronger echo first)")
           ->default_val("strongest")
           ->check(CLI::IsMember({"strongest", "dual"}));
   auto* input = cmd->add_option("--input", args->input,

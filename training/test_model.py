@@ -454,6 +454,32 @@ class TrainerSources(unittest.TestCase):
                 with self.assertRaises(SystemExit, msg=bad):
                     train.parse_source(bad)
 
+    def test_held_out_sources_report_thin_structure_removal(self):
+        import train
+
+        class Constant(torch.nn.Module):
+            """P(snow) = `p` everywhere."""
+            def __init__(self, p):
+                super().__init__()
+                self.p = p
+
+            def forward(self, x_cur, x_pre):
+                probs = torch.zeros(x_cur.shape[0], 3, *x_cur.shape[2:])
+                probs[:, train.SNOW] = self.p
+                probs[:, train.NON_SNOW] = 1.0 - self.p
+                return probs
+
+        with tempfile.TemporaryDirectory() as d:
+            self._write_sequence(d)
+            seq = train.parse_source(f"path={d}").sequences[0]
+            pairs = [train.make_pair(seq, 1, np.random.default_rng(0), False)]
+            everything = train.snow_iou(Constant(1.0), pairs)
+            nothing = train.snow_iou(Constant(0.0), pairs)
+            self.assertEqual(everything["thin_removed"], 1.0)
+            self.assertEqual(nothing["thin_removed"], 0.0)
+            self.assertEqual(nothing["snow_iou"], 0.0)
+            self.assertGreater(everything["nonsnow_removed"], 0.99)
+
     def test_rings_key_reads_the_table_eval_wrote(self):
         import train
         with tempfile.TemporaryDirectory() as d:

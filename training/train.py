@@ -256,10 +256,10 @@ def loss_fn(logits: torch.Tensor, target: torch.Tensor, class_weights: torch.Ten
 
 def snow_iou(model, pairs, threshold: float = 0.5) -> Dict[str, float]:
     """Snow IoU and share of non-snow removed over full frames (pixels, after projection)."""
-    tp = fp = fn = nonsnow = 0
+    tp = fp = fn = nonsnow = thin_removed = thin_total = 0
     model.eval()
     with torch.no_grad():
-        for x_cur, x_pre, y, _ in pairs:
+        for x_cur, x_pre, y, thin in pairs:
             probs = model(x_cur[None], x_pre[None])[0]
             pred = probs[SNOW] > threshold
             valid = y != EMPTY
@@ -268,7 +268,14 @@ def snow_iou(model, pairs, threshold: float = 0.5) -> Dict[str, float]:
             fp += int((pred & valid & ~truth).sum())
             fn += int((~pred & truth).sum())
             nonsnow += int((valid & ~truth).sum())
-    return {"snow_iou": tp / max(tp + fp + fn, 1), "nonsnow_removed": fp / max(nonsnow, 1)}
+            if thin is not None:
+                thin_removed += int((pred & thin).sum())
+                thin_total += int(thin.sum())
+    out = {"snow_iou": tp / max(tp + fp + fn, 1), "nonsnow_removed": fp / max(nonsnow, 1)}
+    if thin_total:
+        # Poles, signs, people and moving objects removed: the mistakes that cost the most.
+        out["thin_removed"] = thin_removed / thin_total
+    return out
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -305,10 +312,13 @@ def parse_args(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--train", action="append", default=[], help="simulated dataset root or sequence (repeatable)")
     p.add_argument("--snowykitti", default=None, help="SnowyKITTI sequence directory (frames --snowykitti-frames)")
-    p.add_argument("--snowykitti-frames", default="0-29", help="training frame range of --snowykitti")
+    p.add_argument("--snowykitti-frames", default="0-24", help="training frame range of --snowykitti")
     p.add_argument("--val", action="append", default=[], help="held-out simulated dataset (repeatable)")
     p.add_argument("--monitor", default=None, help="SnowyKITTI sequence for monitoring IoU (frames --monitor-frames)")
-    p.add_argument("--monitor-frames", default="30-39")
+    p.add_argument("--monitor-frames", default="25-29",
+                   help="held-out frames of --monitor; they may not overlap --snowykitti-frames when both "
+                        "name the same sequence (SnowyKITTI dev frames 30-39 are validation only: never "
+                        "monitor on them)")
     p.add_argument("--out", required=True, help="output directory (checkpoint.pt, log.jsonl, model)")
     p.add_argument("--steps", type=int, default=4000)
     p.add_argument("--batch", type=int, default=1)
@@ -468,6 +478,12 @@ def main(argv=None) -> int:
     val_pairs = [make_pair(s, i, rng, False) for s in vals for i in range(1, len(s.scans))]
     monitor_pairs = {}
     if args.monitor:
+        if args.snowykitti and os.path.samefile(args.monitor, args.snowykitti):
+            a, b = frame_range(args.monitor_frames)
+            c, d = frame_range(args.snowykitti_frames)
+            if a <= d and c <= b:
+                raise SystemExit(f"train.py: --monitor-frames {args.monitor_frames} overlap the training "
+                                 f"frames {args.snowykitti_frames}")
         mon = load_sequence(args.monitor, frame_range(args.monitor_frames))
         monitor_pairs["dev"] = [make_pair(mon, i, rng, False) for i in range(1, len(mon.scans))]
         mon.range_jitter_m = 0.01

@@ -10,7 +10,8 @@ namespace ldn::sim {
 namespace ouster = drivers::ouster;
 
 ouster::SensorMetadata simulated_ouster_metadata(const SensorModel& sensor,
-                                                 const std::string& prod_line) {
+                                                 const std::string& prod_line,
+                                                 ouster::Profile profile) {
   ouster::SensorMetadata m;
   m.prod_line = prod_line;
   m.firmware = "ldn-simulate";
@@ -22,7 +23,7 @@ ouster::SensorMetadata simulated_ouster_metadata(const SensorModel& sensor,
   m.pixels_per_column = sensor.rows();
   m.columns_per_packet = 16;
   m.column_window = {0, sensor.cols - 1};
-  m.udp_profile_lidar = ouster::Profile::kLegacy;
+  m.udp_profile_lidar = profile;
   m.udp_profile_lidar_name = std::string(ouster::profile_name(m.udp_profile_lidar));
   constexpr int kShiftAt1024[4] = {12, 4, -4, -12};
   for (std::uint32_t b = 0; b < sensor.rows(); ++b) {

@@ -23,6 +23,7 @@
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/drivers/frame_collector.hpp"
 #include "ldn/drivers/io/pcap.hpp"
+#include "ldn/drivers/ouster/metadata.hpp"
 #include "ldn/drivers/stream_router.hpp"
 
 namespace {
@@ -882,6 +883,55 @@ TEST(SimulateSnowModels, ClusteredSnowOnADualReturnCaptureWritesBothLayers) {
   EXPECT_GT(count_label(all, 110), 20u);
   std::filesystem::remove_all(physics);
   std::filesystem::remove_all(clustered);
+}
+
+TEST(SimulateSnowModels, OusterDualReturnCapturesUseTheDualProfileAndLabelBothLayers) {
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_simulate_ouster_dual";
+  std::filesystem::remove_all(dir);
+  const auto pcap = dir / "dual.pcap";
+  const Result r = run("simulate --sensor OS-1-64 --return-mode dual --snow clustered --frames 2 "
+                       "--seed 8 --speed 8 --out '" +
+                           (dir / "scans").string() + "' --pcap '" + pcap.string() + "' --json",
+                       false);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["return_mode"], "dual");
+  EXPECT_NE(report["sensor"].get<std::string>().find("RNG19_RFL8_SIG16_NIR16_DUAL"),
+            std::string::npos)
+      << report.dump();
+  const auto metadata = ldn::drivers::ouster::load_metadata(dir / "dual.json");
+  EXPECT_EQ(metadata.udp_profile_lidar, ldn::drivers::ouster::Profile::kRng19Rfl8Sig16Nir16Dual);
+  const auto labels = dataset::read_label_sidecar(pcap.string() + ".labels");
+  ASSERT_EQ(labels.layers, 2u);
+  ASSERT_EQ(labels.frames.size(), 2u);
+  // Snow in both layers: in front of a brighter surface a flake is the second echo, and the
+  // surface the first (clouds only, 2 frames: measured 21 surfaces and 4,013 flakes in layer 1,
+  // 1,765 flakes in layer 0).
+  const std::size_t per_layer = static_cast<std::size_t>(labels.rows) * labels.cols;
+  std::size_t snow[2] = {0, 0}, surfaces[2] = {0, 0};
+  for (std::size_t f = 0; f < labels.frames.size(); ++f) {
+    const auto truth = labels.frame(f);
+    for (std::size_t p = 0; p < truth.size(); ++p) {
+      snow[p / per_layer] += truth[p] == 2;
+      surfaces[p / per_layer] += truth[p] == 1;
+    }
+  }
+  EXPECT_GT(snow[0], 500u);
+  EXPECT_GT(snow[1], 500u);
+  EXPECT_GT(surfaces[1], 0u);
+  EXPECT_LT(surfaces[1], snow[1]);
+  std::printf("layer 0: %zu snow, %zu surfaces; layer 1: %zu snow, %zu surfaces\n", snow[0],
+              surfaces[0], snow[1], surfaces[1]);
+  // The dataset holds the points of both layers.
+  EXPECT_EQ(report["points"].get<std::size_t>(),
+            snow[0] + snow[1] + surfaces[0] + surfaces[1]);
+  std::filesystem::remove_all(dir);
+
+  const Result bad = run("simulate --sensor HDL-64E --return-mode dual --frames 1 --out '" +
+                             (dir / "bad").string() + "'",
+                         true);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.out.find("without --calibration has one return"), std::string::npos) << bad.out;
 }
 
 TEST(SnowStatsCommand, ReportsTheStatisticsOfASimulatedDataset) {

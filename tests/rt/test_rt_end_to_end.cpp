@@ -336,28 +336,36 @@ TEST(RtEndToEnd, ShippedInt8ModelRemovesTheBundledSnow) {
   check_shipped_model("models/4denoisenet-hdl64-int8.safetensors", "int8");
 }
 
-// Both returns end to end: a simulated VLP-32C street in snow clouds with both returns of every
-// firing (`simulate --return-mode dual`: the surface behind a flake, or a second particle, as
-// the last return), replayed through the drivers, the shipped VLP-32C configuration's filter
-// and DDS, and scored per layer against the capture's two-layer label sidecar. The network sees
-// each pixel's nearest return; the second layer is decided by the rule of core/nn/returns.hpp.
-TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
-  const auto dir = std::filesystem::temp_directory_path() / "ldn_e2e_dual_return";
+// Both returns end to end: a simulated street in snow clouds with both returns of every firing
+// (`simulate --return-mode dual`: the surface behind a flake, or a second particle), replayed
+// through the drivers, the sensor's shipped configuration's filter and DDS, and scored per layer
+// against the capture's two-layer label sidecar. The network sees each pixel's nearest return;
+// the other layer is decided by the rule of core/nn/returns.hpp, whichever order the sensor
+// names its echoes in (Velodyne: strongest, last; Ouster DUAL: the stronger first).
+void check_dual_return_capture(const std::string& sensor, const std::string& shipped_config,
+                               std::uint64_t seed) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ldn_e2e_dual_return_" + sensor);
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const auto pcap = dir / "dual.pcap";
-  const std::string simulate = std::string(LDN_RT_CLI) +
-                               " simulate --sensor VLP-32C --return-mode dual --snow both "
-                               "--frames 4 --seed 31001 --speed 8 --out " +
+  const std::string simulate = std::string(LDN_RT_CLI) + " simulate --sensor " + sensor +
+                               " --return-mode dual --snow both --frames 4 --seed " +
+                               std::to_string(seed) + " --speed 8 --out " +
                                (dir / "scans").string() + " --pcap " + pcap.string() +
                                " >/dev/null";
   ASSERT_EQ(std::system(simulate.c_str()), 0) << simulate;
-  const Config shipped = load_config(ldn::test::source_file("config/vlp32c.yaml"));
-  ASSERT_EQ(shipped.filter.type, FilterType::kDenoiseNet) << "config/vlp32c.yaml filters with 4dn";
+  const Config shipped = load_config(ldn::test::source_file(shipped_config));
+  ASSERT_EQ(shipped.filter.type, FilterType::kDenoiseNet) << shipped_config << " filters with 4dn";
   const auto labels = core::dataset::read_label_sidecar(pcap.string() + ".labels");
   ASSERT_EQ(labels.layers, 2u);
+  // The simulated Ouster unit's metadata lies next to its capture.
+  const std::string sensor_yaml =
+      !shipped.sensor.metadata.empty()
+          ? "sensor: {model: " + sensor + ", port: 7502, metadata: " +
+                (dir / "dual.json").string() + "}\n"
+          : "sensor: {model: " + sensor + ", port: 2368, return_mode: dual}\n";
   EndToEndResult result;
-  replay_and_check("sensor: {model: VLP-32C, port: 2368, return_mode: dual}\n", pcap,
+  replay_and_check(sensor_yaml, pcap,
                    "{type: 4dn, model: " + shipped.filter.model.string() + ", precision: " +
                        core::nn::to_string(shipped.filter.precision) + ", threads: 2}",
                    CloudLayout::kOrganized, 3, &result);
@@ -381,8 +389,8 @@ TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
   }
   for (int l = 0; l < 2; ++l) {
     const Counts& c = layer[l];
-    std::printf("layer %d: %llu snow, recall %.3f, %llu non-snow, removed %.2f %%\n", l,
-                static_cast<unsigned long long>(c.tp + c.fn),
+    std::printf("%s layer %d: %llu snow, recall %.3f, %llu non-snow, removed %.2f %%\n",
+                sensor.c_str(), l, static_cast<unsigned long long>(c.tp + c.fn),
                 static_cast<double>(c.tp) /
                     static_cast<double>(std::max<std::uint64_t>(c.tp + c.fn, 1)),
                 static_cast<unsigned long long>(c.nonsnow),
@@ -393,11 +401,24 @@ TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
   ASSERT_GE(second.tp + second.fn, 200u) << "the second layer must carry snow to remove";
   ASSERT_GE(second.nonsnow, 1000u) << "and the surfaces behind flakes";
   EXPECT_GE(static_cast<double>(second.tp) / static_cast<double>(second.tp + second.fn), 0.5);
-  // Measured 0.01 %: a surface far behind a flake is kept (returns.hpp, kMaxVoteDistanceM);
-  // without that rule 2.3 % of them went.
+  // A surface far behind a flake is kept (returns.hpp, kMaxVoteDistanceM); without that rule
+  // 2.3 % of them went on the VLP-32C street.
   EXPECT_LE(100.0 * static_cast<double>(second.fp) / static_cast<double>(second.nonsnow), 0.5);
   EXPECT_GE(static_cast<double>(layer[0].tp) / static_cast<double>(layer[0].tp + layer[0].fn), 0.5);
+  EXPECT_LE(100.0 * static_cast<double>(layer[0].fp) / static_cast<double>(layer[0].nonsnow), 0.5);
   std::filesystem::remove_all(dir);
+}
+
+// Measured: layer 1 recall 0.922, 0.08 % of its non-snow removed.
+TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
+  check_dual_return_capture("VLP-32C", "config/vlp32c.yaml", 31001);
+}
+
+// RNG19_RFL8_SIG16_NIR16_DUAL packets of a simulated OS-1-64, the stronger echo first. Measured:
+// layer 1 (6,320 snow points: a flake in front of a brighter surface is the second echo) recall
+// 0.952, 0.18 % of its non-snow removed; layer 0 recall 0.995, 0.05 %.
+TEST(RtEndToEnd, OusterDualProfileSnowInTheSecondLayerIsRemoved) {
+  check_dual_return_capture("OS-1-64", "config/os1-64.yaml", 31002);
 }
 
 TEST(RtEndToEndErrors, Int8NeedsAQuantizedModel) {

@@ -10,11 +10,12 @@
 
 namespace ldn::sim {
 
-/// Metadata of a simulated Ouster unit: the sensor model's beams, lidar mode COLSxRATE, LEGACY
-/// packets, staggered like a gen-2 OS-1 with beam azimuths that match the shifts exactly (every
+/// Metadata of a simulated Ouster unit: the sensor model's beams, lidar mode COLSxRATE, packets
+/// of `profile` (LEGACY by default; RNG19_RFL8_SIG16_NIR16_DUAL for both returns), staggered like a gen-2 OS-1 with beam azimuths that match the shifts exactly (every
 /// destaggered column has one azimuth for all rows, as the simulated grid has), no beam origin
 /// offset and no lidar-to-sensor translation (the simulated rays start at the sensor origin).
 [[nodiscard]] drivers::ouster::SensorMetadata simulated_ouster_metadata(
-    const SensorModel& sensor, const std::string& prod_line);
+    const SensorModel& sensor, const std::string& prod_line,
+    drivers::ouster::Profile profile = drivers::ouster::Profile::kLegacy);
 
 }  // namespace ldn::sim
