@@ -316,14 +316,15 @@ LabelledCapture write_decoded_dataset(const SimulateArgs& args, const SimulatedF
                                       const core::RangeImageGeometry& geometry,
                                       const drivers::DecoderStats& stats) {
   if (decoded.size() != args.frames) {
-    throw std::runtime_error(
-        "simulate: the decoder released " + std::to_string(decoded.size()) +
-        " complete frames for " + std::to_string(args.frames) + " simulated rotations (packets: " +
-        std::to_string(stats.packets) + " fed, " + std::to_string(stats.packets_decoded) +
-        " decoded, " + std::to_string(stats.packets_rejected) + " rejected, " +
-        std::to_string(stats.packets_stale) + " stale, " + std::to_string(stats.packets_lost) +
-        " lost; frames: " + std::to_string(stats.frames_partial) + " partial, " +
-        std::to_string(stats.frames_dropped) + " dropped)");
+    throw std::runtime_error("simulate: the decoder released " + std::to_string(decoded.size()) +
+                             " complete frames for " + std::to_string(args.frames) +
+                             " simulated rotations (packets: " + std::to_string(stats.packets) +
+                             " fed, " + std::to_string(stats.packets_decoded) + " decoded, " +
+                             std::to_string(stats.packets_rejected) + " rejected, " +
+                             std::to_string(stats.packets_stale) + " stale, " +
+                             std::to_string(stats.packets_lost) +
+                             " lost; frames: " + std::to_string(stats.frames_partial) +
+                             " partial, " + std::to_string(stats.frames_dropped) + " dropped)");
   }
   const std::filesystem::path sequence = output_sequence(args);
   LabelledCapture out;

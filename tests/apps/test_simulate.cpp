@@ -889,10 +889,11 @@ TEST(SimulateSnowModels, OusterDualReturnCapturesUseTheDualProfileAndLabelBothLa
   const auto dir = std::filesystem::temp_directory_path() / "ldn_simulate_ouster_dual";
   std::filesystem::remove_all(dir);
   const auto pcap = dir / "dual.pcap";
-  const Result r = run("simulate --sensor OS-1-64 --return-mode dual --snow clustered --frames 2 "
-                       "--seed 8 --speed 8 --out '" +
-                           (dir / "scans").string() + "' --pcap '" + pcap.string() + "' --json",
-                       false);
+  const Result r =
+      run("simulate --sensor OS-1-64 --return-mode dual --snow clustered --frames 2 "
+          "--seed 8 --speed 8 --out '" +
+              (dir / "scans").string() + "' --pcap '" + pcap.string() + "' --json",
+          false);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto report = nlohmann::json::parse(r.out);
   EXPECT_EQ(report["return_mode"], "dual");
@@ -923,8 +924,7 @@ TEST(SimulateSnowModels, OusterDualReturnCapturesUseTheDualProfileAndLabelBothLa
   std::printf("layer 0: %zu snow, %zu surfaces; layer 1: %zu snow, %zu surfaces\n", snow[0],
               surfaces[0], snow[1], surfaces[1]);
   // The dataset holds the points of both layers.
-  EXPECT_EQ(report["points"].get<std::size_t>(),
-            snow[0] + snow[1] + surfaces[0] + surfaces[1]);
+  EXPECT_EQ(report["points"].get<std::size_t>(), snow[0] + snow[1] + surfaces[0] + surfaces[1]);
   std::filesystem::remove_all(dir);
 
   const Result bad = run("simulate --sensor HDL-64E --return-mode dual --frames 1 --out '" +

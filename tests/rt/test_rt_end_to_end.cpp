@@ -348,11 +348,10 @@ void check_dual_return_capture(const std::string& sensor, const std::string& shi
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const auto pcap = dir / "dual.pcap";
-  const std::string simulate = std::string(LDN_RT_CLI) + " simulate --sensor " + sensor +
-                               " --return-mode dual --snow both --frames 4 --seed " +
-                               std::to_string(seed) + " --speed 8 --out " +
-                               (dir / "scans").string() + " --pcap " + pcap.string() +
-                               " >/dev/null";
+  const std::string simulate =
+      std::string(LDN_RT_CLI) + " simulate --sensor " + sensor +
+      " --return-mode dual --snow both --frames 4 --seed " + std::to_string(seed) +
+      " --speed 8 --out " + (dir / "scans").string() + " --pcap " + pcap.string() + " >/dev/null";
   ASSERT_EQ(std::system(simulate.c_str()), 0) << simulate;
   const Config shipped = load_config(ldn::test::source_file(shipped_config));
   ASSERT_EQ(shipped.filter.type, FilterType::kDenoiseNet) << shipped_config << " filters with 4dn";
@@ -361,8 +360,8 @@ void check_dual_return_capture(const std::string& sensor, const std::string& shi
   // The simulated Ouster unit's metadata lies next to its capture.
   const std::string sensor_yaml =
       !shipped.sensor.metadata.empty()
-          ? "sensor: {model: " + sensor + ", port: 7502, metadata: " +
-                (dir / "dual.json").string() + "}\n"
+          ? "sensor: {model: " + sensor +
+                ", port: 7502, metadata: " + (dir / "dual.json").string() + "}\n"
           : "sensor: {model: " + sensor + ", port: 2368, return_mode: dual}\n";
   EndToEndResult result;
   replay_and_check(sensor_yaml, pcap,
