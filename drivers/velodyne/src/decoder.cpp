@@ -307,6 +307,7 @@ struct VelodyneDecoder::Impl {
     const NebulaBlocks* reference = nullptr;  ///< set for AzimuthRule::kNebulaReference only
     std::uint16_t az = 0;                     ///< block azimuth, 0.01°
     std::int64_t u = 0;                       ///< the same, unwrapped across the stream
+    double v_deg = 0.0;                       ///< u relative to the cut angle, degrees
     double sin_az = 0.0;
     double cos_az = 0.0;
     const std::uint8_t* bytes = nullptr;    ///< the block's first channel
@@ -735,8 +736,8 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
   const float dt_us = layout.dt_us[block.b][c];
   double advance_deg = block.rate * dt_us;
-  const double v = (static_cast<double>(block.u) - cut_cdeg) * 0.01 + advance_deg - g.rot_deg;
-  const detail::GridPosition gp = detail::grid_position(v, cols);
+  const double v = block.v_deg + advance_deg - g.rot_deg;
+  const detail::GridPosition gp = detail::grid_position_near(v, cols, rotation);
   Frame* f = nullptr;
   if (gp.rotation == rotation) {
     f = &current();
@@ -745,9 +746,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   } else {
     return;  // cannot happen for in-order packets: the release rule keeps it out
   }
-  const std::int64_t fire_ns =
-      block.packet_ns +
-      static_cast<std::int64_t>(std::llround(layout.time_us[block.b][c] * 1000.0));
+  const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
   touch(*f, gp.col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
 
   const std::uint8_t* ch = block.bytes + c * 3;
@@ -766,7 +765,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const float intensity = detail::intensity_of(raw_i, raw, g);
   std::uint32_t col = gp.col;
   if (!place_return(*f, layer, g.row, cols, col, stats.returns_collided)) return;
-  touch(*f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
+  if (col != gp.col) touch(*f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
   RangeImage& img = f->image;
   const std::size_t px = img.index(layer, g.row, col);
   const std::int64_t off = fire_ns - f->base_time_ns;
@@ -785,6 +784,7 @@ void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u
   BlockFirings block{p, b, packet_ns, rate, reference};
   block.az = block_azimuth(p, b);
   block.u = u0 + detail::forward_cdeg(block_azimuth(p, 0), block.az);
+  block.v_deg = (static_cast<double>(block.u) - cut_cdeg) * 0.01;
   release_before(block.u, sink);
   // sin/cos of the block azimuth once per block; each firing adds its laser's rotation
   // correction (precomputed) and its small time-advance angle by angle addition.

@@ -81,6 +81,7 @@ PacketLayout make_layout(Model model, ReturnMode mode, double cycle_us) noexcept
       L.cycle[b][c] = static_cast<std::uint8_t>(cycle);
       const double t = L.cycle_us * cycle + t_in_cycle * scale;
       L.time_us[b][c] = static_cast<float>(t);
+      L.time_ns[b][c] = std::llround(static_cast<double>(L.time_us[b][c]) * 1000.0);
       L.dt_us[b][c] = static_cast<float>(t - L.cycle_us * bl.cycle);
     }
     bl.used = true;

@@ -34,6 +34,8 @@ struct PacketLayout {
   std::array<std::array<std::uint8_t, kChannelsPerBlock>, kBlocksPerPacket> cycle{};
   /// Firing time of (block, channel) since the packet's first firing, µs.
   std::array<std::array<float, kChannelsPerBlock>, kBlocksPerPacket> time_us{};
+  /// time_us in whole nanoseconds (rounded to nearest), as the decoder stamps firings.
+  std::array<std::array<std::int64_t, kChannelsPerBlock>, kBlocksPerPacket> time_ns{};
   /// Time since the block's own azimuth was sampled (the start of its first cycle), µs.
   std::array<std::array<float, kChannelsPerBlock>, kBlocksPerPacket> dt_us{};
   /// Blocks whose azimuths give the in-packet rotation rate (first and last cycle), and the time
@@ -84,6 +86,27 @@ struct GridPosition {
   if (col < 0) col = 0;
   if (col >= static_cast<std::int64_t>(cols)) col = static_cast<std::int64_t>(cols) - 1;
   return {static_cast<std::int64_t>(r), static_cast<std::uint32_t>(col)};
+}
+
+/// grid_position() when `v_deg` is known to lie near rotation `rotation` or the next: the same
+/// result, without its division and floor for every firing not within 0.001° of a rotation
+/// boundary (there the quotient v/360 cannot round across an integer for streams shorter than
+/// 2^30 rotations, so floor(v/360) is the rotation the comparisons give).
+[[nodiscard]] inline GridPosition grid_position_near(double v_deg, std::uint32_t cols,
+                                                     std::int64_t rotation) noexcept {
+  constexpr double kMarginDeg = 1e-3;
+  const double start = static_cast<double>(rotation) * 360.0;
+  std::int64_t r = rotation;
+  if (v_deg >= start + 360.0 + kMarginDeg && v_deg < start + 720.0 - kMarginDeg) {
+    r = rotation + 1;
+  } else if (!(v_deg >= start + kMarginDeg && v_deg < start + 360.0 - kMarginDeg)) {
+    return grid_position(v_deg, cols);
+  }
+  const double within = v_deg - static_cast<double>(r) * 360.0;
+  auto col = static_cast<std::int64_t>(within * (static_cast<double>(cols) / 360.0));
+  if (col < 0) col = 0;
+  if (col >= static_cast<std::int64_t>(cols)) col = static_cast<std::int64_t>(cols) - 1;
+  return {r, static_cast<std::uint32_t>(col)};
 }
 
 /// Unwrapped firing azimuth relative to the cut angle, in degrees. `block_u_cdeg` is the
