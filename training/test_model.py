@@ -480,6 +480,24 @@ class TrainerSources(unittest.TestCase):
             self.assertEqual(nothing["snow_iou"], 0.0)
             self.assertGreater(everything["nonsnow_removed"], 0.99)
 
+    def test_thin_crops_hold_a_thin_structure_pixel(self):
+        import train
+        thin = torch.zeros(64, 2048, dtype=torch.bool)
+        thin[10:20, 1500] = True
+        rng = np.random.default_rng(3)
+        for _ in range(200):
+            c0 = train.crop_start(thin, 512, rng, 1.0)
+            self.assertEqual(c0 % 2, 0)
+            self.assertTrue(c0 + 128 <= 1500 < c0 + 512 - 127, c0)
+        thin[:, 2047] = True  # at the edge the crop stays inside the scan
+        starts = {train.crop_start(thin[:, 2000:], 48, rng, 1.0) for _ in range(50)}
+        self.assertEqual(starts, {0})
+        # No thin pixel, or share 0: uniform over the scan.
+        uniform = [train.crop_start(torch.zeros(64, 2048, dtype=torch.bool), 512, rng, 1.0) for _ in range(200)]
+        self.assertGreater(max(uniform) - min(uniform), 1000)
+        uniform = [train.crop_start(thin, 512, rng, 0.0) for _ in range(200)]
+        self.assertGreater(max(uniform) - min(uniform), 1000)
+
     def test_rings_key_reads_the_table_eval_wrote(self):
         import train
         with tempfile.TemporaryDirectory() as d:

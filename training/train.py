@@ -280,6 +280,22 @@ def snow_iou(model, pairs, threshold: float = 0.5) -> Dict[str, float]:
 
 # ---- training ----------------------------------------------------------------------------
 
+def crop_start(thin: torch.Tensor, crop: int, rng: np.random.Generator, thin_share: float) -> int:
+    """First column (even) of a training crop of an image whose thin-structure mask is `thin`
+    [H, W]. With probability `thin_share`, and when the image has thin-structure pixels, the
+    crop holds one of them, picked at random, somewhere in its middle half (hard-example
+    sampling: a pole is a few pixels of a 64 x 2048 scan, so uniform crops rarely show one
+    next to snow); otherwise it is uniform over the scan."""
+    width = thin.shape[1]
+    if thin_share > 0 and rng.random() < thin_share:
+        columns = torch.nonzero(thin.any(dim=0)).flatten()
+        if len(columns):
+            centre = int(columns[int(rng.integers(len(columns)))])
+            c0 = centre - crop // 2 + int(rng.integers(-(crop // 4), crop // 4 + 1))
+            return min(max(c0, 0), width - crop) // 2 * 2
+    return int(rng.integers(0, width - crop + 1)) // 2 * 2
+
+
 def lr_at(step: int, total: int, warmup: int, base: float, time_fraction: float = 0.0) -> float:
     """Linear warm-up, then cosine decay to 1 % over whichever runs out first: the steps or the
     time budget (so a run cut short by the budget still ends with a decayed learning rate)."""
@@ -347,6 +363,9 @@ def parse_args(argv=None):
     p.add_argument("--thin-weight", type=float, default=1.0,
                    help="loss weight multiplier for non-snow points of thin classes (poles, signs, people, "
                         "riders, moving objects) in SemanticKITTI-labelled sources")
+    p.add_argument("--thin-crop-share", type=float, default=0.0,
+                   help="share of training crops placed around a thin-structure pixel (poles, signs, "
+                        "people, moving objects) where the scan has one; the rest are uniform")
     p.add_argument("--model-name", default="4denoisenet-hdl64.safetensors")
     p.add_argument("--training-data", default=None, help="description stored in the weight file")
     return p.parse_args(argv)
@@ -416,6 +435,8 @@ def parse_source(spec: str) -> Source:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if not 0.0 <= args.thin_crop_share <= 1.0:
+        raise SystemExit("train.py: --thin-crop-share must be in [0, 1]")
     if args.crop % 2 or args.crop > args.width:
         raise SystemExit("train.py: --crop must be even and at most --width")
     torch.set_num_threads(args.threads)
@@ -524,7 +545,7 @@ def main(argv=None) -> int:
             pool = pools[int(rng.choice(len(pools), p=shares))]
             seq, i = pool[rng.integers(len(pool))]
             x_cur, x_pre, y, thin = make_pair(seq, i, rng, True)
-            c0 = int(rng.integers(0, seq.projection.width - args.crop + 1)) // 2 * 2
+            c0 = crop_start(thin, args.crop, rng, args.thin_crop_share)
             ts.append(thin[:, c0:c0 + args.crop])
             xs.append(x_cur[:, :, c0:c0 + args.crop])
             ps.append(x_pre[:, :, c0:c0 + args.crop])
@@ -554,7 +575,8 @@ def main(argv=None) -> int:
     description = args.training_data or (
         f"sources: {'; '.join(args.source + args.train)}; SnowyKITTI {args.snowykitti} frames "
         f"{args.snowykitti_frames} (+-5 cm range jitter); init {args.init}; thin weight {args.thin_weight}; "
-        f"{step} steps, batch {args.batch}, crop {args.crop}, seed {args.seed}")
+        f"{step} steps, batch {args.batch}, crop {args.crop}, thin crops {args.thin_crop_share}, "
+        f"seed {args.seed}")
     model_path = os.path.join(args.out, args.model_name)
     export_lib.export_model(net, model_path, training_data=description,
                             extra={"training_steps": str(step), "training_minutes":
