@@ -191,6 +191,27 @@ TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {
             200);  // all 9 taps
 }
 
+TEST(NnInt8Kernels, WeightsAreQuantizedTo7BitsAndAvx2RunsItsByteDotProductOnThem) {
+  // quantize_conv's weights span -63..63 per output channel, so AVX2 takes vpmaddubsw, whose
+  // int16 pair sums then never saturate; any wider weight sends it to the int16 pair path
+  // (Avx2ProductsOfFullScaleBytesAreExact). Both are bit-exact with the naive oracle
+  // (Avx2MatchesNaiveBitForBit runs the byte path on every shape).
+  const QShape s{3, 11, 64, 24, 3, 1, 1, false, false, false, 0, 0, 0};
+  QCase c = make_case(s);
+  const auto [lo, hi] = std::minmax_element(c.spec.weight.begin(), c.spec.weight.end());
+  EXPECT_GE(*lo, -d::kQuantizedWeightMax);
+  EXPECT_LE(*hi, d::kQuantizedWeightMax);
+  EXPECT_TRUE(*lo == -d::kQuantizedWeightMax || *hi == d::kQuantizedWeightMax)
+      << "each output channel uses its whole range";
+  EXPECT_TRUE(d::weights_fit_7_bits(c.spec));
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  nn::ThreadPool pool(1);
+  EXPECT_STREQ(d::make_avx2_qconv(c.spec, s.h, s.w, pool)->implementation(), "avx2:int8-7bit");
+  c.spec.weight[5] = 64;
+  EXPECT_FALSE(d::weights_fit_7_bits(c.spec));
+  EXPECT_STREQ(d::make_avx2_qconv(c.spec, s.h, s.w, pool)->implementation(), "avx2:int8");
+}
+
 TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
   // Dequantized int8 output vs the float convolution of the dequantized input: the error is a
   // few output steps (input rounding is exact here, weight rounding is <= half a step each).

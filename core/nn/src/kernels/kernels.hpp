@@ -125,6 +125,15 @@ struct QConvSpec {
   ActivationQuant output;
 };
 
+/// Largest weight magnitude quantize_conv gives a layer: 7 bits (-63..63), so that AVX2's byte
+/// dot product (vpmaddubsw, int16 pair sums) cannot saturate and runs exactly; the one bit less
+/// costs the float-tracking of int8 nothing measurable (models/README.md). Every kernel still
+/// takes any int8 weights: those of a spec made otherwise run AVX2's exact int16 path.
+inline constexpr int kQuantizedWeightMax = 63;
+
+/// True when every weight of `spec` lies in -64..63, the range in which vpmaddubsw is exact.
+[[nodiscard]] bool weights_fit_7_bits(const QConvSpec& spec) noexcept;
+
 /// A prepared int8 convolution; same lifecycle as ConvKernel. Its input may be several
 /// tensors, concatenated along channels in the order given (their channel counts add up to
 /// in_c): a concatenation is never materialised, each part stays a dense tensor of its own,

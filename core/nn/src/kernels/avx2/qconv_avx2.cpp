@@ -1,10 +1,14 @@
-// The int8 direct convolution (direct_qconv.hpp) on AVX2, bit-exact with the reference.
-// AVX2's own byte dot product, vpmaddubsw, saturates its pair sums to int16 (255 * 127 * 2
-// does not fit), so it cannot be exact. Instead the 4 broadcast input bytes of a group are
-// split into two int16 pairs, channels (0, 2) and (1, 3), and vpmaddwd multiplies each pair
-// by int16 weights and adds the two products into int32 lanes: exact, 16 multiply-adds per
-// instruction. Weights are packed per group of 4 channels as two vectors: the (0, 2) pairs of
-// the 8 output channels, then the (1, 3) pairs.
+// The int8 direct convolution (direct_qconv.hpp) on AVX2, bit-exact with the reference, in
+// two forms chosen per layer when it is prepared:
+// - 7-bit weights (every weight in -64..63, as quantize_conv makes them): AVX2's own byte dot
+//   product, vpmaddubsw, whose int16 pair sums (at most 255 * 64 * 2 = 32 640) then cannot
+//   saturate, widened and summed by vpmaddwd with ones: 32 multiply-adds in three
+//   instructions, the weights packed as for VNNI ([8 output channels][4 input channels]).
+// - any other weights: vpmaddubsw would saturate (255 * 127 * 2 does not fit in int16), so
+//   the 4 broadcast input bytes of a group are split into two int16 pairs, channels (0, 2) and
+//   (1, 3), and vpmaddwd multiplies each pair by int16 weights and adds the two products into
+//   int32 lanes: exact, 16 multiply-adds per instruction. Weights are packed per group of 4
+//   channels as two vectors: the (0, 2) pairs of the 8 output channels, then the (1, 3) pairs.
 
 #include <algorithm>
 #include <cstdint>
@@ -67,10 +71,37 @@ struct Avx2PairDot {
   }
 };
 
+struct Avx2ByteDot {
+  static constexpr const char* kName = "avx2:int8-7bit";
+  static constexpr Isa kIsa = Isa::kAvx2;
+  using W = std::int8_t;
+  static constexpr int kWeightsPerVector = 32;  // 8 output channels x 4 input channels
+  static constexpr int kInputOffset = 0;        // the input bytes as they are
+  using WVec = __m256i;
+  using Operand = __m256i;
+
+  static std::size_t packed_index(int lane, int k) noexcept {
+    return static_cast<std::size_t>(lane * 4 + k);
+  }
+  static WVec load_weights(const W* w) noexcept {
+    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w));
+  }
+  static Operand operand(std::int32_t four) noexcept { return _mm256_set1_epi32(four); }
+  static __m256i dot(__m256i acc, Operand a, WVec w) noexcept {
+    const __m256i pairs = _mm256_maddubs_epi16(a, w);  // exact for 7-bit weights
+    return _mm256_add_epi32(acc, _mm256_madd_epi16(pairs, _mm256_set1_epi16(1)));
+  }
+};
+
 }  // namespace
 
 std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w,
                                              ThreadPool& pool) {
+  if (weights_fit_7_bits(spec)) {
+    // 10 accumulators, 2 weight vectors, the operand, the ones and the pair sums.
+    using Tiles = RegisterTiles<8, TileShape{2, 5}, TileShape{2, 5}, TileShape{1, 10}>;
+    return std::make_unique<DirectQConv<Avx2Vectors, Avx2ByteDot, Tiles>>(spec, h, w, pool);
+  }
   // 8 accumulators, 4 weight vectors and the two operand halves.
   using Tiles = RegisterTiles<8, TileShape{2, 4}, TileShape{2, 4}, TileShape{1, 8}>;
   return std::make_unique<DirectQConv<Avx2Vectors, Avx2PairDot, Tiles>>(spec, h, w, pool);

@@ -43,7 +43,7 @@ QConvSpec quantize_conv(const ConvSpec& f, std::span<const ActivationQuant> inpu
     q.input_zero_point[i] = static_cast<std::uint8_t>(a.zero_point);
   }
   // One input step of channel i is worth scale_i: fold it into the weight, then quantize the
-  // folded weights symmetrically per output channel (the full -127..127 range of each row).
+  // folded weights symmetrically per output channel (-63..63 for each row: kernels.hpp).
   const int taps = f.kh * f.kw;
   const std::size_t per_oc = static_cast<std::size_t>(f.in_c) * taps;
   q.weight.resize(per_oc * f.out_c);
@@ -57,13 +57,19 @@ QConvSpec quantize_conv(const ConvSpec& f, std::span<const ActivationQuant> inpu
         folded[k] = static_cast<double>(f.weight[o * per_oc + k]) * input_channels[i].scale;
         peak = std::max(peak, std::fabs(folded[k]));
       }
-    const double step = peak > 0 ? peak / 127.0 : 1.0;
+    constexpr double kMax = kQuantizedWeightMax;
+    const double step = peak > 0 ? peak / kMax : 1.0;
     q.weight_scale[o] = static_cast<float>(step);
     for (std::size_t k = 0; k < per_oc; ++k)
       q.weight[o * per_oc + k] =
-          static_cast<std::int8_t>(std::clamp(std::nearbyint(folded[k] / step), -127.0, 127.0));
+          static_cast<std::int8_t>(std::clamp(std::nearbyint(folded[k] / step), -kMax, kMax));
   }
   return q;
+}
+
+bool weights_fit_7_bits(const QConvSpec& spec) noexcept {
+  return std::all_of(spec.weight.begin(), spec.weight.end(),
+                     [](std::int8_t w) { return w >= -64 && w <= 63; });
 }
 
 namespace {

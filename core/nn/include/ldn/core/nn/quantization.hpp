@@ -4,8 +4,10 @@
 /// quantized, how their scales are stored, and the calibration that computes them.
 ///
 /// Scheme (documented in models/README.md):
-/// - Weights: symmetric int8 per output channel (-127..127), computed when an int8 engine is
-///   created from the float weights and the activation scales (input scales are folded in).
+/// - Weights: symmetric per output channel in 7 bits (-63..63, stored as int8), computed when
+///   an int8 engine is created from the float weights and the activation scales (input scales
+///   are folded in). 7 bits keep AVX2's byte dot product (vpmaddubsw) exact; on held-out data
+///   they score within 0.001 IoU of 8 bits (models/README.md).
 /// - Activations: u8 per tensor, real = scale * (q - zero_point). Tensors that are never
 ///   negative (the ReLU outputs of the kNN block) use zero point 0 and the whole 0..255;
 ///   signed ones (everything after LeakyReLU + BatchNorm) use 128, i.e. s8 stored with a +128
