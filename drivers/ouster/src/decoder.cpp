@@ -100,6 +100,7 @@ OusterDecoder::OusterDecoder(const SensorMetadata& metadata, const DecoderConfig
 
   frame_.allocate({h, width_, layers_});
   stagger_ts_.assign(width_, 0);
+  measurement_offset_ns_.assign(width_, 0);
   packet_seen_.assign(packet_slots_, 0);
   released_seen_.assign(packet_slots_, 0);
 
@@ -300,6 +301,39 @@ void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init,
   first_receive_ns_ = receive_ns;
 }
 
+namespace {
+
+/// A pixel field (range, reflectivity) as the pixel loop reads it: FieldInfo::get_wide with
+/// the mask made once and a 32-bit result (the range and reflectivity fields of every profile
+/// in packet_format.cpp have at most 20 bits, upshift included), so the conversion to float is
+/// a plain one. kWide false: FieldInfo::get, byte by byte, for formats whose last pixel leaves
+/// no 8 bytes to load (PacketFormat::wide_pixel_loads).
+template <bool kWide>
+struct PixelField {
+  explicit PixelField(const FieldInfo& f) noexcept
+      : field(f),
+        offset(f.offset),
+        shift(f.shift),
+        upshift(f.upshift),
+        mask(f.bits < 64 ? (std::uint64_t{1} << f.bits) - 1 : ~std::uint64_t{0}) {}
+  [[nodiscard]] std::uint32_t get(const std::uint8_t* px) const noexcept {
+    if constexpr (!kWide) {
+      return static_cast<std::uint32_t>(field.get(px));
+    } else {
+      std::uint64_t v = 0;
+      std::memcpy(&v, px + offset, sizeof(v));
+      if constexpr (std::endian::native == std::endian::big) v = __builtin_bswap64(v);
+      return static_cast<std::uint32_t>((v >> shift) & mask) << upshift;
+    }
+  }
+  FieldInfo field;
+  std::size_t offset;
+  unsigned shift, upshift;
+  std::uint64_t mask;
+};
+
+}  // namespace
+
 template <bool kWide>
 void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
   // Column headers first, then one beam at a time across the packet's columns: image rows and
@@ -326,30 +360,47 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
   const std::uint32_t h = format_.pixels_per_column;
   const float min_range = config_.min_range_m;
   const bool single = format_.returns == 1;
+  const std::uint32_t width = width_;
+  // Everything the pixel loop reads, in locals: its return-type stores are bytes, which may
+  // alias any member, so members read inside it would be reloaded after every pixel.
+  const std::uint8_t* const* const columns = col_ptr_.data();
+  const std::uint32_t* const measurement = col_mid_.data();
+  float* const range_m = frame_.range_m.data();
+  float* const x_m = frame_.x_m.data();
+  float* const y_m = frame_.y_m.data();
+  float* const z_m = frame_.z_m.data();
+  float* const intensity = frame_.intensity.data();
+  core::ReturnType* const return_type = frame_.return_type.data();
   for (std::uint32_t b = 0; b < h; ++b) {
     const std::uint32_t shift = shift_of_beam_[b];
     const XyzEntry* lut_row = lut_.entries.data() + lut_.index(b, 0);
     const std::size_t pixel_offset = format_.col_header_size + b * format_.channel_data_size;
     for (std::uint32_t l = 0; l < layers_; ++l) {
-      const FieldInfo& rf = format_.range[l];
-      const FieldInfo& ff = format_.reflectivity[l];
+      const PixelField<kWide> rf(format_.range[l]);
+      const PixelField<kWide> ff(format_.reflectivity[l]);
       const core::ReturnType type =
           single ? core::ReturnType::kSingle
                  : (l == 0 ? core::ReturnType::kFirst : core::ReturnType::kSecond);
       const std::size_t row_base = frame_.index(l, row_of_beam_[b], 0);
       for (std::uint32_t k = 0; k < n; ++k) {
-        const std::uint8_t* px = col_ptr_[k] + pixel_offset;
-        const auto raw = static_cast<float>(kWide ? rf.get_wide(px) : rf.get(px));
+        const std::uint8_t* px = columns[k] + pixel_offset;
+        const auto raw = static_cast<float>(rf.get(px));
         if (raw == 0.0f) continue;
         const float r = raw * 0.001f;
         if (r < min_range) continue;
-        const std::uint32_t mid = col_mid_[k];
+        const std::uint32_t mid = measurement[k];
         std::uint32_t dst = mid + shift;
-        if (dst >= width_) dst -= width_;
+        if (dst >= width) dst -= width;
         const XyzEntry& e = lut_row[mid];
-        const auto refl = static_cast<float>(kWide ? ff.get_wide(px) : ff.get(px));
-        frame_.set_pixel(row_base + dst, r, raw * e.dx + e.ox, raw * e.dy + e.oy, raw * e.dz + e.oz,
-                         refl, type, 0);
+        const auto refl = static_cast<float>(ff.get(px));
+        // RangeImage::set_pixel's writes; the time offset is set at release.
+        const std::size_t i = row_base + dst;
+        range_m[i] = r;
+        x_m[i] = raw * e.dx + e.ox;
+        y_m[i] = raw * e.dy + e.oy;
+        z_m[i] = raw * e.dz + e.oz;
+        intensity[i] = refl;
+        return_type[i] = type;
       }
     }
   }
@@ -399,21 +450,28 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
   if (valid_columns == 0) {
     ++stats_.frames_dropped;
   } else {
-    // Time offsets need the frame start, which is only known once every packet is in.
+    // Time offsets need the frame start, which is only known once every packet is in: one per
+    // measurement, then each row's returns take their measurement's (destaggered column c of a
+    // beam with shift s is measurement c - s, wrapped), in two contiguous runs per row.
+    for (std::uint32_t m = 0; m < width_; ++m) {
+      const std::int64_t dt = stagger_ts_[m] - start;
+      measurement_offset_ns_[m] = dt <= 0 ? 0u
+                                          : static_cast<std::uint32_t>(std::min<std::int64_t>(
+                                                dt, std::numeric_limits<std::uint32_t>::max()));
+    }
     const std::uint32_t h = format_.pixels_per_column;
+    const std::uint32_t* const offset = measurement_offset_ns_.data();
     for (std::uint32_t b = 0; b < h; ++b) {
       const std::uint32_t shift = shift_of_beam_[b];
       for (std::uint32_t l = 0; l < layers_; ++l) {
         const std::size_t base = frame_.index(l, row_of_beam_[b], 0);
-        for (std::uint32_t c = 0; c < width_; ++c) {
-          if (frame_.range_m[base + c] <= 0.0f) continue;
-          const std::uint32_t mid = c >= shift ? c - shift : c + width_ - shift;
-          const std::int64_t dt = stagger_ts_[mid] - start;
-          frame_.time_offset_ns[base + c] =
-              dt <= 0 ? 0u
-                      : static_cast<std::uint32_t>(
-                            std::min<std::int64_t>(dt, std::numeric_limits<std::uint32_t>::max()));
-        }
+        const float* const range = frame_.range_m.data() + base;
+        std::uint32_t* const time = frame_.time_offset_ns.data() + base;
+        // An empty pixel keeps the 0 clear() gave it.
+        for (std::uint32_t c = shift; c < width_; ++c)
+          time[c] = range[c] > 0.0f ? offset[c - shift] : 0u;
+        for (std::uint32_t c = 0; c < shift; ++c)
+          time[c] = range[c] > 0.0f ? offset[c + width_ - shift] : 0u;
       }
     }
     auto& fi = frame_.info;

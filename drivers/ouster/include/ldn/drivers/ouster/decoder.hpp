@@ -142,7 +142,8 @@ class OusterDecoder final : public Decoder {
   std::uint32_t packet_slots_ = 0;  // packets in a full rotation
 
   core::RangeImage frame_;
-  std::vector<std::int64_t> stagger_ts_;     // per measurement_id, this frame
+  std::vector<std::int64_t> stagger_ts_;              // per measurement_id, this frame
+  std::vector<std::uint32_t> measurement_offset_ns_;  // per measurement_id, at release
   std::vector<std::uint8_t> packet_seen_;    // per packet slot (first measurement_id / cpp)
   std::vector<std::uint8_t> released_seen_;  // packet_seen_ of the last frame released
   bool open_ = false;
