@@ -408,14 +408,15 @@ void check_dual_return_capture(const std::string& sensor, const std::string& shi
   std::filesystem::remove_all(dir);
 }
 
-// Measured: layer 1 recall 0.922, 0.08 % of its non-snow removed.
+// Measured (the shipped int8 sensor-agnostic model): layer 1 recall 0.908, 0.07 % of its
+// non-snow removed.
 TEST(RtEndToEnd, DualReturnSnowInTheSecondLayerIsRemoved) {
   check_dual_return_capture("VLP-32C", "config/vlp32c.yaml", 31001);
 }
 
 // RNG19_RFL8_SIG16_NIR16_DUAL packets of a simulated OS-1-64, the stronger echo first. Measured:
 // layer 1 (6,320 snow points: a flake in front of a brighter surface is the second echo) recall
-// 0.952, 0.18 % of its non-snow removed; layer 0 recall 0.995, 0.05 %.
+// 0.954, 0.19 % of its non-snow removed; layer 0 recall 0.994, 0.06 %.
 TEST(RtEndToEnd, OusterDualProfileSnowInTheSecondLayerIsRemoved) {
   check_dual_return_capture("OS-1-64", "config/os1-64.yaml", 31002);
 }
