@@ -78,14 +78,19 @@ struct GridPosition {
   std::uint32_t col;
 };
 
-/// `v_deg` = firing azimuth relative to the cut angle, unwrapped across rotations.
-[[nodiscard]] inline GridPosition grid_position(double v_deg, std::uint32_t cols) noexcept {
-  const double r = std::floor(v_deg / 360.0);
-  const double within = v_deg - r * 360.0;
+/// The column of `v_deg` in rotation `rotation` (which must be floor(v_deg / 360)).
+[[nodiscard]] inline GridPosition grid_position_in(double v_deg, std::int64_t rotation,
+                                                   std::uint32_t cols) noexcept {
+  const double within = v_deg - static_cast<double>(rotation) * 360.0;
   auto col = static_cast<std::int64_t>(within * (static_cast<double>(cols) / 360.0));
   if (col < 0) col = 0;
   if (col >= static_cast<std::int64_t>(cols)) col = static_cast<std::int64_t>(cols) - 1;
-  return {static_cast<std::int64_t>(r), static_cast<std::uint32_t>(col)};
+  return {rotation, static_cast<std::uint32_t>(col)};
+}
+
+/// `v_deg` = firing azimuth relative to the cut angle, unwrapped across rotations.
+[[nodiscard]] inline GridPosition grid_position(double v_deg, std::uint32_t cols) noexcept {
+  return grid_position_in(v_deg, static_cast<std::int64_t>(std::floor(v_deg / 360.0)), cols);
 }
 
 /// grid_position() when `v_deg` is known to lie near rotation `rotation` or the next: the same
@@ -96,17 +101,13 @@ struct GridPosition {
                                                      std::int64_t rotation) noexcept {
   constexpr double kMarginDeg = 1e-3;
   const double start = static_cast<double>(rotation) * 360.0;
-  std::int64_t r = rotation;
-  if (v_deg >= start + 360.0 + kMarginDeg && v_deg < start + 720.0 - kMarginDeg) {
-    r = rotation + 1;
-  } else if (!(v_deg >= start + kMarginDeg && v_deg < start + 360.0 - kMarginDeg)) {
-    return grid_position(v_deg, cols);
+  if (v_deg >= start + kMarginDeg && v_deg < start + 360.0 - kMarginDeg) {
+    return grid_position_in(v_deg, rotation, cols);
   }
-  const double within = v_deg - static_cast<double>(r) * 360.0;
-  auto col = static_cast<std::int64_t>(within * (static_cast<double>(cols) / 360.0));
-  if (col < 0) col = 0;
-  if (col >= static_cast<std::int64_t>(cols)) col = static_cast<std::int64_t>(cols) - 1;
-  return {r, static_cast<std::uint32_t>(col)};
+  if (v_deg >= start + 360.0 + kMarginDeg && v_deg < start + 720.0 - kMarginDeg) {
+    return grid_position_in(v_deg, rotation + 1, cols);
+  }
+  return grid_position(v_deg, cols);
 }
 
 /// Unwrapped firing azimuth relative to the cut angle, in degrees. `block_u_cdeg` is the
