@@ -180,6 +180,14 @@ class SnowModels {
   std::unique_ptr<sim::SnowCloudScratch> cloud_scratch_ = std::make_unique<sim::SnowCloudScratch>();
 };
 
+/// The order in which a vendor's dual-return data names the two echoes of a firing: Velodyne
+/// sends the strongest and the last, the Ouster DUAL profiles the stronger echo first (measured
+/// on a real OS-0-32 capture).
+sim::DualReturnNaming echo_naming(std::string_view vendor) noexcept {
+  return vendor == "ouster" ? sim::DualReturnNaming::kFirstSecond
+                            : sim::DualReturnNaming::kStrongestLast;
+}
+
 /// Clouds for a procedural scene: the ego speed and sensor height of that scene, and the order in
 /// which the sensor names the two echoes of a dual-return firing.
 sim::SnowCloudConfig procedural_clouds(
@@ -516,9 +524,7 @@ nlohmann::json simulate_ouster_capture(const SimulateArgs& args, sim::SensorKind
   const ouster::XyzEntry& first = decoder->lut().at(0, first_measurement);
   sensor.first_column_azimuth_rad = std::atan2(first.dy, first.dx) + M_PI / geometry.cols;
 
-  // DUAL profiles send the stronger echo of a pair first (measured on a real OS-0-32 capture).
-  const SimulatedFrames simulated =
-      render_frames(args, sensor, geometry, sim::DualReturnNaming::kFirstSecond);
+  const SimulatedFrames simulated = render_frames(args, sensor, geometry, echo_naming("ouster"));
 
   // Each packet is received when its last column has been measured.
   std::vector<std::uint8_t> bytes;
@@ -863,7 +869,7 @@ nlohmann::json simulate_capture_scene(const SimulateArgs& args) {
   const sim::SensorModel sensor = sim::decoded_sensor_model(info, decoded.frames.front());
   // The capture's ego speed is not known: the clouds' default speed stands for it.
   sim::SnowCloudConfig cloud_config;
-  if (info.vendor == "ouster") cloud_config.dual_naming = sim::DualReturnNaming::kFirstSecond;
+  cloud_config.dual_naming = echo_naming(info.vendor);
   SnowModels snow_models(args, sensor, cloud_config);
   const std::filesystem::path sequence = output_sequence(args);
   std::vector<std::uint8_t> snow;

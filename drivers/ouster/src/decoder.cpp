@@ -304,18 +304,14 @@ void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init,
 namespace {
 
 /// A pixel field (range, reflectivity) as the pixel loop reads it: FieldInfo::get_wide with
-/// the mask made once and a 32-bit result (the range and reflectivity fields of every profile
+/// its parts in registers and a 32-bit result (the range and reflectivity fields of every profile
 /// in packet_format.cpp have at most 20 bits, upshift included), so the conversion to float is
 /// a plain one. kWide false: FieldInfo::get, byte by byte, for formats whose last pixel leaves
 /// no 8 bytes to load (PacketFormat::wide_pixel_loads).
 template <bool kWide>
 struct PixelField {
   explicit PixelField(const FieldInfo& f) noexcept
-      : field(f),
-        offset(f.offset),
-        shift(f.shift),
-        upshift(f.upshift),
-        mask(f.bits < 64 ? (std::uint64_t{1} << f.bits) - 1 : ~std::uint64_t{0}) {}
+      : field(f), offset(f.offset), shift(f.shift), upshift(f.upshift), mask(f.mask()) {}
   [[nodiscard]] std::uint32_t get(const std::uint8_t* px) const noexcept {
     if constexpr (!kWide) {
       return static_cast<std::uint32_t>(field.get(px));

@@ -271,6 +271,42 @@ TEST(NnInt8Kernels, PoolingAndShuffleKeepTheQuantization) {
   EXPECT_EQ(q, dst);
 }
 
+// Every vector quantizer the CPU runs writes the reference's bytes: values far outside the
+// range (clamped at both ends), exact halves (rounded to even), channel counts that leave a
+// partial vector, and channel slices of a wider tensor whose other channels stay untouched.
+TEST(NnInt8Kernels, VectorQuantizationIsBitExactWithTheReference) {
+  using Kernel =
+      void (*)(const d::TensorView&, const d::QTensorView&, nn::ActivationQuant, int, int) noexcept;
+  std::vector<std::pair<const char*, Kernel>> kernels = {{"dispatched", &d::quantize_rows}};
+  if (d::avx2_available()) kernels.emplace_back("avx2", &d::quantize_rows_avx2);
+  if (d::neon_available()) kernels.emplace_back("neon", &d::quantize_rows_neon);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> value(-3.0f, 3.0f);
+  for (const int c : {1, 3, 4, 8, 13, 32, 37, 64}) {
+    for (const int extra : {0, 5}) {
+      const int h = 3, w = 7, ld = c + extra;
+      std::vector<float> src(static_cast<std::size_t>(h) * w * ld);
+      for (std::size_t i = 0; i < src.size(); ++i) src[i] = value(rng);
+      for (std::size_t i = 0; i < src.size(); i += 5) src[i] *= 400.0f;  // beyond +-512 / scale
+      // Multiples of 0.25: exact halves at scale 0.5.
+      for (std::size_t i = 2; i < src.size(); i += 7) src[i] = 0.25f * std::round(src[i] * 40.0f);
+      for (const nn::ActivationQuant q :
+           {nn::ActivationQuant{0.02f, 0}, {0.01f, 128}, {0.5f, 100}, {0.003f, 255}}) {
+        const d::TensorView sv{src.data() + extra / 2, h, w, c, ld};
+        std::vector<std::uint8_t> want(src.size(), 0xAB);
+        d::quantize_rows_ref(sv, d::QTensorView{want.data() + extra / 2, h, w, c, ld}, q, 0, h);
+        for (const auto& [name, kernel] : kernels) {
+          std::vector<std::uint8_t> got(src.size(), 0xAB);
+          kernel(sv, d::QTensorView{got.data() + extra / 2, h, w, c, ld}, q, 0, 2);
+          kernel(sv, d::QTensorView{got.data() + extra / 2, h, w, c, ld}, q, 2, h);
+          ASSERT_EQ(got, want) << name << ", " << c << " channels of " << ld << ", scale "
+                               << q.scale << ", zero point " << q.zero_point;
+        }
+      }
+    }
+  }
+}
+
 TEST(NnInt8Calibration, ZeroPointZeroOnlyForNonNegativeTensorsAndSharedInConcatenations) {
   nn::Calibrator cal(nn::CalibrationMethod::kMinMax);
   const float nonneg[4] = {0.0f, 1.0f, 2.0f, 5.1f};

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "kernels/kernels.hpp"
+#include "kernels/quantize_vector.hpp"
 #include "kernels/register_tiles.hpp"
 
 namespace ldn::core::nn::detail {
@@ -167,11 +168,7 @@ class DirectQConv final : public QConvKernel {
   [[gnu::always_inline]] void store(const I (&acc)[P][V], int y, int x0, int n,
                                     int block) const noexcept {
     const F slope = Simd::broadcast(kLeakySlope);
-    const F inv_out = Simd::broadcast(1.0f / spec_.output.scale);
-    const F out_zero = Simd::broadcast(static_cast<float>(spec_.output.zero_point));
-    const F lo = Simd::zero(), hi = Simd::broadcast(255.0f);
-    const F bound = Simd::broadcast(512.0f), minus_bound = Simd::broadcast(-512.0f);
-    const F round = Simd::broadcast(12582912.0f);  // 1.5 * 2^23, as quantize_value()
+    const VectorQuantizer<Simd> quantize(1.0f / spec_.output.scale, spec_.output.zero_point);
     const F residual_scale = Simd::broadcast(spec_.residual.scale);
     const I residual_zero = Simd::broadcast_i(spec_.residual.zero_point);
     const bool bn = !spec_.bn_scale.empty();
@@ -198,9 +195,7 @@ class DirectQConv final : public QConvKernel {
               Simd::to_float(Simd::sub_i(Simd::load_first_u8(d, live), residual_zero));
           r = Simd::add(r, Simd::mul(residual, residual_scale));
         }
-        const F x = Simd::min(bound, Simd::max(minus_bound, Simd::mul(r, inv_out)));
-        const F q = Simd::add(Simd::sub(Simd::add(x, round), round), out_zero);
-        Simd::store_first_u8(d, Simd::to_int(Simd::min(hi, Simd::max(lo, q))), live);
+        Simd::store_first_u8(d, quantize(r), live);
       }
     }
   }

@@ -218,9 +218,19 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
                    int row_end) noexcept;
 void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_begin,
                         int row_end) noexcept;
-/// float -> u8 (quantize_value) and back, for rows in range.
+/// float -> u8 (quantize_value) and back, for rows in range. quantize_rows dispatches at run
+/// time to the vector kernel of the CPU (AVX2 also on AVX-512 CPUs, NEON), every one bit-exact
+/// with the reference; each may run on disjoint row ranges concurrently.
 void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
                    int row_end) noexcept;
+void quantize_rows_ref(const TensorView& src, const QTensorView& dst, ActivationQuant q,
+                       int row_begin, int row_end) noexcept;
+/// Call only when avx2_available() (quantize_avx2.cpp).
+void quantize_rows_avx2(const TensorView& src, const QTensorView& dst, ActivationQuant q,
+                        int row_begin, int row_end) noexcept;
+/// Call only when neon_available() (quantize_neon.cpp).
+void quantize_rows_neon(const TensorView& src, const QTensorView& dst, ActivationQuant q,
+                        int row_begin, int row_end) noexcept;
 void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQuant q,
                      int row_begin, int row_end) noexcept;
 

@@ -103,12 +103,24 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
   }
 }
 
-void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
-                   int row_end) noexcept {
+void quantize_rows_ref(const TensorView& src, const QTensorView& dst, ActivationQuant q,
+                       int row_begin, int row_end) noexcept {
   const float inv = 1.0f / q.scale;
   const int w = src.w, c = src.c;
   for (int y = row_begin; y < row_end; ++y)
     for (int x = 0; x < w; ++x) quantize_span(src.at(y, x), dst.at(y, x), c, inv, q.zero_point);
+}
+
+// Without -ffinite-math-only GCC keeps the clamps of quantize_value as branches and does not
+// vectorise the loop above: the ISA kernels do it by hand.
+void quantize_rows(const TensorView& src, const QTensorView& dst, ActivationQuant q, int row_begin,
+                   int row_end) noexcept {
+  if (avx2_available())
+    quantize_rows_avx2(src, dst, q, row_begin, row_end);
+  else if (neon_available())
+    quantize_rows_neon(src, dst, q, row_begin, row_end);
+  else
+    quantize_rows_ref(src, dst, q, row_begin, row_end);
 }
 
 void dequantize_rows(const QTensorView& src, const TensorView& dst, ActivationQuant q,

@@ -38,12 +38,16 @@ struct FieldInfo {
   }
 
   [[nodiscard]] constexpr bool present() const noexcept { return bytes != 0; }
+  /// The low `bits` bits set: what get() keeps after the shift.
+  [[nodiscard]] constexpr std::uint64_t mask() const noexcept {
+    return bits < 64 ? (std::uint64_t{1} << bits) - 1 : ~std::uint64_t{0};
+  }
 
   [[nodiscard]] std::uint64_t get(const std::uint8_t* base) const noexcept {
     std::uint64_t v = 0;
     for (std::uint8_t i = 0; i < bytes; ++i) v |= std::uint64_t{base[offset + i]} << (8 * i);
     v >>= shift;
-    if (bits < 64) v &= (std::uint64_t{1} << bits) - 1;
+    v &= mask();
     return v << upshift;
   }
 
@@ -54,7 +58,7 @@ struct FieldInfo {
     std::memcpy(&v, base + offset, sizeof(v));
     if constexpr (std::endian::native == std::endian::big) v = __builtin_bswap64(v);
     v >>= shift;
-    if (bits < 64) v &= (std::uint64_t{1} << bits) - 1;
+    v &= mask();
     return v << upshift;
   }
 
