@@ -520,6 +520,39 @@ class TrainerSources(unittest.TestCase):
             with self.assertRaises(SystemExit):
                 train.parse_source(f"path={d},rings={table}")
 
+    def test_pasted_real_snow_occludes_what_is_behind_it_and_hides_behind_nearer_surfaces(self):
+        import train
+        with tempfile.TemporaryDirectory() as d:
+            bank_dir = os.path.join(d, "bank")
+            self._write_sequence(bank_dir, frames=3)
+            bank = train.parse_snow_bank(f"path={bank_dir}")
+            self.assertEqual(len(bank.pairs), 2)
+            self.assertTrue(all(len(pre) == 50 and len(cur) == 50 for pre, cur in bank.pairs))
+            with self.assertRaises(SystemExit):
+                train.parse_source(f"path={bank_dir},paste=1.5")
+            # A wall of non-snow at 10 m straight ahead; snow at 5 m in front of it, snow at 20 m behind it.
+            geometry = train.Projection(64, 2048)
+            wall = np.array([[10.0, 0.0, 0.0]], dtype=np.float32)
+            front = np.array([[5.0, 0.0, 0.0]], dtype=np.float32)
+            behind = np.array([[20.0, 0.0, 0.0], [0.0, 8.0, -1.0]], dtype=np.float32)
+            pts, snow, thin = train.paste_snow(wall, np.zeros(1, bool), np.array([True]), np.concatenate([front, behind]))
+            self.assertEqual((len(pts), int(snow.sum()), int(thin.sum())), (4, 3, 1))
+            _, y, thin_map = train.to_image(pts, snow, geometry, thin)
+            self.assertEqual(int((y == train.SNOW).sum()), 2)   # the flake in front and the free one
+            self.assertFalse(bool(thin_map.any()))              # the wall lost its pixel to the flake
+            pts, snow, thin = train.paste_snow(wall, np.zeros(1, bool), np.array([True]), behind[:1])
+            _, y, thin_map = train.to_image(pts, snow, geometry, thin)
+            self.assertEqual(int((y == train.SNOW).sum()), 0)   # hidden behind the wall
+            self.assertTrue(bool(thin_map.any()))
+            # A source with paste=1 gets the bank's snow in both scans of every training pair.
+            clean_dir = os.path.join(d, "clean")
+            self._write_sequence(clean_dir, frames=2)
+            seq = train.parse_source(f"path={clean_dir},paste=1").sequences[0]
+            seq.paste_bank = bank
+            _, _, y_plain, _ = train.make_pair(seq, 1, np.random.default_rng(1), False)
+            _, _, y_pasted, _ = train.make_pair(seq, 1, np.random.default_rng(1), True)
+            self.assertGreater(int((y_pasted == train.SNOW).sum()), int((y_plain == train.SNOW).sum()))
+
     def test_thin_weight_raises_the_loss_of_misclassified_thin_pixels(self):
         import train
         logits = torch.zeros(1, 3, 2, 2)

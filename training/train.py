@@ -83,6 +83,11 @@ class Sequence_:
     static: bool        # recorded almost standing still: add ego motion between the scans
     range_jitter_m: float
     projection: Projection = None
+    # Real snow pasted into this sequence's scans with probability `paste_share`: pairs of the
+    # snow points of two consecutive scans of a real snowy drive (see SnowBank).
+    paste_bank: Optional["SnowBank"] = None
+    paste_share: float = 0.0
+    paste_dz_m: float = 0.0  # added to the pasted snow's z: the sensors' mounting heights differ
 
     def __post_init__(self):
         if self.projection is None:
@@ -135,6 +140,41 @@ def load_sequence(seq_dir: str, frames: Optional[Tuple[int, int]] = None, static
     return Sequence_(seq_dir, scans, static, range_jitter_m, projection_)
 
 
+@dataclass
+class SnowBank:
+    """The falling snow of consecutive real scans, in their sensor frame: (previous, current)
+    pairs. Pasted into clean or lightly snowed scans it puts real, clustered, moving snow
+    around poles, signs and people, and makes heavier snowfall than the drive it came from."""
+    pairs: List[Tuple[np.ndarray, np.ndarray]]
+
+    @staticmethod
+    def from_sequences(sequences: List[Sequence_]) -> "SnowBank":
+        pairs = [(s.scans[i - 1].points[s.scans[i - 1].snow], s.scans[i].points[s.scans[i].snow])
+                 for s in sequences for i in range(1, len(s.scans))]
+        pairs = [p for p in pairs if len(p[0]) and len(p[1])]
+        if not pairs:
+            raise SystemExit("train.py: --snow-bank: no consecutive scans with snow")
+        return SnowBank(pairs)
+
+    def draw(self, rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
+        """One pair, mirrored left-right half of the time (the wake stays behind the vehicle)."""
+        pre, cur = self.pairs[rng.integers(len(self.pairs))]
+        if rng.random() < 0.5:
+            mirror = np.array([1.0, -1.0, 1.0], dtype=np.float32)
+            pre, cur = pre * mirror, cur * mirror
+        return pre, cur
+
+
+def paste_snow(points: np.ndarray, snow: np.ndarray, thin: Optional[np.ndarray], extra: np.ndarray):
+    """The scan with `extra` snow points added. Projection keeps the nearest point of a pixel, so
+    pasted snow occludes what lies behind it and is itself hidden behind nearer surfaces."""
+    points = np.concatenate([points, extra.astype(np.float32)])
+    snow = np.concatenate([snow, np.ones(len(extra), dtype=bool)])
+    if thin is not None:
+        thin = np.concatenate([thin, np.zeros(len(extra), dtype=bool)])
+    return points, snow, thin
+
+
 def jitter_range(points: np.ndarray, jitter_m: float, rng: np.random.Generator) -> np.ndarray:
     if jitter_m <= 0:
         return points
@@ -181,6 +221,12 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
     cur_pts, pre_pts = cur.points, pre.points
     cur_snow, pre_snow = cur.snow, pre.snow
     cur_thin = cur.thin
+    if augment and seq.paste_bank is not None and rng.random() < seq.paste_share:
+        extra_pre, extra_cur = seq.paste_bank.draw(rng)
+        lift = np.array([0.0, 0.0, seq.paste_dz_m], dtype=np.float32)
+        extra_pre, extra_cur = extra_pre + lift, extra_cur + lift
+        cur_pts, cur_snow, cur_thin = paste_snow(cur_pts, cur_snow, cur_thin, extra_cur)
+        pre_pts, pre_snow, _ = paste_snow(pre_pts, pre_snow, None, extra_pre)
     if seq.range_jitter_m > 0:
         cur_pts = jitter_range(cur_pts, seq.range_jitter_m, rng)
         pre_pts = jitter_range(pre_pts, seq.range_jitter_m, rng)
@@ -354,7 +400,12 @@ def parse_args(argv=None):
     p.add_argument("--source", action="append", default=[], metavar="SPEC",
                    help="a labelled source with its own projection and sampling share: "
                         "path=DIR[,share=S][,frames=A-B][,height=H][,width=W][,fov_up=U][,fov_down=D][,rings=EVAL.json]"
-                        "[,jitter=M][,static=0|1][,snow_label=L] (repeatable; SemanticKITTI or SnowyKITTI layout)")
+                        "[,jitter=M][,static=0|1][,snow_label=L][,paste=P][,paste_dz=M] (repeatable; SemanticKITTI "
+                        "or SnowyKITTI layout; paste=P adds the real snow of --snow-bank to a share P of its samples, "
+                        "raised by M metres for a sensor mounted at another height)")
+    p.add_argument("--snow-bank", default=None, metavar="SPEC",
+                   help="real falling snow to paste into sources with paste=P: path=DIR[,frames=A-B] "
+                        "[,snow_label=L], SemanticKITTI layout; only training frames (never validation data)")
     p.add_argument("--val-source", action="append", default=[], metavar="SPEC",
                    help="held-out source, same syntax as --source (share ignored); logged as val:<name>")
     p.add_argument("--init", default=None, help="weight file to start from (fine-tuning)")
@@ -411,7 +462,7 @@ def parse_source(spec: str) -> Source:
             raise SystemExit(f"train.py: --source {spec!r}: '{part}' is not key=value")
         fields[key.strip()] = value.strip()
     known = {"path", "share", "frames", "height", "width", "fov_up", "fov_down", "rings", "jitter", "static",
-             "snow_label", "name"}
+             "snow_label", "name", "paste", "paste_dz"}
     unknown = set(fields) - known
     if unknown or "path" not in fields:
         raise SystemExit(f"train.py: --source {spec!r}: needs path=, unknown keys {sorted(unknown)}")
@@ -429,8 +480,18 @@ def parse_source(spec: str) -> Source:
                           range_jitter_m=float(fields.get("jitter", 0.0)), projection_=geometry,
                           snow_label=snow_label)
             for d in find_sequences(fields["path"])]
+    paste = float(fields.get("paste", 0.0))
+    if not 0.0 <= paste <= 1.0:
+        raise SystemExit(f"train.py: --source {spec!r}: paste must be in [0, 1]")
+    for s in seqs:
+        s.paste_share, s.paste_dz_m = paste, float(fields.get("paste_dz", 0.0))
     return Source(fields.get("name", os.path.basename(os.path.normpath(fields["path"]))), seqs,
                   float(fields.get("share", 1.0)))
+
+
+def parse_snow_bank(spec: str) -> SnowBank:
+    src = parse_source(spec)
+    return SnowBank.from_sequences(src.sequences)
 
 
 def main(argv=None) -> int:
@@ -453,6 +514,15 @@ def main(argv=None) -> int:
     if kitti:
         sources.append(Source("snowykitti", kitti, args.snowykitti_share if (sims or sources) else 1.0))
     sources = [src for src in sources if src.share > 0]
+    pasting = [s for src in sources for s in src.sequences if s.paste_share > 0]
+    if pasting and not args.snow_bank:
+        raise SystemExit("train.py: a source has paste=P but no --snow-bank was given")
+    if args.snow_bank:
+        bank = parse_snow_bank(args.snow_bank)
+        print(f"snow bank: {len(bank.pairs)} scan pairs, "
+              f"{sum(len(c) for _, c in bank.pairs) / len(bank.pairs):.0f} snow points per scan", flush=True)
+        for s in pasting:
+            s.paste_bank = bank
     if not sources:
         raise SystemExit("train.py: give --train, --snowykitti and/or --source")
     if args.batch > 1 and len({(s.projection.height) for src in sources for s in src.sequences}) > 1:
@@ -576,6 +646,7 @@ def main(argv=None) -> int:
         f"sources: {'; '.join(args.source + args.train)}; SnowyKITTI {args.snowykitti} frames "
         f"{args.snowykitti_frames} (+-5 cm range jitter); init {args.init}; thin weight {args.thin_weight}; "
         f"{step} steps, batch {args.batch}, crop {args.crop}, thin crops {args.thin_crop_share}, "
+        f"snow bank {args.snow_bank}, "
         f"seed {args.seed}")
     model_path = os.path.join(args.out, args.model_name)
     export_lib.export_model(net, model_path, training_data=description,
