@@ -307,7 +307,9 @@ namespace {
 /// its parts in registers and a 32-bit result (the range and reflectivity fields of every profile
 /// in packet_format.cpp have at most 20 bits, upshift included), so the conversion to float is
 /// a plain one. kWide false: FieldInfo::get, byte by byte, for formats whose last pixel leaves
-/// no 8 bytes to load (PacketFormat::wide_pixel_loads).
+/// no 8 bytes to load (PacketFormat::wide_pixel_loads). Calling FieldInfo::get_wide on a
+/// local copy instead costs 15 % more instructions in decode_columns (callgrind, OS-1-64 and
+/// OS-2-128 captures of bench_decode).
 template <bool kWide>
 struct PixelField {
   explicit PixelField(const FieldInfo& f) noexcept
