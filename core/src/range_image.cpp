@@ -28,6 +28,26 @@ void RangeImage::clear() noexcept {
   std::fill(intensity.begin(), intensity.end(), 0.0f);
   std::fill(return_type.begin(), return_type.end(), ReturnType::kNone);
   std::fill(time_offset_ns.begin(), time_offset_ns.end(), 0u);
+  clear_columns_and_info();
+}
+
+void RangeImage::clear_pixel_columns(std::uint32_t first_col, std::uint32_t last_col) noexcept {
+  if (first_col >= last_col) return;
+  const std::size_t n = last_col - first_col;
+  const std::uint32_t lines = geometry_.layers * geometry_.rows;
+  for (std::uint32_t line = 0; line < lines; ++line) {
+    const std::size_t at = static_cast<std::size_t>(line) * geometry_.cols + first_col;
+    std::fill_n(range_m.begin() + at, n, 0.0f);
+    std::fill_n(x_m.begin() + at, n, 0.0f);
+    std::fill_n(y_m.begin() + at, n, 0.0f);
+    std::fill_n(z_m.begin() + at, n, 0.0f);
+    std::fill_n(intensity.begin() + at, n, 0.0f);
+    std::fill_n(return_type.begin() + at, n, ReturnType::kNone);
+    std::fill_n(time_offset_ns.begin() + at, n, 0u);
+  }
+}
+
+void RangeImage::clear_columns_and_info() noexcept {
   std::fill(column_time_ns.begin(), column_time_ns.end(), 0);
   std::fill(column_valid.begin(), column_valid.end(), 0);
   info = FrameInfo{};

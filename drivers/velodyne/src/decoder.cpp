@@ -25,10 +25,26 @@ constexpr std::int64_t kHalfHourNs = kHourNs / 2;
 constexpr std::uint32_t kHourUs = 3'600'000'000u;
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 
+enum class PixelState : std::uint8_t {
+  kEmpty,
+  kOwn,        ///< holds the return of a firing whose own column this is
+  kDisplaced,  ///< holds a return moved one column on (see place_return)
+};
+
 /// A frame in progress.
 struct Frame {
   RangeImage image;
-  std::vector<std::uint8_t> displaced;  ///< per pixel: the return sits one column late
+  /// Per pixel: what place_return() needs to know, kept apart from the image so that the check
+  /// reads one byte per pixel in a small array that stays in cache, not a fresh line of
+  /// range_m (a rotation's image is larger than the cache: that load missed for every firing).
+  std::vector<PixelState> pixel_state;
+  /// Columns [0, cleared_cols) of the image and of pixel_state are cleared; the rest still
+  /// holds whatever the image held before (see clear_through()).
+  std::uint32_t cleared_cols = 0;
+  /// Earliest and latest time offset written (a return that is overwritten later is neither:
+  /// see place_return()), so that release() need not search the image for them.
+  std::uint32_t min_offset = std::numeric_limits<std::uint32_t>::max();
+  std::uint32_t max_offset = 0;
   std::int64_t base_time_ns = 0;        ///< time offsets are relative to this until release
   std::int64_t first_receive_ns = 0;    ///< receive time of the packet that set base_time_ns
   bool has_base = false;
@@ -38,9 +54,13 @@ struct Frame {
   std::uint32_t packets = 0;
   std::uint64_t last_packet_seq = std::numeric_limits<std::uint64_t>::max();
 
+  /// Empties the frame. Its pixels are cleared lazily, column band by column band, as the
+  /// rotation reaches them (clear_through()) and at release.
   void reset() noexcept {
-    image.clear();
-    std::fill(displaced.begin(), displaced.end(), std::uint8_t{0});
+    image.clear_columns_and_info();
+    cleared_cols = 0;
+    min_offset = std::numeric_limits<std::uint32_t>::max();
+    max_offset = 0;
     base_time_ns = 0;
     first_receive_ns = 0;
     has_base = false;
@@ -51,6 +71,23 @@ struct Frame {
     last_packet_seq = std::numeric_limits<std::uint64_t>::max();
   }
 };
+
+/// Clears the pixels of columns up to `end_col` (exclusive) and a band beyond, unless done.
+/// Columns are written in rotation order, so the band is cleared just before the firings reach
+/// it and its cache lines are still there when they do.
+inline void clear_through(Frame& f, std::uint32_t end_col) noexcept {
+  constexpr std::uint32_t kBandCols = 32;
+  if (end_col <= f.cleared_cols) return;
+  const std::uint32_t cols = f.image.cols();
+  const std::uint32_t to = std::min(cols, end_col + kBandCols);
+  f.image.clear_pixel_columns(f.cleared_cols, to);
+  const std::size_t n = to - f.cleared_cols;
+  for (std::size_t line = 0; line < f.pixel_state.size() / cols; ++line) {
+    std::fill_n(f.pixel_state.begin() + static_cast<std::ptrdiff_t>(line * cols + f.cleared_cols),
+                n, PixelState::kEmpty);
+  }
+  f.cleared_cols = to;
+}
 
 /// Marks `col` of the frame as fired at `fire_ns`, and counts the packet once per frame.
 inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t receive_ns,
@@ -150,19 +187,27 @@ inline FiringPoint firing_point(float range, double advance_deg, double sin_b, d
 /// decode a fixed point and packet loss local).
 inline bool place_return(Frame& f, std::uint32_t layer, std::uint32_t row, std::uint32_t cols,
                          std::uint32_t& col, std::uint64_t& collided) noexcept {
-  RangeImage& im = f.image;
+  const RangeImage& im = f.image;
   const std::size_t own_px = im.index(layer, row, col);
-  if (im.range_m[own_px] > 0.0f && !f.displaced[own_px]) {
-    if (col + 1 >= cols || im.range_m[im.index(layer, row, col + 1)] > 0.0f) {
+  PixelState& own = f.pixel_state[own_px];
+  if (own == PixelState::kOwn) {
+    if (col + 1 >= cols) {
+      ++collided;
+      return false;
+    }
+    PixelState& later = f.pixel_state[own_px + 1];
+    if (later != PixelState::kEmpty) {
       ++collided;
       return false;
     }
     ++col;
-    f.displaced[im.index(layer, row, col)] = 1;
-  } else if (im.range_m[own_px] > 0.0f) {
+    later = PixelState::kDisplaced;
+  } else if (own == PixelState::kDisplaced) {
     // The displaced return gives way to the firing whose own column this is.
     ++collided;
-    f.displaced[own_px] = 0;
+    own = PixelState::kOwn;
+  } else {
+    own = PixelState::kOwn;
   }
   return true;
 }
@@ -367,17 +412,11 @@ void VelodyneDecoder::Impl::release(Frame& f, bool whole_rotation, FrameSink& si
     return;
   }
   RangeImage& img = f.image;
+  clear_through(f, cols);
   // Offsets were taken against a provisional base (the first packet's time): rebase them on the
   // earliest firing actually written.
-  std::uint32_t min_off = std::numeric_limits<std::uint32_t>::max();
-  std::uint32_t max_off = 0;
-  const std::size_t n = img.range_m.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    if (img.range_m[i] > 0.0f) {
-      min_off = std::min(min_off, img.time_offset_ns[i]);
-      max_off = std::max(max_off, img.time_offset_ns[i]);
-    }
-  }
+  const std::uint32_t min_off = f.min_offset;
+  const std::uint32_t max_off = f.max_offset;
   std::int64_t start = 0;
   std::int64_t end = 0;
   if (min_off == std::numeric_limits<std::uint32_t>::max()) {
@@ -391,8 +430,9 @@ void VelodyneDecoder::Impl::release(Frame& f, bool whole_rotation, FrameSink& si
       }
     }
   } else {
-    for (std::size_t i = 0; i < n; ++i) {
-      if (img.range_m[i] > 0.0f) img.time_offset_ns[i] -= min_off;
+    // Pixels without a return hold 0, which stays 0; every return's offset is >= min_off.
+    if (min_off > 0) {
+      for (std::uint32_t& t : img.time_offset_ns) t = std::max(t, min_off) - min_off;
     }
     start = f.base_time_ns + min_off;
     end = f.base_time_ns + max_off;
@@ -764,6 +804,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const FiringPoint point = firing_point(range, advance_deg, block.sin_az, block.cos_az, g);
   const float intensity = detail::intensity_of(raw_i, raw, g);
   std::uint32_t col = gp.col;
+  clear_through(*f, col + 2);  // place_return() may look one column on
   if (!place_return(*f, layer, g.row, cols, col, stats.returns_collided)) return;
   if (col != gp.col) touch(*f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
   RangeImage& img = f->image;
@@ -772,6 +813,8 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   const std::uint32_t off32 = off <= 0 ? 0u
                                        : static_cast<std::uint32_t>(std::min<std::int64_t>(
                                              off, std::numeric_limits<std::uint32_t>::max()));
+  f->min_offset = std::min(f->min_offset, off32);
+  f->max_offset = std::max(f->max_offset, off32);
   // Velodyne frame (x right, y forward) to ROS (x forward, y left).
   img.set_pixel(px, range, point.y_v, -point.x_v, point.z, intensity, type, off32);
 }
@@ -890,7 +933,7 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   }
   for (Frame& f : d.frames) {
     f.image.allocate(s.geometry);
-    f.displaced.assign(s.geometry.pixels(), 0);
+    f.pixel_state.assign(s.geometry.pixels(), PixelState::kEmpty);
     f.reset();
   }
 }

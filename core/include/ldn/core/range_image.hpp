@@ -71,6 +71,17 @@ class RangeImage {
   /// Resets every pixel and column to "no data" and the frame info to defaults. No allocation.
   void clear() noexcept;
 
+  /// Resets the pixels of columns [first_col, last_col) in every row and layer to "no data";
+  /// columns and frame info are left as they are. No allocation. A decoder that fills the image
+  /// column by column clears each band just before it writes there, so that the band's cache
+  /// lines are loaded once, instead of a whole-image clear whose lines are gone again by the
+  /// time the rotation reaches them.
+  void clear_pixel_columns(std::uint32_t first_col, std::uint32_t last_col) noexcept;
+
+  /// Resets the columns and the frame info, not the pixels: with clear_pixel_columns() over
+  /// every column, the same as clear().
+  void clear_columns_and_info() noexcept;
+
   /// Exchanges contents (storage included) with another image in O(1). No allocation.
   void swap(RangeImage& other) noexcept;
 
