@@ -45,8 +45,8 @@ struct Frame {
   /// see place_return()), so that release() need not search the image for them.
   std::uint32_t min_offset = std::numeric_limits<std::uint32_t>::max();
   std::uint32_t max_offset = 0;
-  std::int64_t base_time_ns = 0;        ///< time offsets are relative to this until release
-  std::int64_t first_receive_ns = 0;    ///< receive time of the packet that set base_time_ns
+  std::int64_t base_time_ns = 0;      ///< time offsets are relative to this until release
+  std::int64_t first_receive_ns = 0;  ///< receive time of the packet that set base_time_ns
   bool has_base = false;
   bool any_column = false;
   bool lossy = false;
