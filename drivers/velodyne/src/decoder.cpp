@@ -41,6 +41,9 @@ struct Frame {
   /// Columns [0, cleared_cols) of the image and of pixel_state are cleared; the rest still
   /// holds whatever the image held before (see clear_through()).
   std::uint32_t cleared_cols = 0;
+  /// Columns cleared at a time: about 96 KiB of image, so that a band stays in cache until
+  /// the firings fill it, in as few calls as that allows (sensors with few rows get wider bands).
+  std::uint32_t band_cols = 32;
   /// Earliest and latest time offset written (a return that is overwritten later is neither:
   /// see place_return()), so that release() need not search the image for them.
   std::uint32_t min_offset = std::numeric_limits<std::uint32_t>::max();
@@ -76,10 +79,9 @@ struct Frame {
 /// Columns are written in rotation order, so the band is cleared just before the firings reach
 /// it and its cache lines are still there when they do.
 inline void clear_through(Frame& f, std::uint32_t end_col) noexcept {
-  constexpr std::uint32_t kBandCols = 32;
   if (end_col <= f.cleared_cols) return;
   const std::uint32_t cols = f.image.cols();
-  const std::uint32_t to = std::min(cols, end_col + kBandCols);
+  const std::uint32_t to = std::min(cols, end_col + f.band_cols);
   f.image.clear_pixel_columns(f.cleared_cols, to);
   const std::size_t n = to - f.cleared_cols;
   for (std::size_t line = 0; line < f.pixel_state.size() / cols; ++line) {
@@ -934,6 +936,12 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   for (Frame& f : d.frames) {
     f.image.allocate(s.geometry);
     f.pixel_state.assign(s.geometry.pixels(), PixelState::kEmpty);
+    constexpr std::size_t kBandBytes = 96 * 1024;
+    constexpr std::size_t kBytesPerPixel = 6 * sizeof(float) + sizeof(ReturnType) + 1;
+    const std::size_t column_bytes =
+        std::size_t{s.geometry.rows} * s.geometry.layers * kBytesPerPixel;
+    f.band_cols =
+        static_cast<std::uint32_t>(std::clamp<std::size_t>(kBandBytes / column_bytes, 16, 256));
     f.reset();
   }
 }
