@@ -35,6 +35,52 @@ TEST(RangeImage, ClearResetsContentsButKeepsStorage) {
   EXPECT_EQ(image.range_m.data(), storage);
 }
 
+TEST(RangeImage, ClearingColumnBandsTouchesOnlyThosePixelsAndTogetherEqualsClear) {
+  // Every pixel of both layers written, every column measured.
+  RangeImage image(RangeImageGeometry{3, 8, 2});
+  for (std::uint32_t l = 0; l < 2; ++l)
+    for (std::uint32_t r = 0; r < 3; ++r)
+      for (std::uint32_t c = 0; c < 8; ++c)
+        image.set_pixel(image.index(l, r, c), 1.0f + c, 2, 3, 4, 5, ReturnType::kLast, 6 + c);
+  for (std::uint32_t c = 0; c < 8; ++c) image.set_column(c, 100 + c);
+  image.info.frame_id = 7;
+
+  image.clear_pixel_columns(2, 5);
+  for (std::uint32_t l = 0; l < 2; ++l)
+    for (std::uint32_t r = 0; r < 3; ++r)
+      for (std::uint32_t c = 0; c < 8; ++c) {
+        const std::size_t px = image.index(l, r, c);
+        const bool cleared = c >= 2 && c < 5;
+        EXPECT_EQ(image.range_m[px], cleared ? 0.0f : 1.0f + c) << l << " " << r << " " << c;
+        EXPECT_EQ(image.x_m[px], cleared ? 0.0f : 2.0f);
+        EXPECT_EQ(image.y_m[px], cleared ? 0.0f : 3.0f);
+        EXPECT_EQ(image.z_m[px], cleared ? 0.0f : 4.0f);
+        EXPECT_EQ(image.intensity[px], cleared ? 0.0f : 5.0f);
+        EXPECT_EQ(image.return_type[px], cleared ? ReturnType::kNone : ReturnType::kLast);
+        EXPECT_EQ(image.time_offset_ns[px], cleared ? 0u : 6u + c);
+      }
+  // Columns and frame info are not pixels: untouched.
+  EXPECT_EQ(image.count_missing_columns(), 0u);
+  EXPECT_EQ(image.column_time_ns[3], 103);
+  EXPECT_EQ(image.info.frame_id, 7u);
+  image.clear_pixel_columns(5, 5);  // an empty band clears nothing
+  EXPECT_EQ(image.count_valid(), 2u * 3 * 5);
+
+  // The remaining bands and the columns: the same image as clear() makes.
+  image.clear_pixel_columns(0, 2);
+  image.clear_pixel_columns(5, 8);
+  image.clear_columns_and_info();
+  RangeImage cleared(RangeImageGeometry{3, 8, 2});
+  EXPECT_EQ(image.range_m, cleared.range_m);
+  EXPECT_EQ(image.x_m, cleared.x_m);
+  EXPECT_EQ(image.intensity, cleared.intensity);
+  EXPECT_EQ(image.return_type, cleared.return_type);
+  EXPECT_EQ(image.time_offset_ns, cleared.time_offset_ns);
+  EXPECT_EQ(image.column_time_ns, cleared.column_time_ns);
+  EXPECT_EQ(image.column_valid, cleared.column_valid);
+  EXPECT_EQ(image.info.frame_id, 0u);
+}
+
 TEST(RangeImage, SwapExchangesStorageWithoutCopying) {
   RangeImage a(RangeImageGeometry{2, 3, 1});
   RangeImage b(RangeImageGeometry{2, 3, 1});

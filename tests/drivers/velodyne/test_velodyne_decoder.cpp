@@ -235,6 +235,66 @@ TEST(VelodyneDecoderDual, PoliciesSplitTheEchoes) {
   }
 }
 
+/// Keeps a copy of each frame, then hands the decoder back a used image whose every byte
+/// holds something, as a pipeline's swap-based sink does with the image it consumed.
+struct SwappingSink : drivers::FrameSink {
+  explicit SwappingSink(const core::RangeImageGeometry& g) : used(g) {}
+  void on_frame(core::RangeImage& frame) noexcept override {
+    frames.push_back(frame);
+    std::fill(used.range_m.begin(), used.range_m.end(), 9.5f);
+    std::fill(used.x_m.begin(), used.x_m.end(), -3.0f);
+    std::fill(used.y_m.begin(), used.y_m.end(), 4.0f);
+    std::fill(used.z_m.begin(), used.z_m.end(), 1.5f);
+    std::fill(used.intensity.begin(), used.intensity.end(), 77.0f);
+    std::fill(used.return_type.begin(), used.return_type.end(), core::ReturnType::kFirst);
+    std::fill(used.time_offset_ns.begin(), used.time_offset_ns.end(), 123u);
+    std::fill(used.column_time_ns.begin(), used.column_time_ns.end(), 42);
+    std::fill(used.column_valid.begin(), used.column_valid.end(), std::uint8_t{1});
+    used.info.frame_id = 999;
+    frame.swap(used);
+  }
+  core::RangeImage used;
+  std::vector<core::RangeImage> frames;
+};
+
+TEST(VelodyneDecoderStream, ASinkThatSwapsInAUsedImageGetsTheFramesACopyingSinkGets) {
+  // The decoder clears its image band by band as the rotation reaches each column, so nothing
+  // of what the swapped-in image held may survive: not in the pixels it writes, not in the
+  // ones it leaves empty (layer 1 where both echoes are one), not in the columns.
+  const auto packets = vlp16_stream(ReturnMode::kDual);
+  vd::VelodyneDecoder copying(grid_config(), Model::kVlp16, ReturnMode::kDual, 600.0);
+  vd::VelodyneDecoder swapping(grid_config(), Model::kVlp16, ReturnMode::kDual, 600.0);
+  drivers::FrameCollector copies;
+  SwappingSink swaps(swapping.sensor().geometry);
+  for (const auto& p : packets) {
+    copying.feed(p.bytes, p.time_ns, copies);
+    swapping.feed(p.bytes, p.time_ns, swaps);
+  }
+  copying.flush(copies);
+  swapping.flush(swaps);
+  ASSERT_GE(copies.frames.size(), 3u);
+  ASSERT_EQ(swaps.frames.size(), copies.frames.size());
+  for (std::size_t k = 0; k < copies.frames.size(); ++k) {
+    const core::RangeImage& a = copies.frames[k];
+    const core::RangeImage& b = swaps.frames[k];
+    EXPECT_LT(a.count_valid(), a.range_m.size()) << "frame " << k << " has no empty pixel";
+    EXPECT_EQ(b.range_m, a.range_m) << "frame " << k;
+    EXPECT_EQ(b.x_m, a.x_m) << "frame " << k;
+    EXPECT_EQ(b.y_m, a.y_m) << "frame " << k;
+    EXPECT_EQ(b.z_m, a.z_m) << "frame " << k;
+    EXPECT_EQ(b.intensity, a.intensity) << "frame " << k;
+    EXPECT_EQ(b.return_type, a.return_type) << "frame " << k;
+    EXPECT_EQ(b.time_offset_ns, a.time_offset_ns) << "frame " << k;
+    EXPECT_EQ(b.column_time_ns, a.column_time_ns) << "frame " << k;
+    EXPECT_EQ(b.column_valid, a.column_valid) << "frame " << k;
+    EXPECT_EQ(b.info.frame_id, a.info.frame_id);
+    EXPECT_EQ(b.info.start_time_ns, a.info.start_time_ns);
+    EXPECT_EQ(b.info.end_time_ns, a.info.end_time_ns);
+    EXPECT_EQ(b.info.columns_missing, a.info.columns_missing);
+  }
+  EXPECT_EQ(swapping.stats().returns_collided, copying.stats().returns_collided);
+}
+
 TEST(VelodyneFactory, DetectsModelModeAndRpm) {
   const auto packets = vlp16_stream(ReturnMode::kDual);
   auto d = vd::make_decoder(vd::DecoderConfig{}, packets[0].bytes);
