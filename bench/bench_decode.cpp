@@ -2,7 +2,9 @@
 // model and every shared Ouster profile (legacy, RNG19, low bandwidth, dual).
 //
 // Reported per benchmark: microseconds per rotation ("us_per_rotation": the time of one pass
-// over the capture's packets divided by the rotations released) and decoded points per
+// over the capture's packets divided by the frames released, partial ones at the capture's
+// ends included; "us_per_360deg": the same time divided by the rotations its decoded packets
+// make, packets decoded / packets per rotation, the stricter figure) and decoded points per
 // second. Captures come from ../shared/data; a benchmark whose capture is absent is skipped
 // with a message.
 //
@@ -59,6 +61,7 @@ template <typename MakeDecoder>
 void run_decode(benchmark::State& state, const std::vector<StoredPacket>& packets,
                 MakeDecoder make) {
   std::size_t rotations = 0;
+  double whole_rotations = 0.0;
   std::size_t points = 0;
   for (auto _ : state) {
     state.PauseTiming();
@@ -69,10 +72,17 @@ void run_decode(benchmark::State& state, const std::vector<StoredPacket>& packet
     decoder->flush(sink);
     rotations += sink.frames;
     points += sink.points;
+    // The partial frames at a capture's ends count as frames above; here the packets decide.
+    const std::uint32_t per_rotation = decoder->sensor().packets_per_frame;
+    if (per_rotation > 0) {
+      whole_rotations += static_cast<double>(decoder->stats().packets_decoded) / per_rotation;
+    }
   }
   state.counters["us_per_rotation"] =
       benchmark::Counter(static_cast<double>(rotations) / 1e6,
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["us_per_360deg"] = benchmark::Counter(
+      whole_rotations / 1e6, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.counters["points_per_s"] =
       benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsRate);
   state.counters["rotations_per_iter"] =
