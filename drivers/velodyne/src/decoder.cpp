@@ -93,7 +93,8 @@ inline void clear_through(Frame& f, std::uint32_t end_col) noexcept {
 
 /// Marks `col` of the frame as fired at `fire_ns`, and counts the packet once per frame.
 inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t receive_ns,
-                  std::int64_t fire_ns, std::uint64_t packet_seq) noexcept {
+                  std::int64_t fire_ns, std::uint64_t packet_seq,
+                  bool mark_column = true) noexcept {
   if (!f.has_base) {
     f.base_time_ns = packet_ns;
     f.first_receive_ns = receive_ns;
@@ -103,7 +104,7 @@ inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int6
     f.last_packet_seq = packet_seq;
     ++f.packets;
   }
-  if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
+  if (mark_column && !f.image.column_valid[col]) f.image.set_column(col, fire_ns);
   f.any_column = true;
 }
 
@@ -360,13 +361,29 @@ struct VelodyneDecoder::Impl {
     const std::uint8_t* bytes = nullptr;    ///< the block's first channel
     const std::uint8_t* partner = nullptr;  ///< its echo partner's, in dual mode
     bool strongest = false;                 ///< the strongest-return block of a pair
+    double rotation_start_deg = 0.0;        ///< 360° × the current rotation
   };
+  /// Per block of the layout: the range of its firings' time advance and of its lasers'
+  /// rot_correction, which bound its firing azimuths.
+  struct BlockSpan {
+    double dt_min_us = 0.0, dt_max_us = 0.0;
+    double rot_min_deg = 0.0, rot_max_deg = 0.0;
+  };
+  std::array<BlockSpan, kBlocksPerPacket> block_spans{};
+  double cols_per_deg = 0.0;  ///< cols / 360°, as grid_position_in() computes it
   /// Releases the frames that no firing of the block at unwrapped azimuth `u_b` can reach.
   void release_before(std::int64_t u_b, FrameSink& sink) noexcept;
   void decode_block(Packet p, std::size_t b, std::int64_t u0, double rate, std::int64_t packet_ns,
                     const NebulaBlocks* reference, FrameSink& sink) noexcept;
-  /// Inlined: it runs for every firing, and a call there costs measurably.
+  /// Inlined: they run for every firing, and a call there costs measurably.
   [[gnu::always_inline]] void decode_firing(const BlockFirings& block, std::size_t c) noexcept;
+  [[gnu::always_inline]] void decode_firing_in_current(const BlockFirings& block,
+                                                       std::size_t c) noexcept;
+  /// What decode_firing() does once the firing's frame and column are known.
+  [[gnu::always_inline]] void write_return(const BlockFirings& block, std::size_t c,
+                                           const detail::LaserGeometry& g, double advance_deg,
+                                           Frame& f, std::uint32_t grid_col,
+                                           std::int64_t fire_ns) noexcept;
   /// AzimuthRule::kNebulaReference: the advance (°) of channel `c` of the block over its
   /// azimuth, for x/y/z.
   [[nodiscard]] double nebula_advance_deg(const BlockFirings& block, std::size_t c,
@@ -777,7 +794,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
                                                  std::size_t c) noexcept {
   const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
   const float dt_us = layout.dt_us[block.b][c];
-  double advance_deg = block.rate * dt_us;
+  const double advance_deg = block.rate * dt_us;
   const double v = block.v_deg + advance_deg - g.rot_deg;
   const detail::GridPosition gp = detail::grid_position_near(v, cols, rotation);
   Frame* f = nullptr;
@@ -790,7 +807,30 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   }
   const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
   touch(*f, gp.col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
+  write_return(block, c, g, advance_deg, *f, gp.col, fire_ns);
+}
 
+inline void VelodyneDecoder::Impl::decode_firing_in_current(const BlockFirings& block,
+                                                            std::size_t c) noexcept {
+  // decode_firing() for a block that lies wholly inside the current rotation, farther than
+  // 0.001° from its ends: grid_position_near()'s first case, whose column needs no clamp
+  // there, and touch() without what the block did once.
+  const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
+  const float dt_us = layout.dt_us[block.b][c];
+  const double advance_deg = block.rate * dt_us;
+  const double v = block.v_deg + advance_deg - g.rot_deg;
+  const auto col = static_cast<std::uint32_t>(
+      static_cast<std::int64_t>((v - block.rotation_start_deg) * cols_per_deg));
+  Frame& f = current();
+  const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
+  if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
+  write_return(block, c, g, advance_deg, f, col, fire_ns);
+}
+
+inline void VelodyneDecoder::Impl::write_return(const BlockFirings& block, std::size_t c,
+                                                const detail::LaserGeometry& g, double advance_deg,
+                                                Frame& f, std::uint32_t grid_col,
+                                                std::int64_t fire_ns) noexcept {
   const std::uint8_t* ch = block.bytes + c * 3;
   const std::uint16_t raw = detail::load_u16(ch);
   const std::uint8_t raw_i = ch[2];
@@ -805,18 +845,18 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   if (block.reference != nullptr) advance_deg = nebula_advance_deg(block, c, g.rot_deg);
   const FiringPoint point = firing_point(range, advance_deg, block.sin_az, block.cos_az, g);
   const float intensity = detail::intensity_of(raw_i, raw, g);
-  std::uint32_t col = gp.col;
-  clear_through(*f, col + 2);  // place_return() may look one column on
-  if (!place_return(*f, layer, g.row, cols, col, stats.returns_collided)) return;
-  if (col != gp.col) touch(*f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
-  RangeImage& img = f->image;
+  std::uint32_t col = grid_col;
+  clear_through(f, col + 2);  // place_return() may look one column on
+  if (!place_return(f, layer, g.row, cols, col, stats.returns_collided)) return;
+  if (col != grid_col) touch(f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
+  RangeImage& img = f.image;
   const std::size_t px = img.index(layer, g.row, col);
-  const std::int64_t off = fire_ns - f->base_time_ns;
+  const std::int64_t off = fire_ns - f.base_time_ns;
   const std::uint32_t off32 = off <= 0 ? 0u
                                        : static_cast<std::uint32_t>(std::min<std::int64_t>(
                                              off, std::numeric_limits<std::uint32_t>::max()));
-  f->min_offset = std::min(f->min_offset, off32);
-  f->max_offset = std::max(f->max_offset, off32);
+  f.min_offset = std::min(f.min_offset, off32);
+  f.max_offset = std::max(f.max_offset, off32);
   // Velodyne frame (x right, y forward) to ROS (x forward, y left).
   img.set_pixel(px, range, point.y_v, -point.x_v, point.z, intensity, type, off32);
 }
@@ -840,7 +880,23 @@ void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u
   block.partner = bl.partner >= 0 ? p.data() + static_cast<std::size_t>(bl.partner) * kBlockSize + 4
                                   : nullptr;
   block.strongest = bl.ret == 0;
-  for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);
+  // The block's firing azimuths lie within [lowest, highest] (the rate is positive; the
+  // margin covers the rounding of each firing's own sum). When that is inside the current
+  // rotation, away from its ends, every firing takes grid_position_near()'s first case.
+  constexpr double kMarginDeg = 1e-3;  // grid_position_near()'s
+  constexpr double kRoundingDeg = 1e-4;
+  const BlockSpan& span = block_spans[b];
+  const double lowest = block.v_deg + rate * span.dt_min_us - span.rot_max_deg - kRoundingDeg;
+  const double highest = block.v_deg + rate * span.dt_max_us - span.rot_min_deg + kRoundingDeg;
+  block.rotation_start_deg = static_cast<double>(rotation) * 360.0;
+  if (lowest >= block.rotation_start_deg + kMarginDeg &&
+      highest < block.rotation_start_deg + 360.0 - kMarginDeg) {
+    // touch()'s once-per-packet part, for the frame every firing of the block goes to.
+    touch(current(), 0, packet_ns, packet_receive_ns, packet_ns, packet_seq, false);
+    for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing_in_current(block, c);
+  } else {
+    for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);
+  }
 }
 
 VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, ReturnMode mode,
@@ -893,6 +949,20 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   if (d.cols == 0 || d.cols > 36000) {
     throw std::runtime_error("velodyne decoder: columns " + std::to_string(d.cols) +
                              " out of range [1, 36000]");
+  }
+  d.cols_per_deg = static_cast<double>(d.cols) / 360.0;
+  for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
+    Impl::BlockSpan& span = d.block_spans[b];
+    span.dt_min_us = span.dt_max_us = d.layout.dt_us[b][0];
+    span.rot_min_deg = span.rot_max_deg = d.lasers[d.layout.laser[b][0]].rot_deg;
+    for (std::size_t c = 1; c < kChannelsPerBlock; ++c) {
+      const double dt = d.layout.dt_us[b][c];
+      const double rot = d.lasers[d.layout.laser[b][c]].rot_deg;
+      span.dt_min_us = std::min(span.dt_min_us, dt);
+      span.dt_max_us = std::max(span.dt_max_us, dt);
+      span.rot_min_deg = std::min(span.rot_min_deg, rot);
+      span.rot_max_deg = std::max(span.rot_max_deg, rot);
+    }
   }
   double cut = std::fmod(config.cut_angle_deg, 360.0);
   if (cut < 0) cut += 360.0;
