@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "common/frame_compare.hpp"
 #include "ldn/core/point_export.hpp"
 #include "ldn/core/range_image.hpp"
 
@@ -70,14 +71,8 @@ TEST(RangeImage, ClearingColumnBandsTouchesOnlyThosePixelsAndTogetherEqualsClear
   image.clear_pixel_columns(0, 2);
   image.clear_pixel_columns(5, 8);
   image.clear_columns_and_info();
-  RangeImage cleared(RangeImageGeometry{3, 8, 2});
-  EXPECT_EQ(image.range_m, cleared.range_m);
-  EXPECT_EQ(image.x_m, cleared.x_m);
-  EXPECT_EQ(image.intensity, cleared.intensity);
-  EXPECT_EQ(image.return_type, cleared.return_type);
-  EXPECT_EQ(image.time_offset_ns, cleared.time_offset_ns);
-  EXPECT_EQ(image.column_time_ns, cleared.column_time_ns);
-  EXPECT_EQ(image.column_valid, cleared.column_valid);
+  const RangeImage cleared(RangeImageGeometry{3, 8, 2});
+  ldn::test::expect_same_frame(image, cleared);
   EXPECT_EQ(image.info.frame_id, 0u);
 }
 

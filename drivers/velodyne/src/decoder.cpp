@@ -379,6 +379,19 @@ struct VelodyneDecoder::Impl {
   [[gnu::always_inline]] void decode_firing(const BlockFirings& block, std::size_t c) noexcept;
   [[gnu::always_inline]] void decode_firing_in_current(const BlockFirings& block,
                                                        std::size_t c) noexcept;
+  /// A firing's laser, its advance over the block azimuth for its firing time (°), and its
+  /// azimuth relative to the cut angle, unwrapped (°): what the grid position is taken from.
+  struct FiringAzimuth {
+    const detail::LaserGeometry* laser;
+    double advance_deg;
+    double v_deg;
+  };
+  [[gnu::always_inline]] FiringAzimuth firing_azimuth(const BlockFirings& block,
+                                                      std::size_t c) const noexcept {
+    const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
+    const double advance_deg = block.rate * layout.dt_us[block.b][c];
+    return {&g, advance_deg, block.v_deg + advance_deg - g.rot_deg};
+  }
   /// What decode_firing() does once the firing's frame and column are known.
   [[gnu::always_inline]] void write_return(const BlockFirings& block, std::size_t c,
                                            const detail::LaserGeometry& g, double advance_deg,
@@ -792,11 +805,8 @@ void VelodyneDecoder::Impl::release_before(std::int64_t u_b, FrameSink& sink) no
 
 inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
                                                  std::size_t c) noexcept {
-  const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
-  const float dt_us = layout.dt_us[block.b][c];
-  const double advance_deg = block.rate * dt_us;
-  const double v = block.v_deg + advance_deg - g.rot_deg;
-  const detail::GridPosition gp = detail::grid_position_near(v, cols, rotation);
+  const FiringAzimuth az = firing_azimuth(block, c);
+  const detail::GridPosition gp = detail::grid_position_near(az.v_deg, cols, rotation);
   Frame* f = nullptr;
   if (gp.rotation == rotation) {
     f = &current();
@@ -807,7 +817,7 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
   }
   const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
   touch(*f, gp.col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
-  write_return(block, c, g, advance_deg, *f, gp.col, fire_ns);
+  write_return(block, c, *az.laser, az.advance_deg, *f, gp.col, fire_ns);
 }
 
 inline void VelodyneDecoder::Impl::decode_firing_in_current(const BlockFirings& block,
@@ -815,16 +825,13 @@ inline void VelodyneDecoder::Impl::decode_firing_in_current(const BlockFirings& 
   // decode_firing() for a block that lies wholly inside the current rotation, farther than
   // 0.001° from its ends: grid_position_near()'s first case, whose column needs no clamp
   // there, and touch() without what the block did once.
-  const detail::LaserGeometry& g = lasers[layout.laser[block.b][c]];
-  const float dt_us = layout.dt_us[block.b][c];
-  const double advance_deg = block.rate * dt_us;
-  const double v = block.v_deg + advance_deg - g.rot_deg;
+  const FiringAzimuth az = firing_azimuth(block, c);
   const auto col = static_cast<std::uint32_t>(
-      static_cast<std::int64_t>((v - block.rotation_start_deg) * cols_per_deg));
+      static_cast<std::int64_t>((az.v_deg - block.rotation_start_deg) * cols_per_deg));
   Frame& f = current();
   const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
   if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
-  write_return(block, c, g, advance_deg, f, col, fire_ns);
+  write_return(block, c, *az.laser, az.advance_deg, f, col, fire_ns);
 }
 
 inline void VelodyneDecoder::Impl::write_return(const BlockFirings& block, std::size_t c,

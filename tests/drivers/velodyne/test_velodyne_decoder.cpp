@@ -3,6 +3,7 @@
 
 #include <random>
 
+#include "common/frame_compare.hpp"
 #include "common/test_data.hpp"
 #include "ldn/drivers/velodyne/encoder.hpp"
 #include "velodyne_test_util.hpp"
@@ -277,20 +278,10 @@ TEST(VelodyneDecoderStream, ASinkThatSwapsInAUsedImageGetsTheFramesACopyingSinkG
   for (std::size_t k = 0; k < copies.frames.size(); ++k) {
     const core::RangeImage& a = copies.frames[k];
     const core::RangeImage& b = swaps.frames[k];
-    EXPECT_LT(a.count_valid(), a.range_m.size()) << "frame " << k << " has no empty pixel";
-    EXPECT_EQ(b.range_m, a.range_m) << "frame " << k;
-    EXPECT_EQ(b.x_m, a.x_m) << "frame " << k;
-    EXPECT_EQ(b.y_m, a.y_m) << "frame " << k;
-    EXPECT_EQ(b.z_m, a.z_m) << "frame " << k;
-    EXPECT_EQ(b.intensity, a.intensity) << "frame " << k;
-    EXPECT_EQ(b.return_type, a.return_type) << "frame " << k;
-    EXPECT_EQ(b.time_offset_ns, a.time_offset_ns) << "frame " << k;
-    EXPECT_EQ(b.column_time_ns, a.column_time_ns) << "frame " << k;
-    EXPECT_EQ(b.column_valid, a.column_valid) << "frame " << k;
+    SCOPED_TRACE("frame " + std::to_string(k));
+    EXPECT_LT(a.count_valid(), a.range_m.size()) << "no empty pixel";
+    expect_same_frame(a, b);
     EXPECT_EQ(b.info.frame_id, a.info.frame_id);
-    EXPECT_EQ(b.info.start_time_ns, a.info.start_time_ns);
-    EXPECT_EQ(b.info.end_time_ns, a.info.end_time_ns);
-    EXPECT_EQ(b.info.columns_missing, a.info.columns_missing);
   }
   EXPECT_EQ(swapping.stats().returns_collided, copying.stats().returns_collided);
 }
