@@ -959,6 +959,7 @@ VelodyneDecoder::VelodyneDecoder(const DecoderConfig& config, Model model, Retur
   }
   d.cols_per_deg = static_cast<double>(d.cols) / 360.0;
   for (std::size_t b = 0; b < kBlocksPerPacket; ++b) {
+    if (!d.layout.blocks[b].used) continue;  // VLS-128 dual: blocks 8-11 name no laser
     Impl::BlockSpan& span = d.block_spans[b];
     span.dt_min_us = span.dt_max_us = d.layout.dt_us[b][0];
     span.rot_min_deg = span.rot_max_deg = d.lasers[d.layout.laser[b][0]].rot_deg;

@@ -286,6 +286,33 @@ TEST(VelodyneDecoderStream, ASinkThatSwapsInAUsedImageGetsTheFramesACopyingSinkG
   EXPECT_EQ(swapping.stats().returns_collided, copying.stats().returns_collided);
 }
 
+TEST(VelodyneDecoderDual, Vls128DualDecodesBothEchoesFromItsEightBlocks) {
+  // VLS-128 dual packets use blocks 0-7 only: what the decoder precomputes per block must
+  // leave the other four alone (they name no laser).
+  const auto packets = vlp16_stream(ReturnMode::kDual, Model::kVls128);
+  vd::DecoderConfig cfg;
+  cfg.model = Model::kVls128;
+  cfg.rpm = 600.0;
+  vd::VelodyneDecoder d(cfg, Model::kVls128, ReturnMode::kDual, 600.0);
+  ASSERT_EQ(d.sensor().geometry.layers, 2u);
+  drivers::FrameCollector sink;
+  for (const auto& p : packets) ASSERT_EQ(d.feed(p.bytes, p.time_ns, sink), PacketStatus::kOk);
+  d.flush(sink);
+  ASSERT_FALSE(sink.frames.empty());
+  std::size_t first = 0, second = 0;
+  for (const auto& f : sink.frames) {
+    first += f.count_valid(0);
+    second += f.count_valid(1);
+    for (std::size_t i = 0; i < f.range_m.size(); ++i) {
+      if (!f.valid(i)) continue;
+      // Raw 2500 and 3000 at the VLS-128's 4 mm unit.
+      EXPECT_FLOAT_EQ(f.range_m[i], i < f.range_m.size() / 2 ? 10.0f : 12.0f);
+    }
+  }
+  EXPECT_GT(first, 0u);
+  EXPECT_GT(second, 0u);
+}
+
 TEST(VelodyneFactory, DetectsModelModeAndRpm) {
   const auto packets = vlp16_stream(ReturnMode::kDual);
   auto d = vd::make_decoder(vd::DecoderConfig{}, packets[0].bytes);
