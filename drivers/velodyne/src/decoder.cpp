@@ -91,10 +91,9 @@ inline void clear_through(Frame& f, std::uint32_t end_col) noexcept {
   f.cleared_cols = to;
 }
 
-/// Marks `col` of the frame as fired at `fire_ns`, and counts the packet once per frame.
-inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t receive_ns,
-                  std::int64_t fire_ns, std::uint64_t packet_seq,
-                  bool mark_column = true) noexcept {
+/// Counts the packet once per frame, and bases the frame's time offsets on its first packet.
+inline void count_packet(Frame& f, std::int64_t packet_ns, std::int64_t receive_ns,
+                         std::uint64_t packet_seq) noexcept {
   if (!f.has_base) {
     f.base_time_ns = packet_ns;
     f.first_receive_ns = receive_ns;
@@ -104,8 +103,19 @@ inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int6
     f.last_packet_seq = packet_seq;
     ++f.packets;
   }
-  if (mark_column && !f.image.column_valid[col]) f.image.set_column(col, fire_ns);
   f.any_column = true;
+}
+
+/// Marks `col` of the frame as fired at `fire_ns` (the first firing there).
+inline void mark_column(Frame& f, std::uint32_t col, std::int64_t fire_ns) noexcept {
+  if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
+}
+
+/// A firing reached column `col` of the frame: count_packet() and mark_column().
+inline void touch(Frame& f, std::uint32_t col, std::int64_t packet_ns, std::int64_t receive_ns,
+                  std::int64_t fire_ns, std::uint64_t packet_seq) noexcept {
+  count_packet(f, packet_ns, receive_ns, packet_seq);
+  mark_column(f, col, fire_ns);
 }
 
 /// The layer and return type of a dual-return firing (`ch`, its echo partner `other`) under
@@ -370,7 +380,7 @@ struct VelodyneDecoder::Impl {
     double rot_min_deg = 0.0, rot_max_deg = 0.0;
   };
   std::array<BlockSpan, kBlocksPerPacket> block_spans{};
-  double cols_per_deg = 0.0;  ///< cols / 360°, as grid_position_in() computes it
+  double cols_per_deg = 0.0;  ///< cols / 360°, as grid_position_in() takes it
   /// Releases the frames that no firing of the block at unwrapped azimuth `u_b` can reach.
   void release_before(std::int64_t u_b, FrameSink& sink) noexcept;
   void decode_block(Packet p, std::size_t b, std::int64_t u0, double rate, std::int64_t packet_ns,
@@ -822,15 +832,15 @@ inline void VelodyneDecoder::Impl::decode_firing(const BlockFirings& block,
 
 inline void VelodyneDecoder::Impl::decode_firing_in_current(const BlockFirings& block,
                                                             std::size_t c) noexcept {
-  // decode_firing() for a block that lies wholly inside the current rotation, farther than
-  // 0.001° from its ends: grid_position_near()'s first case, whose column needs no clamp
-  // there, and touch() without what the block did once.
+  // decode_firing() for a block that lies wholly inside the current rotation
+  // (detail::inside_rotation()): grid_position_near()'s first case for every firing, and the
+  // frame's packet counted once by the block.
   const FiringAzimuth az = firing_azimuth(block, c);
   const auto col = static_cast<std::uint32_t>(
-      static_cast<std::int64_t>((az.v_deg - block.rotation_start_deg) * cols_per_deg));
+      detail::unclamped_column(az.v_deg, block.rotation_start_deg, cols_per_deg));
   Frame& f = current();
   const std::int64_t fire_ns = block.packet_ns + layout.time_ns[block.b][c];
-  if (!f.image.column_valid[col]) f.image.set_column(col, fire_ns);
+  mark_column(f, col, fire_ns);
   write_return(block, c, *az.laser, az.advance_deg, f, col, fire_ns);
 }
 
@@ -888,18 +898,14 @@ void VelodyneDecoder::Impl::decode_block(Packet p, std::size_t b, std::int64_t u
                                   : nullptr;
   block.strongest = bl.ret == 0;
   // The block's firing azimuths lie within [lowest, highest] (the rate is positive; the
-  // margin covers the rounding of each firing's own sum). When that is inside the current
-  // rotation, away from its ends, every firing takes grid_position_near()'s first case.
-  constexpr double kMarginDeg = 1e-3;  // grid_position_near()'s
+  // margin covers the rounding of each firing's own sum).
   constexpr double kRoundingDeg = 1e-4;
   const BlockSpan& span = block_spans[b];
   const double lowest = block.v_deg + rate * span.dt_min_us - span.rot_max_deg - kRoundingDeg;
   const double highest = block.v_deg + rate * span.dt_max_us - span.rot_min_deg + kRoundingDeg;
-  block.rotation_start_deg = static_cast<double>(rotation) * 360.0;
-  if (lowest >= block.rotation_start_deg + kMarginDeg &&
-      highest < block.rotation_start_deg + 360.0 - kMarginDeg) {
-    // touch()'s once-per-packet part, for the frame every firing of the block goes to.
-    touch(current(), 0, packet_ns, packet_receive_ns, packet_ns, packet_seq, false);
+  if (detail::inside_rotation(lowest, highest, rotation)) {
+    block.rotation_start_deg = static_cast<double>(rotation) * 360.0;
+    count_packet(current(), packet_ns, packet_receive_ns, packet_seq);
     for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing_in_current(block, c);
   } else {
     for (std::size_t c = 0; c < kChannelsPerBlock; ++c) decode_firing(block, c);

@@ -78,11 +78,18 @@ struct GridPosition {
   std::uint32_t col;
 };
 
+/// grid_position_in()'s column before its clamp (`rotation_start_deg` = 360° × the rotation,
+/// `cols_per_deg` = cols / 360°): the column itself wherever inside_rotation() holds.
+[[nodiscard]] inline std::int64_t unclamped_column(double v_deg, double rotation_start_deg,
+                                                   double cols_per_deg) noexcept {
+  return static_cast<std::int64_t>((v_deg - rotation_start_deg) * cols_per_deg);
+}
+
 /// The column of `v_deg` in rotation `rotation` (which must be floor(v_deg / 360)).
 [[nodiscard]] inline GridPosition grid_position_in(double v_deg, std::int64_t rotation,
                                                    std::uint32_t cols) noexcept {
-  const double within = v_deg - static_cast<double>(rotation) * 360.0;
-  auto col = static_cast<std::int64_t>(within * (static_cast<double>(cols) / 360.0));
+  auto col = unclamped_column(v_deg, static_cast<double>(rotation) * 360.0,
+                              static_cast<double>(cols) / 360.0);
   if (col < 0) col = 0;
   if (col >= static_cast<std::int64_t>(cols)) col = static_cast<std::int64_t>(cols) - 1;
   return {rotation, static_cast<std::uint32_t>(col)};
@@ -93,18 +100,24 @@ struct GridPosition {
   return grid_position_in(v_deg, static_cast<std::int64_t>(std::floor(v_deg / 360.0)), cols);
 }
 
-/// grid_position() when `v_deg` is known to lie near rotation `rotation` or the next: the same
-/// result, without its division and floor for every firing not within 0.001° of a rotation
-/// boundary (there the quotient v/360 cannot round across an integer for streams shorter than
-/// 2^30 rotations, so floor(v/360) is the rotation the comparisons give).
-[[nodiscard]] inline GridPosition grid_position_near(double v_deg, std::uint32_t cols,
-                                                     std::int64_t rotation) noexcept {
+/// True when [lo_deg, hi_deg] lies inside rotation `rotation`, farther than 0.001° from its
+/// ends. There the quotient v/360 cannot round across an integer for streams shorter than
+/// 2^30 rotations, so floor(v/360) is `rotation` for every v in it: grid_position() is
+/// grid_position_in(v, rotation), whose clamp never applies.
+[[nodiscard]] inline bool inside_rotation(double lo_deg, double hi_deg,
+                                          std::int64_t rotation) noexcept {
   constexpr double kMarginDeg = 1e-3;
   const double start = static_cast<double>(rotation) * 360.0;
-  if (v_deg >= start + kMarginDeg && v_deg < start + 360.0 - kMarginDeg) {
-    return grid_position_in(v_deg, rotation, cols);
-  }
-  if (v_deg >= start + 360.0 + kMarginDeg && v_deg < start + 720.0 - kMarginDeg) {
+  return lo_deg >= start + kMarginDeg && hi_deg < start + 360.0 - kMarginDeg;
+}
+
+/// grid_position() when `v_deg` is known to lie near rotation `rotation` or the next: the same
+/// result, without its division and floor for every firing not within 0.001° of a rotation
+/// boundary (inside_rotation()).
+[[nodiscard]] inline GridPosition grid_position_near(double v_deg, std::uint32_t cols,
+                                                     std::int64_t rotation) noexcept {
+  if (inside_rotation(v_deg, v_deg, rotation)) return grid_position_in(v_deg, rotation, cols);
+  if (inside_rotation(v_deg, v_deg, rotation + 1)) {
     return grid_position_in(v_deg, rotation + 1, cols);
   }
   return grid_position(v_deg, cols);
