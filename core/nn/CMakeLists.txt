@@ -52,6 +52,7 @@ add_library(ldn_nn
   src/kernels/avx512/qconv_vnni.cpp
   src/kernels/avx2/conv_avx2.cpp
   src/kernels/avx2/qconv_avx2.cpp
+  src/kernels/avx2/qconv_avx2_vnni.cpp
   src/kernels/avx2/knn_avx2.cpp
   src/kernels/avx2/quantize_avx2.cpp
   src/kernels/neon/conv_neon.cpp
@@ -87,5 +88,5 @@ set_source_files_properties(src/kernels/avx512/knn_avx512.cpp src/kernels/avx512
 # The int8 kernels must round exactly as the reference does: no multiply-add fused that the
 # reference computes apart (the target regions enable FMA).
 set_source_files_properties(src/kernels/ref/qconv_ref.cpp src/kernels/avx512/qconv_vnni.cpp src/kernels/avx2/qconv_avx2.cpp
-  src/kernels/avx2/quantize_avx2.cpp src/kernels/neon/quantize_neon.cpp
+  src/kernels/avx2/qconv_avx2_vnni.cpp src/kernels/avx2/quantize_avx2.cpp src/kernels/neon/quantize_neon.cpp
   PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-maybe-uninitialized")

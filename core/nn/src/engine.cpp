@@ -169,6 +169,8 @@ std::unique_ptr<QConvKernel> make_qconv(const Engine::Impl& e, const QConvSpec& 
     return detail::make_onednn_qconv(spec, h, w, dst.ld, e.config.threads);
   if (e.config.backend == Backend::kNative && detail::vnni_available() && spec.in_c % 4 == 0)
     return detail::make_vnni_qconv(spec, h, w, *e.pool);
+  if (e.config.backend == Backend::kNative && detail::avx2_vnni_available() && spec.in_c % 4 == 0)
+    return detail::make_avx2_vnni_qconv(spec, h, w, *e.pool);
   if (e.config.backend == Backend::kNative && detail::avx2_available() && spec.in_c % 4 == 0)
     return detail::make_avx2_qconv(spec, h, w, *e.pool);
   if (e.config.backend == Backend::kNative && detail::neon_dot_available() && spec.in_c % 4 == 0)

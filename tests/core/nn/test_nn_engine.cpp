@@ -187,7 +187,7 @@ TEST(NnEngine, OnednnUsesJitConvolutions) {
   // oneDNN 2.6 has no AVX2 JIT 1x1 kernel for conv5's post-op chain (LeakyReLU, two binary
   // BatchNorm ops, then the residual sum): on CPUs without AVX-512 those layers run its
   // reference kernel. Every other layer must be JIT on every CPU.
-  const bool avx512 = static_cast<int>(nn::cpu_isa()) >= static_cast<int>(nn::Isa::kAvx512);
+  const bool avx512 = nn::cpu_supports(nn::Isa::kAvx512);
   for (const auto& impl : engine->conv_implementations()) {
     RecordProperty("conv", impl);
     std::printf("%s\n", impl.c_str());

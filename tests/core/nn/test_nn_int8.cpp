@@ -117,9 +117,11 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads,
   const d::QTensorView want_v{want.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
   const d::QTensorView got_v{got.data() + doff, s.h, s.w, s.out_c, c.dst_ld};
   nn::ThreadPool pool(threads);
-  // kNative: this machine's per-ISA kernel (SDOT on ARM64, VNNI or, with `native`, AVX2 on x86-64).
+  // kNative: this machine's per-ISA kernel (SDOT on ARM64, AVX-512 VNNI or, with `native`,
+  // AVX2 or AVX-VNNI on x86-64).
   auto kernel = backend == nn::Backend::kPortable ? d::make_ref_qconv(c.spec, s.h, s.w, pool)
                 : native == nn::Isa::kAvx2        ? d::make_avx2_qconv(c.spec, s.h, s.w, pool)
+                : native == nn::Isa::kAvx2Vnni    ? d::make_avx2_vnni_qconv(c.spec, s.h, s.w, pool)
                 : d::neon_dot_available()         ? d::make_neon_dot_qconv(c.spec, s.h, s.w, pool)
                                                   : d::make_vnni_qconv(c.spec, s.h, s.w, pool);
   nn::Arena scratch(kernel->scratch_bytes() + 64);
@@ -165,6 +167,14 @@ TEST(NnInt8Kernels, Avx2MatchesNaiveBitForBit) {
       for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
 }
 
+TEST(NnInt8Kernels, AvxVnniMatchesNaiveBitForBit) {
+  if (!d::avx2_vnni_available()) GTEST_SKIP() << "this CPU has no AVX-VNNI";
+  for (const auto& shapes :
+       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
+    for (const auto& s : shapes)
+      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2Vnni);
+}
+
 TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {
   // Every input byte 255 and every weight +127: each pair sum (64 770) overflows the int16 of
   // AVX2's own byte dot product (vpmaddubsw saturates at 32 767, about half). The output scale
@@ -179,14 +189,20 @@ TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {
   for (int o = 0; o < s.out_c; ++o)
     largest = std::max(largest, most_products * c.spec.weight_scale[o] + std::fabs(c.spec.bias[o]));
   c.spec.output = {largest / 250.0f, 0};
-  auto want = c.dst, got = c.dst;
+  auto want = c.dst;
   const d::QTensorView src{c.src.data(), s.h, s.w, s.in_c, c.src_ld};
   nn::ThreadPool pool(1);
-  auto kernel = d::make_avx2_qconv(c.spec, s.h, s.w, pool);
-  kernel->bind(src, {got.data(), s.h, s.w, s.out_c, c.dst_ld}, nullptr);
-  kernel->run();
   ldn::test::naive_qconv(c.spec, src, {want.data(), s.h, s.w, s.out_c, c.dst_ld});
-  EXPECT_EQ(got, want);
+  // AVX-VNNI's vpdpbusd sums the four products in int32: exact here too.
+  std::vector<std::unique_ptr<d::QConvKernel>> kernels;
+  kernels.push_back(d::make_avx2_qconv(c.spec, s.h, s.w, pool));
+  if (d::avx2_vnni_available()) kernels.push_back(d::make_avx2_vnni_qconv(c.spec, s.h, s.w, pool));
+  for (auto& kernel : kernels) {
+    auto got = c.dst;
+    kernel->bind(src, {got.data(), s.h, s.w, s.out_c, c.dst_ld}, nullptr);
+    kernel->run();
+    EXPECT_EQ(got, want) << kernel->implementation();
+  }
   EXPECT_GT(*std::max_element(want.begin(), want.begin() + s.h * s.w * c.dst_ld),
             200);  // all 9 taps
 }
@@ -466,6 +482,7 @@ TEST(NnInt8Kernels, SeveralSourcesActAsTheirConcatenation) {
   kernels.push_back(d::make_ref_qconv(c.spec, s.h, s.w, pool));
   if (d::vnni_available()) kernels.push_back(d::make_vnni_qconv(c.spec, s.h, s.w, pool));
   if (d::avx2_available()) kernels.push_back(d::make_avx2_qconv(c.spec, s.h, s.w, pool));
+  if (d::avx2_vnni_available()) kernels.push_back(d::make_avx2_vnni_qconv(c.spec, s.h, s.w, pool));
   if (d::neon_dot_available()) kernels.push_back(d::make_neon_dot_qconv(c.spec, s.h, s.w, pool));
   // oneDNN without VNNI saturates its AVX2 pair sums (see test_nn_int8_onednn.cpp).
   if (nn::cpu_isa() == nn::Isa::kAvx512Vnni)

@@ -25,8 +25,9 @@ class NnIsa : public testing::Test {
   nn::Isa saved_ = nn::Isa::kPortable;
 };
 
-constexpr nn::Isa kEveryIsa[] = {nn::Isa::kPortable,   nn::Isa::kAvx2, nn::Isa::kAvx512,
-                                 nn::Isa::kAvx512Vnni, nn::Isa::kNeon, nn::Isa::kNeonDot};
+constexpr nn::Isa kEveryIsa[] = {nn::Isa::kPortable, nn::Isa::kAvx2,       nn::Isa::kAvx2Vnni,
+                                 nn::Isa::kAvx512,   nn::Isa::kAvx512Vnni, nn::Isa::kNeon,
+                                 nn::Isa::kNeonDot};
 
 bool is_arm(nn::Isa isa) { return isa == nn::Isa::kNeon || isa == nn::Isa::kNeonDot; }
 
@@ -71,6 +72,25 @@ TEST_F(NnIsa, SelectedIsaNeverExceedsTheCpuOrTheLimit) {
   }
 }
 
+TEST_F(NnIsa, SelectedIsaIsTheHighestTheCpuHasAtOrBelowTheLimit) {
+  // A CPU may lack an entry below its highest (AVX-512 without AVX-VNNI): the selection then
+  // steps down to what the CPU has, never onto an ISA it lacks.
+  EXPECT_TRUE(nn::cpu_supports(nn::Isa::kPortable));
+  EXPECT_TRUE(nn::cpu_supports(nn::cpu_isa()));
+  for (const nn::Isa limit : kEveryIsa) {
+    nn::set_isa_limit(limit);
+    const nn::Isa selected = nn::selected_isa();
+    EXPECT_TRUE(nn::cpu_supports(selected)) << nn::to_string(limit);
+    for (const nn::Isa between : kEveryIsa) {
+      const bool above_selected = between != selected && below_or_equal(selected, between);
+      if (above_selected && below_or_equal(between, limit) && is_arm(between) == is_arm(limit)) {
+        EXPECT_FALSE(nn::cpu_supports(between))
+            << nn::to_string(between) << " skipped under limit " << nn::to_string(limit);
+      }
+    }
+  }
+}
+
 TEST_F(NnIsa, NativeEngineUnderAPortableLimitRunsOnlyPortableKernels) {
   nn::set_isa_limit(nn::Isa::kPortable);
   nn::EngineConfig c;
@@ -92,8 +112,9 @@ TEST_F(NnIsa, EngineReportsTheKernelsTheCpuAndLimitAllow) {
   nn::EngineConfig c;
   c.geometry = {16, 64, 1};
   auto engine = nn::Engine::create(nn::Weights::random(2), c);
-  // fp32 has no VNNI (dot-product) kernel: the highest it can run is AVX-512 (NEON).
+  // fp32 has no VNNI (dot-product) kernel: the highest it can run is AVX-512, AVX2 or NEON.
   const nn::Isa expected = nn::cpu_isa() == nn::Isa::kAvx512Vnni ? nn::Isa::kAvx512
+                           : nn::cpu_isa() == nn::Isa::kAvx2Vnni ? nn::Isa::kAvx2
                            : nn::cpu_isa() == nn::Isa::kNeonDot  ? nn::Isa::kNeon
                                                                  : nn::cpu_isa();
   EXPECT_EQ(engine->kernel_isa(), expected);
@@ -113,6 +134,24 @@ TEST_F(NnIsa, AnAvx2LimitRunsTheAvx2KernelsInBothPrecisions) {
     EXPECT_EQ(engine->kernel_isa(), nn::Isa::kAvx2) << nn::to_string(precision);
     for (const auto& impl : engine->conv_implementations())
       EXPECT_NE(impl.find("avx2:"), std::string::npos) << impl;
+  }
+}
+
+TEST_F(NnIsa, AnAvx2VnniLimitRunsAvxVnniInt8AndAvx2Fp32Kernels) {
+  if (!nn::cpu_supports(nn::Isa::kAvx2Vnni)) GTEST_SKIP() << "this CPU has no AVX-VNNI";
+  nn::set_isa_limit(nn::Isa::kAvx2Vnni);
+  nn::EngineConfig c;
+  c.geometry = {16, 64, 1};
+  for (const nn::Precision precision : {nn::Precision::kFp32, nn::Precision::kInt8}) {
+    c.precision = precision;
+    const bool int8 = precision == nn::Precision::kInt8;
+    const auto weights = int8 ? nn::calibrate_on_synthetic_scans(nn::Weights::random(2), c.geometry)
+                              : nn::Weights::random(2);
+    auto engine = nn::Engine::create(weights, c);
+    EXPECT_EQ(engine->kernel_isa(), int8 ? nn::Isa::kAvx2Vnni : nn::Isa::kAvx2)
+        << nn::to_string(precision);
+    for (const auto& impl : engine->conv_implementations())
+      EXPECT_NE(impl.find(int8 ? "avx2-vnni:" : "avx2:"), std::string::npos) << impl;
   }
 }
 

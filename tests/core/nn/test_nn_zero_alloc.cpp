@@ -149,6 +149,7 @@ TEST(NnZeroAllocKernels, PerIsaKernelsRunWithoutAllocating) {
     std::vector<std::unique_ptr<d::QConvKernel>> qconvs;
     if (d::vnni_available()) qconvs.push_back(d::make_vnni_qconv(qspec, h, w, pool));
     if (d::avx2_available()) qconvs.push_back(d::make_avx2_qconv(qspec, h, w, pool));
+    if (d::avx2_vnni_available()) qconvs.push_back(d::make_avx2_vnni_qconv(qspec, h, w, pool));
     if (d::neon_dot_available()) qconvs.push_back(d::make_neon_dot_qconv(qspec, h, w, pool));
     for (auto& k : qconvs) {
       k->bind({qsrc.data(), h, w, 16, 16}, {qdst.data(), h, w, 32, 32}, nullptr);

@@ -17,7 +17,7 @@
 namespace ldn::core::nn {
 namespace {
 
-constexpr Isa kAllIsas[] = {Isa::kPortable,   Isa::kAvx2, Isa::kAvx512,
+constexpr Isa kAllIsas[] = {Isa::kPortable,   Isa::kAvx2, Isa::kAvx2Vnni, Isa::kAvx512,
                             Isa::kAvx512Vnni, Isa::kNeon, Isa::kNeonDot};
 #if defined(__aarch64__)
 constexpr Isa kHighestIsa = Isa::kNeonDot;
@@ -25,28 +25,51 @@ constexpr Isa kHighestIsa = Isa::kNeonDot;
 constexpr Isa kHighestIsa = Isa::kAvx512Vnni;
 #endif
 
+constexpr std::uint32_t bit(Isa isa) noexcept { return 1u << static_cast<std::uint8_t>(isa); }
+
 // The chain an ISA belongs to (isa.hpp): 0 portable, 1 x86-64, 2 AArch64.
 constexpr int architecture_of(Isa isa) noexcept {
   const auto value = static_cast<std::uint8_t>(isa);
   return value == 0 ? 0 : value <= static_cast<std::uint8_t>(Isa::kAvx512Vnni) ? 1 : 2;
 }
 
-Isa detect_cpu_isa() noexcept {
+// One bit per ISA whose instructions this CPU has (kPortable always).
+std::uint32_t detect_cpu_isas() noexcept {
+  std::uint32_t isas = bit(Isa::kPortable);
 #if defined(__x86_64__) && defined(__GNUC__)
   __builtin_cpu_init();
   const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   const bool avx512 = avx2 && __builtin_cpu_supports("avx512f");
-  const bool vnni = avx512 && __builtin_cpu_supports("avx512bw") &&
-                    __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni");
-  if (vnni) return Isa::kAvx512Vnni;
-  if (avx512) return Isa::kAvx512;
-  if (avx2) return Isa::kAvx2;
+  if (avx2) isas |= bit(Isa::kAvx2);
+#if !defined(__clang__)
+  // GCC's name of the CPUID bit of AVX-VNNI (leaf 7, sub-leaf 1, EAX bit 4).
+  if (avx2 && __builtin_cpu_supports("avxvnni")) isas |= bit(Isa::kAvx2Vnni);
+#endif
+  if (avx512) isas |= bit(Isa::kAvx512);
+  if (avx512 && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl") &&
+      __builtin_cpu_supports("avx512vnni"))
+    isas |= bit(Isa::kAvx512Vnni);
 #endif
 #if defined(__aarch64__) && defined(__linux__)
   const unsigned long hwcap = getauxval(AT_HWCAP);
-  if ((hwcap & HWCAP_ASIMD) && (hwcap & HWCAP_ASIMDDP)) return Isa::kNeonDot;
-  if (hwcap & HWCAP_ASIMD) return Isa::kNeon;
+  if (hwcap & HWCAP_ASIMD) isas |= bit(Isa::kNeon);
+  if ((hwcap & HWCAP_ASIMD) && (hwcap & HWCAP_ASIMDDP)) isas |= bit(Isa::kNeonDot);
 #endif
+  return isas;
+}
+
+std::uint32_t cpu_isas() noexcept {
+  static const std::uint32_t isas = detect_cpu_isas();
+  return isas;
+}
+
+// The highest ISA of `limit`'s chain, at or below it, in `isas`.
+Isa highest_at_or_below(Isa limit, std::uint32_t isas) noexcept {
+  for (int value = static_cast<std::uint8_t>(limit); value > 0; --value) {
+    const auto isa = static_cast<Isa>(value);
+    if (architecture_of(isa) != architecture_of(limit)) break;
+    if ((isas & bit(isa)) != 0) return isa;
+  }
   return Isa::kPortable;
 }
 
@@ -68,6 +91,7 @@ const char* to_string(Isa isa) noexcept {
   switch (isa) {
     case Isa::kPortable: return "portable";
     case Isa::kAvx2: return "avx2";
+    case Isa::kAvx2Vnni: return "avx2-vnni";
     case Isa::kAvx512: return "avx512";
     case Isa::kAvx512Vnni: return "avx512-vnni";
     case Isa::kNeon: return "neon";
@@ -89,9 +113,11 @@ std::string isa_names() {
 }
 
 Isa cpu_isa() noexcept {
-  static const Isa isa = detect_cpu_isa();
+  static const Isa isa = highest_at_or_below(kHighestIsa, cpu_isas());
   return isa;
 }
+
+bool cpu_supports(Isa isa) noexcept { return (cpu_isas() & bit(isa)) != 0; }
 
 Isa isa_limit() noexcept {
   const int limit = explicit_limit.load(std::memory_order_relaxed);
@@ -99,11 +125,7 @@ Isa isa_limit() noexcept {
   return environment_limit().value_or(kHighestIsa);
 }
 
-Isa selected_isa() noexcept {
-  const Isa cpu = cpu_isa(), limit = isa_limit();
-  if (architecture_of(cpu) != architecture_of(limit)) return Isa::kPortable;
-  return static_cast<std::uint8_t>(cpu) < static_cast<std::uint8_t>(limit) ? cpu : limit;
-}
+Isa selected_isa() noexcept { return highest_at_or_below(isa_limit(), cpu_isas()); }
 
 void set_isa_limit(Isa limit) noexcept {
   explicit_limit.store(static_cast<int>(limit), std::memory_order_relaxed);
@@ -119,24 +141,18 @@ std::optional<std::string> isa_environment_error() {
 
 namespace detail {
 
-bool avx2_available() noexcept {
-  const Isa isa = selected_isa();  // the x86-64 chain only: the NEON values are higher numbers
-  return isa == Isa::kAvx2 || isa == Isa::kAvx512 || isa == Isa::kAvx512Vnni;
+bool isa_allowed(Isa isa) noexcept {
+  const Isa selected = selected_isa();
+  return cpu_supports(isa) && architecture_of(isa) == architecture_of(selected) &&
+         static_cast<std::uint8_t>(isa) <= static_cast<std::uint8_t>(selected);
 }
 
-bool avx512_available() noexcept {
-  const Isa isa = selected_isa();
-  return isa == Isa::kAvx512 || isa == Isa::kAvx512Vnni;
-}
-
-bool vnni_available() noexcept { return selected_isa() == Isa::kAvx512Vnni; }
-
-bool neon_available() noexcept {
-  const Isa isa = selected_isa();
-  return isa == Isa::kNeon || isa == Isa::kNeonDot;
-}
-
-bool neon_dot_available() noexcept { return selected_isa() == Isa::kNeonDot; }
+bool avx2_available() noexcept { return isa_allowed(Isa::kAvx2); }
+bool avx2_vnni_available() noexcept { return isa_allowed(Isa::kAvx2Vnni); }
+bool avx512_available() noexcept { return isa_allowed(Isa::kAvx512); }
+bool vnni_available() noexcept { return isa_allowed(Isa::kAvx512Vnni); }
+bool neon_available() noexcept { return isa_allowed(Isa::kNeon); }
+bool neon_dot_available() noexcept { return isa_allowed(Isa::kNeonDot); }
 
 }  // namespace detail
 }  // namespace ldn::core::nn

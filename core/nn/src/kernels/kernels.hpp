@@ -84,11 +84,12 @@ std::unique_ptr<ConvKernel> make_avx2_conv(const ConvSpec& spec, int h, int w, T
 /// Whether the per-ISA kernels may run: the CPU has their instructions (checked once) and the
 /// ISA limit (isa.hpp) allows them; cpu_features.cpp, thread-safe. In a build without a
 /// kernel its make_* function returns the portable one instead.
-[[nodiscard]] bool avx2_available() noexcept;      ///< AVX2 + FMA (float and int8 kernels)
-[[nodiscard]] bool avx512_available() noexcept;    ///< AVX-512F + FMA (float kernels, kNN)
-[[nodiscard]] bool vnni_available() noexcept;      ///< AVX-512F/BW/VL + VNNI (int8 kernels)
-[[nodiscard]] bool neon_available() noexcept;      ///< AArch64 Advanced SIMD (float kernels)
-[[nodiscard]] bool neon_dot_available() noexcept;  ///< Advanced SIMD + SDOT/UDOT (int8 kernels)
+[[nodiscard]] bool avx2_available() noexcept;       ///< AVX2 + FMA (float and int8 kernels)
+[[nodiscard]] bool avx2_vnni_available() noexcept;  ///< AVX2 + FMA + AVX-VNNI (int8 kernels)
+[[nodiscard]] bool avx512_available() noexcept;     ///< AVX-512F + FMA (float kernels, kNN)
+[[nodiscard]] bool vnni_available() noexcept;       ///< AVX-512F/BW/VL + VNNI (int8 kernels)
+[[nodiscard]] bool neon_available() noexcept;       ///< AArch64 Advanced SIMD (float kernels)
+[[nodiscard]] bool neon_dot_available() noexcept;   ///< Advanced SIMD + SDOT/UDOT (int8 kernels)
 /// AArch64 Advanced SIMD direct convolution, the counterpart of make_avx512_conv; call only
 /// when neon_available(). No scratch, no allocation in run().
 std::unique_ptr<ConvKernel> make_neon_conv(const ConvSpec& spec, int h, int w, ThreadPool& pool);
@@ -179,6 +180,10 @@ std::unique_ptr<QConvKernel> make_vnni_qconv(const QConvSpec& spec, int h, int w
 /// AVX2 int8 direct convolution (exact int16 pair products, not the saturating vpmaddubsw);
 /// call only when avx2_available(). Bit-exact with the reference, like the VNNI kernel.
 std::unique_ptr<QConvKernel> make_avx2_qconv(const QConvSpec& spec, int h, int w, ThreadPool& pool);
+/// AVX2 int8 direct convolution on AVX-VNNI's vpdpbusd (ymm), exact for any 8-bit weights;
+/// call only when avx2_vnni_available(). Bit-exact with the reference.
+std::unique_ptr<QConvKernel> make_avx2_vnni_qconv(const QConvSpec& spec, int h, int w,
+                                                  ThreadPool& pool);
 /// AArch64 direct convolution on the dot-product extension (SDOT); call only when
 /// neon_dot_available(). Bit-exact with the reference like the VNNI kernel.
 std::unique_ptr<QConvKernel> make_neon_dot_qconv(const QConvSpec& spec, int h, int w,

@@ -16,20 +16,24 @@
 namespace ldn::core::nn {
 
 /// Kernel instruction sets: kPortable, then one chain per architecture, each in increasing
-/// order (an entry includes the ones before it in its chain). Chains do not include each
-/// other: a limit naming another architecture's ISA leaves only the portable kernels.
+/// order. A limit caps the chain: the kernels run on the highest entry at or below it that the
+/// CPU has. A CPU need not have every entry below its highest one (AVX-512 CPUs before Sapphire
+/// Rapids and Zen 5 have no AVX-VNNI): a limit of kAvx2Vnni there runs the AVX2 kernels. Chains
+/// do not include each other: a limit naming another architecture's ISA leaves only the
+/// portable kernels.
 enum class Isa : std::uint8_t {
   kPortable = 0,  ///< plain C++ (and Eigen at the baseline ISA): every CPU
   // x86-64
   kAvx2 = 1,        ///< AVX2 + FMA (Haswell and later)
-  kAvx512 = 2,      ///< AVX-512F + FMA
-  kAvx512Vnni = 3,  ///< AVX-512F/BW/VL + VNNI (int8 dot products)
+  kAvx2Vnni = 2,    ///< AVX2 + FMA + AVX-VNNI (int8 dot products on ymm; Alder Lake, Zen 5)
+  kAvx512 = 3,      ///< AVX-512F + FMA
+  kAvx512Vnni = 4,  ///< AVX-512F/BW/VL + VNNI (int8 dot products on zmm)
   // AArch64
-  kNeon = 4,     ///< Advanced SIMD (every AArch64 CPU): the float kernels
-  kNeonDot = 5,  ///< Advanced SIMD + the dot-product extension (SDOT/UDOT, Armv8.2-A+)
+  kNeon = 5,     ///< Advanced SIMD (every AArch64 CPU): the float kernels
+  kNeonDot = 6,  ///< Advanced SIMD + the dot-product extension (SDOT/UDOT, Armv8.2-A+)
 };
 
-/// "portable", "avx2", "avx512", "avx512-vnni", "neon", "neon-dot".
+/// "portable", "avx2", "avx2-vnni", "avx512", "avx512-vnni", "neon", "neon-dot".
 [[nodiscard]] const char* to_string(Isa isa) noexcept;
 /// The names of to_string(); empty for anything else.
 [[nodiscard]] std::optional<Isa> isa_from_name(std::string_view name) noexcept;
@@ -38,11 +42,13 @@ enum class Isa : std::uint8_t {
 
 /// The highest ISA this CPU supports (detected once).
 [[nodiscard]] Isa cpu_isa() noexcept;
+/// Whether this CPU has the instructions of `isa` (kPortable: always).
+[[nodiscard]] bool cpu_supports(Isa isa) noexcept;
 /// The cap in force: set_isa_limit()'s, else `LDN_ISA`'s, else the highest of the build's
 /// architecture.
 [[nodiscard]] Isa isa_limit() noexcept;
-/// What the kernels may use: the lower of cpu_isa() and isa_limit() (kPortable when they
-/// belong to different architectures). Kernels are picked when
+/// What the kernels may use: the highest ISA at or below isa_limit() that the CPU supports
+/// (kPortable when the limit names another architecture). Kernels are picked when
 /// an engine is created; changing the limit later does not change a running engine.
 [[nodiscard]] Isa selected_isa() noexcept;
 /// Caps the kernels' ISA for engines created from now on (thread-safe).
