@@ -26,6 +26,14 @@ std::array<double, 16> multiply(const std::array<double, 16>& a, const std::arra
   return out;
 }
 
+// A column's time after the frame start, as the image stores it: 0 for a column fired before
+// it, saturated at 2^32 - 1 ns (4.3 s; a frame lasts at most 0.2 s, a corrupted time more).
+std::uint32_t clamped_offset_ns(std::int64_t dt) noexcept {
+  if (dt <= 0) return 0;
+  return static_cast<std::uint32_t>(
+      std::min<std::int64_t>(dt, std::numeric_limits<std::uint32_t>::max()));
+}
+
 }  // namespace
 
 XyzLut make_xyz_lut(const SensorMetadata& m) {
@@ -90,6 +98,7 @@ OusterDecoder::OusterDecoder(const SensorMetadata& metadata, const DecoderConfig
   }
   col_ptr_.assign(format_.columns_per_packet, nullptr);
   col_mid_.assign(format_.columns_per_packet, 0);
+  col_offset_ns_.assign(format_.columns_per_packet, 0);
   layers_ = (format_.returns == 2 && config_.keep_second_return) ? 2 : 1;
   packets_per_frame_ = metadata_.packets_per_frame();
   packet_slots_ = (width_ + format_.columns_per_packet - 1) / format_.columns_per_packet;
@@ -299,6 +308,7 @@ void OusterDecoder::start_frame(std::uint32_t fid, std::uint32_t init,
   init_id_ = init;
   frame_packets_ = 0;
   first_receive_ns_ = receive_ns;
+  have_time_origin_ = false;
 }
 
 namespace {
@@ -354,6 +364,14 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
     ++n;
   }
   if (n == 0) return;
+  if (!have_time_origin_) {
+    time_origin_ns_ = stagger_ts_[col_mid_[0]];
+    for (std::uint32_t k = 1; k < n; ++k)
+      time_origin_ns_ = std::min(time_origin_ns_, stagger_ts_[col_mid_[k]]);
+    have_time_origin_ = true;
+  }
+  for (std::uint32_t k = 0; k < n; ++k)
+    col_offset_ns_[k] = clamped_offset_ns(stagger_ts_[col_mid_[k]] - time_origin_ns_);
 
   const std::uint32_t h = format_.pixels_per_column;
   const float min_range = config_.min_range_m;
@@ -363,12 +381,14 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
   // alias any member, so members read inside it would be reloaded after every pixel.
   const std::uint8_t* const* const columns = col_ptr_.data();
   const std::uint32_t* const measurement = col_mid_.data();
+  const std::uint32_t* const column_offset_ns = col_offset_ns_.data();
   float* const range_m = frame_.range_m.data();
   float* const x_m = frame_.x_m.data();
   float* const y_m = frame_.y_m.data();
   float* const z_m = frame_.z_m.data();
   float* const intensity = frame_.intensity.data();
   core::ReturnType* const return_type = frame_.return_type.data();
+  std::uint32_t* const time_offset_ns = frame_.time_offset_ns.data();
   for (std::uint32_t b = 0; b < h; ++b) {
     const std::uint32_t shift = shift_of_beam_[b];
     const XyzEntry* lut_row = lut_.entries.data() + lut_.index(b, 0);
@@ -391,7 +411,7 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
         if (dst >= width) dst -= width;
         const XyzEntry& e = lut_row[mid];
         const auto refl = static_cast<float>(ff.get(px));
-        // RangeImage::set_pixel's writes; the time offset is set at release.
+        // RangeImage::set_pixel's writes. A miss keeps the empty pixel of clear().
         const std::size_t i = row_base + dst;
         range_m[i] = r;
         x_m[i] = raw * e.dx + e.ox;
@@ -399,6 +419,7 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
         z_m[i] = raw * e.dz + e.oz;
         intensity[i] = refl;
         return_type[i] = type;
+        time_offset_ns[i] = column_offset_ns[k];
       }
     }
   }
@@ -448,30 +469,9 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
   if (valid_columns == 0) {
     ++stats_.frames_dropped;
   } else {
-    // Time offsets need the frame start, which is only known once every packet is in: one per
-    // measurement, then each row's returns take their measurement's (destaggered column c of a
-    // beam with shift s is measurement c - s, wrapped), in two contiguous runs per row.
-    for (std::uint32_t m = 0; m < width_; ++m) {
-      const std::int64_t dt = stagger_ts_[m] - start;
-      measurement_offset_ns_[m] = dt <= 0 ? 0u
-                                          : static_cast<std::uint32_t>(std::min<std::int64_t>(
-                                                dt, std::numeric_limits<std::uint32_t>::max()));
-    }
-    const std::uint32_t h = format_.pixels_per_column;
-    const std::uint32_t* const offset = measurement_offset_ns_.data();
-    for (std::uint32_t b = 0; b < h; ++b) {
-      const std::uint32_t shift = shift_of_beam_[b];
-      for (std::uint32_t l = 0; l < layers_; ++l) {
-        const std::size_t base = frame_.index(l, row_of_beam_[b], 0);
-        const float* const range = frame_.range_m.data() + base;
-        std::uint32_t* const time = frame_.time_offset_ns.data() + base;
-        // An empty pixel keeps the 0 clear() gave it.
-        for (std::uint32_t c = shift; c < width_; ++c)
-          time[c] = range[c] > 0.0f ? offset[c - shift] : 0u;
-        for (std::uint32_t c = 0; c < shift; ++c)
-          time[c] = range[c] > 0.0f ? offset[c + width_ - shift] : 0u;
-      }
-    }
+    // Pixels took their time offsets from the frame's first packet as they were decoded:
+    // right unless a packet fired earlier arrived later.
+    if (start != time_origin_ns_) rewrite_time_offsets(start);
     auto& fi = frame_.info;
     fi.sensor_id = config_.sensor_id;
     fi.frame_id = unwrapped_frame_id_;
@@ -502,6 +502,27 @@ void OusterDecoder::release(FrameSink& sink) noexcept {
   std::copy(packet_seen_.begin(), packet_seen_.end(), released_seen_.begin());
   std::fill(packet_seen_.begin(), packet_seen_.end(), std::uint8_t{0});
   frame_packets_ = 0;
+}
+
+void OusterDecoder::rewrite_time_offsets(std::int64_t start_ns) noexcept {
+  // One offset per measurement, then each row's returns take their measurement's (destaggered
+  // column c of a beam with shift s is measurement c - s, wrapped), in two contiguous runs.
+  for (std::uint32_t m = 0; m < width_; ++m)
+    measurement_offset_ns_[m] = clamped_offset_ns(stagger_ts_[m] - start_ns);
+  const std::uint32_t h = format_.pixels_per_column;
+  const std::uint32_t* const offset = measurement_offset_ns_.data();
+  for (std::uint32_t b = 0; b < h; ++b) {
+    const std::uint32_t shift = shift_of_beam_[b];
+    for (std::uint32_t l = 0; l < layers_; ++l) {
+      const std::size_t base = frame_.index(l, row_of_beam_[b], 0);
+      const float* const range = frame_.range_m.data() + base;
+      std::uint32_t* const time = frame_.time_offset_ns.data() + base;
+      for (std::uint32_t c = shift; c < width_; ++c)
+        time[c] = range[c] > 0.0f ? offset[c - shift] : 0u;
+      for (std::uint32_t c = 0; c < shift; ++c)
+        time[c] = range[c] > 0.0f ? offset[c + width_ - shift] : 0u;
+    }
+  }
 }
 
 void OusterDecoder::drain_cache(FrameSink& sink) noexcept {

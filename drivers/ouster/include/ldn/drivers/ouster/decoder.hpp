@@ -115,6 +115,9 @@ class OusterDecoder final : public Decoder {
   void decode_columns(const std::uint8_t* packet) noexcept;
   void start_frame(std::uint32_t frame_id, std::uint32_t init_id, std::int64_t receive_ns) noexcept;
   void release(FrameSink& sink) noexcept;
+  /// Writes every pixel's time offset from the frame start `start_ns`, for a frame whose start
+  /// is earlier than time_origin_ns_.
+  void rewrite_time_offsets(std::int64_t start_ns) noexcept;
   void drain_cache(FrameSink& sink) noexcept;
   /// The sensor started over: releases the frame, drops the cache, forgets the frame ids.
   void start_over(FrameSink& sink) noexcept;
@@ -134,6 +137,7 @@ class OusterDecoder final : public Decoder {
   std::vector<std::uint32_t> shift_of_beam_;  // pixel shift mod W
   std::vector<const std::uint8_t*> col_ptr_;  // valid columns of the packet being decoded
   std::vector<std::uint32_t> col_mid_;
+  std::vector<std::uint32_t> col_offset_ns_;  // their time offsets from time_origin_ns_
   std::size_t imu_size_ = 0;
   std::size_t zone_size_ = 0;
   std::uint32_t width_ = 0;
@@ -144,6 +148,11 @@ class OusterDecoder final : public Decoder {
   core::RangeImage frame_;
   std::vector<std::int64_t> stagger_ts_;              // per measurement_id, this frame
   std::vector<std::uint32_t> measurement_offset_ns_;  // per measurement_id, at release
+  /// The earliest column time of the open frame's first decoded packet. Pixels take their time
+  /// offsets from it as they are decoded; it is the frame start unless a packet fired earlier
+  /// arrives later (reordering), which release then repairs.
+  std::int64_t time_origin_ns_ = 0;
+  bool have_time_origin_ = false;
   std::vector<std::uint8_t> packet_seen_;    // per packet slot (first measurement_id / cpp)
   std::vector<std::uint8_t> released_seen_;  // packet_seen_ of the last frame released
   bool open_ = false;
