@@ -20,6 +20,7 @@
 #include "kernels/knn.hpp"
 #include "ldn/core/nn/architecture.hpp"
 #include "ldn/core/nn/arena.hpp"
+#include "ldn/core/nn/float_mode.hpp"
 #include "ldn/core/nn/returns.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
@@ -868,6 +869,7 @@ RunStatus Engine::run(const RangeImage& current) noexcept {
       current.x_m.size() < g.pixels_per_layer() || current.y_m.size() < g.pixels_per_layer() ||
       current.z_m.size() < g.pixels_per_layer())
     return RunStatus::kGeometryMismatch;
+  const FlushSubnormals flush;  // float_mode.hpp: the caller's mode is back on return
   impl_->forward(current);
   return RunStatus::kOk;
 }

@@ -1,5 +1,7 @@
 #include "ldn/core/nn/thread_pool.hpp"
 
+#include "ldn/core/nn/float_mode.hpp"
+
 #ifdef __linux__
 #include <pthread.h>
 #include <sched.h>
@@ -39,6 +41,7 @@ void ThreadPool::parallel_for(int n, Body body, void* ctx) noexcept {
     n_ = n;
     // About four chunks per thread: enough to rebalance, few enough to keep rows together.
     chunk_ = std::max(1, n / (4 * threads_));
+    float_mode_ = float_mode();
     next_.store(0, std::memory_order_relaxed);
     pending_ = threads_ - 1;
     ++generation_;
@@ -74,7 +77,10 @@ void ThreadPool::worker(int index) noexcept {
       if (stop_) return;
       seen = generation_;
     }
-    // body_, ctx_, n_ and chunk_ stay fixed until every worker has decremented pending_.
+    // body_, ctx_, n_, chunk_ and float_mode_ stay fixed until every worker has decremented
+    // pending_. The caller's floating-point mode, so that which thread runs a chunk never
+    // changes its result (float_mode.hpp).
+    if (float_mode() != float_mode_) set_float_mode(float_mode_);
     run_chunks(index);
     {
       std::lock_guard lock(mutex_);

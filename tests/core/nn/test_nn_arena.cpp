@@ -3,11 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
 
 #include "ldn/core/nn/arena.hpp"
+#include "ldn/core/nn/float_mode.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
 namespace nn = ldn::core::nn;
@@ -98,4 +100,43 @@ TEST(NnThreadPool, EveryIndexRunsExactlyOnce) {
     }
   }
   EXPECT_THROW(nn::ThreadPool(0), std::invalid_argument);
+}
+
+TEST(NnThreadPool, WorkersRunInTheCallersFloatingPointMode) {
+  // Engine::run() flushes subnormals (float_mode.hpp); a chunk on a worker must compute as it
+  // would on the caller, under either mode.
+  const std::uint64_t normal = nn::float_mode();
+  const std::uint64_t flushed = nn::with_subnormals_flushed(normal);
+  nn::ThreadPool pool(3);
+  for (const std::uint64_t mode : {flushed, normal, flushed}) {
+    nn::set_float_mode(mode);
+    std::vector<std::uint64_t> seen(64, 0);
+    // Each item divides the smallest normal float by 4: subnormal, or 0 when flushed.
+    std::vector<float> quarter(64, -1.0f);
+    volatile float smallest = std::numeric_limits<float>::min();
+    pool.parallel_for(64, [&](int b, int e, int) noexcept {
+      for (int i = b; i < e; ++i) {
+        seen[static_cast<std::size_t>(i)] = nn::float_mode();
+        quarter[static_cast<std::size_t>(i)] = smallest / 4.0f;
+      }
+    });
+    for (int i = 0; i < 64; ++i) {
+      EXPECT_EQ(seen[static_cast<std::size_t>(i)], mode) << i;
+      if (mode == flushed && flushed != normal) {
+        EXPECT_EQ(quarter[static_cast<std::size_t>(i)], 0.0f) << i;
+      } else {
+        EXPECT_GT(quarter[static_cast<std::size_t>(i)], 0.0f) << i;
+      }
+    }
+  }
+  nn::set_float_mode(normal);
+}
+
+TEST(NnThreadPool, FlushSubnormalsRestoresTheThreadsMode) {
+  const std::uint64_t before = nn::float_mode();
+  {
+    const nn::FlushSubnormals flush;
+    EXPECT_EQ(nn::float_mode(), nn::with_subnormals_flushed(before));
+  }
+  EXPECT_EQ(nn::float_mode(), before);
 }

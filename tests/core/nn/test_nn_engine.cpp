@@ -11,6 +11,7 @@
 #include <string>
 
 #include "ldn/core/nn/engine.hpp"
+#include "ldn/core/nn/float_mode.hpp"
 #include "ldn/core/nn/isa.hpp"
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/core/nn/synthetic.hpp"
@@ -61,6 +62,49 @@ TEST(NnEngine, RefusesAnImageOfAnotherGeometry) {
   EXPECT_EQ(engine->run(wrong), nn::RunStatus::kGeometryMismatch);
   RangeImage out({16, 64, 1});
   EXPECT_FALSE(engine->clean(wrong, out));
+}
+
+TEST(NnEngine, RunFlushesSubnormalsAndGivesTheCallerItsModeBack) {
+  // Subnormal weights (dead channels of a trained model) are read as zero inside run(): the
+  // same probabilities as with those weights zeroed, and the caller's mode unchanged after.
+  const auto bytes = weights().to_safetensors();
+  auto planted_file = nn::parse_safetensors(bytes);
+  auto zeroed_file = nn::parse_safetensors(bytes);
+  // The checksum covers the file's bytes (data_section), which stay; the tensors change.
+  std::size_t planted = 0;
+  for (auto& [name, tensor] : planted_file.tensors) {
+    if (name.find(".weight") == std::string::npos) continue;
+    auto& zeroed_tensor = zeroed_file.tensors.at(name);
+    for (std::size_t i = 0; i < tensor.data.size(); i += 3) {
+      tensor.data[i] = std::numeric_limits<float>::denorm_min() * static_cast<float>(1 + i % 97);
+      zeroed_tensor.data[i] = 0.0f;
+      ++planted;
+    }
+  }
+  const auto with_subnormals = nn::Weights::from_file(std::move(planted_file), "planted");
+  const auto zeroed = nn::Weights::from_file(std::move(zeroed_file), "zeroed");
+  ASSERT_GT(planted, 1000u);
+  RangeImage scan({16, 64, 1});
+  nn::synthetic_scan(scan, 0.0f, 3);
+  auto a = nn::Engine::create(with_subnormals, config(16, 64));
+  auto b = nn::Engine::create(zeroed, config(16, 64));
+  const std::uint64_t before = nn::float_mode();
+  // The observer sees every float activation on the calling thread, inside run().
+  std::size_t observed = 0, flushed = 0;
+  a->set_activation_observer([&](std::string_view, const float*, int, int, int, int) {
+    ++observed;
+    flushed += nn::float_mode() == nn::with_subnormals_flushed(before);
+  });
+  ASSERT_EQ(a->run(scan), nn::RunStatus::kOk);
+  EXPECT_GT(observed, 0u);
+  EXPECT_EQ(flushed, observed);
+  EXPECT_EQ(nn::float_mode(), before);
+  ASSERT_EQ(b->run(scan), nn::RunStatus::kOk);
+  const auto pa = a->probabilities(), pb = b->probabilities();
+  ASSERT_EQ(pa.size(), pb.size());
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < pa.size(); ++i) differ += pa[i] != pb[i];
+  EXPECT_EQ(differ, 0u);
 }
 
 TEST(NnEngine, FirstFrameUsesItselfAsPrevious) {

@@ -9,7 +9,8 @@
 /// chunks; which thread runs which chunk varies from call to call. One caller at a time (the
 /// engine's run()); the pool's workers are owned by the pool and joined in its destructor.
 /// Workers may run on any CPU the process's main thread may (not only where their creator was
-/// pinned); the calling thread keeps its own placement.
+/// pinned); the calling thread keeps its own placement. Chunks run in the caller's
+/// floating-point mode (float_mode.hpp) on every thread.
 
 #include <atomic>
 #include <condition_variable>
@@ -62,7 +63,8 @@ class ThreadPool {
   void* ctx_ = nullptr;
   int n_ = 0;
   int chunk_ = 1;
-  std::atomic<int> next_{0};  // first item not yet handed out
+  std::uint64_t float_mode_ = 0;  // the caller's (float_mode.hpp), for the workers
+  std::atomic<int> next_{0};      // first item not yet handed out
 };
 
 }  // namespace ldn::core::nn
