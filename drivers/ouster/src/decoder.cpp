@@ -26,14 +26,6 @@ std::array<double, 16> multiply(const std::array<double, 16>& a, const std::arra
   return out;
 }
 
-// A column's time after the frame start, as the image stores it: 0 for a column fired before
-// it, saturated at 2^32 - 1 ns (4.3 s; a frame lasts at most 0.2 s, a corrupted time more).
-std::uint32_t clamped_offset_ns(std::int64_t dt) noexcept {
-  if (dt <= 0) return 0;
-  return static_cast<std::uint32_t>(
-      std::min<std::int64_t>(dt, std::numeric_limits<std::uint32_t>::max()));
-}
-
 }  // namespace
 
 XyzLut make_xyz_lut(const SensorMetadata& m) {
@@ -371,7 +363,7 @@ void OusterDecoder::decode_columns(const std::uint8_t* packet) noexcept {
     have_time_origin_ = true;
   }
   for (std::uint32_t k = 0; k < n; ++k)
-    col_offset_ns_[k] = clamped_offset_ns(stagger_ts_[col_mid_[k]] - time_origin_ns_);
+    col_offset_ns_[k] = core::clamped_time_offset_ns(stagger_ts_[col_mid_[k]] - time_origin_ns_);
 
   const std::uint32_t h = format_.pixels_per_column;
   const float min_range = config_.min_range_m;
@@ -508,7 +500,7 @@ void OusterDecoder::rewrite_time_offsets(std::int64_t start_ns) noexcept {
   // One offset per measurement, then each row's returns take their measurement's (destaggered
   // column c of a beam with shift s is measurement c - s, wrapped), in two contiguous runs.
   for (std::uint32_t m = 0; m < width_; ++m)
-    measurement_offset_ns_[m] = clamped_offset_ns(stagger_ts_[m] - start_ns);
+    measurement_offset_ns_[m] = core::clamped_time_offset_ns(stagger_ts_[m] - start_ns);
   const std::uint32_t h = format_.pixels_per_column;
   const std::uint32_t* const offset = measurement_offset_ns_.data();
   for (std::uint32_t b = 0; b < h; ++b) {

@@ -868,10 +868,7 @@ inline void VelodyneDecoder::Impl::write_return(const BlockFirings& block, std::
   if (col != grid_col) touch(f, col, block.packet_ns, packet_receive_ns, fire_ns, packet_seq);
   RangeImage& img = f.image;
   const std::size_t px = img.index(layer, g.row, col);
-  const std::int64_t off = fire_ns - f.base_time_ns;
-  const std::uint32_t off32 = off <= 0 ? 0u
-                                       : static_cast<std::uint32_t>(std::min<std::int64_t>(
-                                             off, std::numeric_limits<std::uint32_t>::max()));
+  const std::uint32_t off32 = core::clamped_time_offset_ns(fire_ns - f.base_time_ns);
   f.min_offset = std::min(f.min_offset, off32);
   f.max_offset = std::max(f.max_offset, off32);
   // Velodyne frame (x right, y forward) to ROS (x forward, y left).

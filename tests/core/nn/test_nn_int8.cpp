@@ -134,45 +134,36 @@ void check_qconv(const QShape& s, nn::Backend backend, int threads,
                         << " dil=" << s.dil << " in=" << s.in_c << " out=" << s.out_c;
 }
 
-}  // namespace
-
-TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) {
+// check_qconv() on every layer shape of the network and every odd shape, 1 and 2 threads.
+void check_every_qshape(nn::Backend backend, nn::Isa native = nn::Isa::kAvx512Vnni) {
   for (const auto& shapes :
        {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
     for (const auto& s : shapes)
-      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kPortable, threads);
+      for (int threads : {1, 2}) check_qconv(s, backend, threads, native);
 }
+
+}  // namespace
+
+TEST(NnInt8Kernels, PortableMatchesNaiveBitForBit) { check_every_qshape(nn::Backend::kPortable); }
 
 TEST(NnInt8Kernels, NeonDotMatchesNaiveBitForBit) {
   if (!d::neon_dot_available()) GTEST_SKIP() << "this CPU has no ARM64 dot-product extension";
-  for (const auto& shapes :
-       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
-    for (const auto& s : shapes)
-      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+  check_every_qshape(nn::Backend::kNative);
 }
 
 TEST(NnInt8Kernels, VnniMatchesNaiveBitForBit) {
   if (!d::vnni_available()) GTEST_SKIP() << "this CPU has no AVX-512 VNNI";
-  for (const auto& shapes :
-       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
-    for (const auto& s : shapes)
-      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads);
+  check_every_qshape(nn::Backend::kNative);
 }
 
 TEST(NnInt8Kernels, Avx2MatchesNaiveBitForBit) {
   if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
-  for (const auto& shapes :
-       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
-    for (const auto& s : shapes)
-      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2);
+  check_every_qshape(nn::Backend::kNative, nn::Isa::kAvx2);
 }
 
 TEST(NnInt8Kernels, AvxVnniMatchesNaiveBitForBit) {
   if (!d::avx2_vnni_available()) GTEST_SKIP() << "this CPU has no AVX-VNNI";
-  for (const auto& shapes :
-       {std::span<const QShape>(kQShapes), std::span<const QShape>(kOddQShapes)})
-    for (const auto& s : shapes)
-      for (int threads : {1, 2}) check_qconv(s, nn::Backend::kNative, threads, nn::Isa::kAvx2Vnni);
+  check_every_qshape(nn::Backend::kNative, nn::Isa::kAvx2Vnni);
 }
 
 TEST(NnInt8Kernels, Avx2ProductsOfFullScaleBytesAreExact) {

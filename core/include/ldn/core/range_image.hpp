@@ -56,6 +56,15 @@ struct FrameInfo {
   bool complete = false;              ///< every expected packet arrived
 };
 
+/// A return's time offset as RangeImage::time_offset_ns stores it, from its time after the frame
+/// start: 0 for a return fired before the start, saturated at 2^32 - 1 ns (4.3 s; a frame
+/// lasts at most 0.2 s, only a corrupted time more).
+[[nodiscard]] constexpr std::uint32_t clamped_time_offset_ns(std::int64_t after_start_ns) noexcept {
+  if (after_start_ns <= 0) return 0;
+  constexpr auto kMax = static_cast<std::int64_t>(std::numeric_limits<std::uint32_t>::max());
+  return static_cast<std::uint32_t>(after_start_ns < kMax ? after_start_ns : kMax);
+}
+
 /// Structure-of-arrays range image. Pixel (layer, row, col) lives at
 /// `index(layer, row, col) = (layer * rows + row) * cols + col` in every per-pixel array.
 /// A pixel without a return has range 0, xyz 0 and ReturnType::kNone: it is never a fake point;

@@ -71,22 +71,9 @@ struct Avx2PairDot {
   }
 };
 
-struct Avx2ByteDot {
+struct Avx2ByteDot : Avx2ByteWeights {
   static constexpr const char* kName = "avx2:int8-7bit";
   static constexpr Isa kIsa = Isa::kAvx2;
-  using W = std::int8_t;
-  static constexpr int kWeightsPerVector = 32;  // 8 output channels x 4 input channels
-  static constexpr int kInputOffset = 0;        // the input bytes as they are
-  using WVec = __m256i;
-  using Operand = __m256i;
-
-  static std::size_t packed_index(int lane, int k) noexcept {
-    return static_cast<std::size_t>(lane * 4 + k);
-  }
-  static WVec load_weights(const W* w) noexcept {
-    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w));
-  }
-  static Operand operand(std::int32_t four) noexcept { return _mm256_set1_epi32(four); }
   static __m256i dot(__m256i acc, Operand a, WVec w) noexcept {
     const __m256i pairs = _mm256_maddubs_epi16(a, w);  // exact for 7-bit weights
     return _mm256_add_epi32(acc, _mm256_madd_epi16(pairs, _mm256_set1_epi16(1)));

@@ -38,22 +38,9 @@ namespace ldn::core::nn::detail {
 #if LDN_QCONV_HAVE_AVX_VNNI
 namespace {
 
-struct AvxVnniDot {
+struct AvxVnniDot : Avx2ByteWeights {
   static constexpr const char* kName = "avx2-vnni:int8";
   static constexpr Isa kIsa = Isa::kAvx2Vnni;
-  using W = std::int8_t;
-  static constexpr int kWeightsPerVector = 32;  // 8 output channels x 4 input channels
-  static constexpr int kInputOffset = 0;        // the input bytes as they are
-  using WVec = __m256i;
-  using Operand = __m256i;
-
-  static std::size_t packed_index(int lane, int k) noexcept {
-    return static_cast<std::size_t>(lane * 4 + k);
-  }
-  static WVec load_weights(const W* w) noexcept {
-    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w));
-  }
-  static Operand operand(std::int32_t four) noexcept { return _mm256_set1_epi32(four); }
   static __m256i dot(__m256i acc, Operand a, WVec w) noexcept {
     return _mm256_dpbusd_avx_epi32(acc, a, w);
   }

@@ -2,6 +2,9 @@
 // AVX2 + FMA vectors for the generic kernels (direct_conv.hpp, direct_qconv.hpp,
 // knn_vector.hpp): 8 float or int32 lanes. Include it inside an AVX2 target region, after <immintrin.h>.
 
+#include <cstddef>
+#include <cstdint>
+
 #include "ldn/core/nn/isa.hpp"
 
 namespace ldn::core::nn::detail {
@@ -106,6 +109,26 @@ struct Avx2Vectors {
     else
       std::memcpy(p, &bytes, static_cast<std::size_t>(live));
   }
+};
+
+/// The signed-byte weights of the 8-lane int8 kernels whose dot product takes 4 unsigned input
+/// bytes by 4 signed weight bytes per int32 lane (direct_qconv.hpp's `Dot` less dot(): kName,
+/// kIsa and dot() come from the kernel, vpmaddubsw + vpmaddwd in qconv_avx2.cpp, AVX-VNNI's
+/// vpdpbusd in qconv_avx2_vnni.cpp): a packed vector is [8 output channels][4 input channels].
+struct Avx2ByteWeights {
+  using W = std::int8_t;
+  static constexpr int kWeightsPerVector = 32;  // 8 output channels x 4 input channels
+  static constexpr int kInputOffset = 0;        // the input bytes as they are
+  using WVec = __m256i;
+  using Operand = __m256i;
+
+  static std::size_t packed_index(int lane, int k) noexcept {
+    return static_cast<std::size_t>(lane * 4 + k);
+  }
+  static WVec load_weights(const W* w) noexcept {
+    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w));
+  }
+  static Operand operand(std::int32_t four) noexcept { return _mm256_set1_epi32(four); }
 };
 
 }  // namespace
