@@ -769,16 +769,17 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
 }
 
 // Both kNN ops in one pass over the rows: they share the neighbour search. An int8 engine
-// quantizes each block of rows while it is still in cache.
+// takes the outputs quantized (in registers where the kernel can).
 void Engine::Impl::run_knn(const TensorView& cur, const TensorView& prev, bool quantize) noexcept {
   const Node& s = nodes[knn_spatial];
   const Node& t = nodes[knn_temporal];
+  const detail::KnnQuantizedOutputs quantized{s.q, t.q, s.aq, t.aq};
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-    detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
-    if (quantize) {
-      detail::quantize_rows(s.out, s.q, s.aq, begin, end);
-      detail::quantize_rows(t.out, t.q, t.aq, begin, end);
-    }
+    if (quantize)
+      detail::knn_block_rows_quantized(knn_weights, cur, prev, s.out, t.out, quantized, begin,
+                                       end);
+    else
+      detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
   });
 }
 

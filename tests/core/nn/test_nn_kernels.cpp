@@ -463,11 +463,79 @@ void check_vector_knn(KnnBlockRows block_rows, KnnIndicesRows indices_rows) {
   EXPECT_GT(exact, compared / 2);  // same summation order: nearly all outputs bit-identical
 }
 
+using KnnBlockRowsQuantized = void (*)(const d::KnnWeights&, const d::TensorView&,
+                                       const d::TensorView&, const d::TensorView&,
+                                       const d::TensorView&, const d::KnnQuantizedOutputs&, int,
+                                       int) noexcept;
+
+// The quantized kNN entry `quantized` against its float kernel `float_rows` followed by the
+// reference quantize_rows(): the same bytes, on the odd shapes of check_vector_knn, with a
+// zero point of 0 (as the int8 engine calibrates the ReLU outputs) and of 128 with a scale
+// small enough to saturate at 255. With `scratch_untouched`, the float scratch keeps its
+// contents (a kernel that quantizes in registers).
+void check_quantized_knn(KnnBlockRows float_rows, KnnBlockRowsQuantized quantized,
+                         bool scratch_untouched) {
+  struct Case {
+    int h, w, row_begin, row_end;
+  };
+  const Case cases[] = {{1, 1, 0, 1}, {3, 17, 0, 3}, {9, 13, 0, 9}, {5, 130, 1, 4}, {6, 257, 0, 6}};
+  std::mt19937 rng(77);
+  const auto Ws = random_vec(1152, rng), Wt = random_vec(864, rng);
+  d::KnnWeights kw{};
+  for (int o = 0; o < 32; ++o) {
+    for (int j = 0; j < 36; ++j) kw.spatial[j][o] = Ws[o * 36 + j];
+    for (int j = 0; j < 27; ++j) kw.temporal[j][o] = Wt[o * 27 + j];
+  }
+  int saturated = 0;
+  for (const auto& cs : cases) {
+    const int H = cs.h, W = cs.w, HW = H * W;
+    auto cur = tie_heavy_image(H, W, 4, rng);
+    auto pre = tie_heavy_image(H, W, 4, rng);
+    const d::TensorView cv{cur.data(), H, W, 4, 4}, pv{pre.data(), H, W, 4, 4};
+    for (const ldn::core::nn::ActivationQuant aq : {ldn::core::nn::ActivationQuant{0.02f, 0},
+                                                    ldn::core::nn::ActivationQuant{0.003f, 128}}) {
+      std::vector<float> s_f(HW * 32, -7.0f), t_f = s_f;
+      const d::TensorView sv{s_f.data(), H, W, 32, 32}, tv{t_f.data(), H, W, 32, 32};
+      float_rows(kw, cv, pv, sv, tv, cs.row_begin, cs.row_end);
+      std::vector<std::uint8_t> s_want(HW * 32, 3), t_want = s_want;
+      d::quantize_rows_ref(sv, {s_want.data(), H, W, 32, 32}, aq, cs.row_begin, cs.row_end);
+      d::quantize_rows_ref(tv, {t_want.data(), H, W, 32, 32}, aq, cs.row_begin, cs.row_end);
+
+      std::vector<float> s_scratch(HW * 32, -7.0f), t_scratch = s_scratch;
+      std::vector<std::uint8_t> s_got(HW * 32, 3), t_got = s_got;
+      const d::KnnQuantizedOutputs out{{s_got.data(), H, W, 32, 32},
+                                       {t_got.data(), H, W, 32, 32}, aq, aq};
+      quantized(kw, cv, pv, {s_scratch.data(), H, W, 32, 32}, {t_scratch.data(), H, W, 32, 32},
+                out, cs.row_begin, cs.row_end);
+      for (int i = 0; i < HW * 32; ++i) {
+        ASSERT_EQ(s_got[i], s_want[i]) << H << "x" << W << " spatial byte " << i;
+        ASSERT_EQ(t_got[i], t_want[i]) << H << "x" << W << " temporal byte " << i;
+        saturated += (s_got[i] == 255) + (t_got[i] == 255);
+      }
+      if (scratch_untouched) {
+        EXPECT_TRUE(std::all_of(s_scratch.begin(), s_scratch.end(), [](float v) { return v == -7.0f; }));
+        EXPECT_TRUE(std::all_of(t_scratch.begin(), t_scratch.end(), [](float v) { return v == -7.0f; }));
+      }
+    }
+  }
+  EXPECT_GT(saturated, 0);  // the clamp at 255 was exercised
+}
+
 }  // namespace
 
 TEST(NnKernels, Avx512KnnMatchesScalarReferenceOnOddShapesAndTies) {
   if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
   check_vector_knn(d::knn_block_rows_avx512, d::knn_indices_rows_avx512);
+}
+
+TEST(NnKernels, Avx512KnnQuantizesInRegistersToTheBytesOfQuantizeRows) {
+  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+  check_quantized_knn(d::knn_block_rows_avx512, d::knn_block_rows_quantized_avx512, true);
+}
+
+TEST(NnKernels, QuantizedKnnEntryGivesTheBytesOfTheFloatBlockQuantized) {
+  // The dispatcher on this CPU: fused on AVX-512, float scratch then quantize_rows elsewhere.
+  check_quantized_knn(d::knn_block_rows, d::knn_block_rows_quantized, false);
 }
 
 TEST(NnKernels, Avx2KnnMatchesScalarReferenceOnOddShapesAndTies) {

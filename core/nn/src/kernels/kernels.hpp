@@ -208,6 +208,18 @@ struct KnnWeights {
 void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                     const TensorView& spatial, const TensorView& temporal, int row_begin,
                     int row_end) noexcept;
+/// The kNN block's outputs quantized (an int8 engine): the bytes of knn_block_rows() followed
+/// by quantize_rows(), bit for bit.
+struct KnnQuantizedOutputs {
+  QTensorView spatial, temporal;
+  ActivationQuant spatial_quant, temporal_quant;
+};
+/// knn_block_rows() into `out`. `spatial` and `temporal` are float scratch of the output
+/// shape, for the kernels that quantize after the fact; AVX-512 quantizes in registers and
+/// never touches them.
+void knn_block_rows_quantized(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
+                              const TensorView& spatial, const TensorView& temporal,
+                              const KnnQuantizedOutputs& out, int row_begin, int row_end) noexcept;
 
 /// AvgPool 3x3, stride 2, padding 1, count_include_pad (divides by 9), output rows in range.
 void avg_pool_rows(const TensorView& src, const TensorView& dst, int row_begin,

@@ -119,9 +119,15 @@ void knn_block_rows_ref(const KnnWeights& w, const TensorView& cur, const Tensor
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
                            int row_end) noexcept;
+/// knn_block_rows_quantized() on AVX-512: the outputs quantized in registers, the float
+/// scratch unused; the bytes of knn_block_rows_avx512() then quantize_rows().
+void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
+                                     const TensorView& prev, const TensorView& spatial,
+                                     const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                     int row_begin, int row_end) noexcept;
 
 /// AVX2 + FMA kernel, 8 pixels per register (avx2/knn_avx2.cpp, the generic knn_vector.hpp),
-/// the AVX-512 kernel's algorithm; the same guarantees. Call only when avx2_available().
+/// the AVX-512 kernel's layout; the same guarantees. Call only when avx2_available().
 void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                          const TensorView& spatial, const TensorView& temporal, int row_begin,
                          int row_end) noexcept;

@@ -1,11 +1,12 @@
 #pragma once
 // The KNNBlock written once over a vector type and instantiated per ISA (avx2/knn_avx2.cpp,
 // neon/knn_neon.cpp), inside each file's target region: kLanes adjacent pixels of a row share
-// one register. The algorithm of the AVX-512 kernel (avx512/knn_avx512.cpp): planar window
-// rows, the stable select-9 insertion ladder with strict "<", the neighbours gathered through
-// offset tables, per-pixel products over the output channels. Compare-and-blend stands in for
-// AVX-512's mask registers, scalar lane loads for its permutes and gathers. Summation order
-// and the atan2 polynomial follow the scalar kernel (knn_ref.cpp), which stays the oracle.
+// one register. The layout of the AVX-512 kernel (avx512/knn_avx512.cpp): planar window rows,
+// the neighbours gathered through offset tables, per-pixel products over the output channels;
+// scalar lane loads stand in for its permutes and gathers. The select-9 is an insertion
+// ladder with strict "<" on 32-bit lanes (AVX-512 sorts 64-bit (key, index) lanes with
+// networks, but neither AVX2 nor NEON has a 64-bit min or max). Summation order and the atan2
+// polynomial follow the scalar kernel (knn_ref.cpp), which stays the oracle.
 //
 // `Simd` provides, besides what direct_conv.hpp uses (kLanes, F, zero, load, broadcast, add,
 // sub, mul, fmadd, min, max): the int32 vector I with zero_i, broadcast_i, store_i; a mask
@@ -74,8 +75,14 @@ struct KnnVector {
     }
   }
 
-  /// Stable select-9 over N window keys, one pixel per lane: the ladder of the AVX-512 kernel
-  /// (see there), with compare masks.
+  /// Stable select-9 over N window keys, one pixel per lane. A sorted insertion per
+  /// candidate: m[s] = candidate < best[s] (strict, so the candidate lands after equal keys of
+  /// lower window index); the masks are monotonic in s, every slot at or after the insertion
+  /// point shifts down by one and the last drops out. For the keys that is
+  /// best[s] = max(best[s-1], min(c, best[s])), no mask needed. Slots start at +inf (keys are
+  /// finite, so the first candidates always enter); slots below kFirst are preset by the
+  /// caller with keys no candidate undercuts (the forced spatial centre), and window index
+  /// `skip` is not offered.
   template <int N, int kFirst, int kSkip, typename KeyFn>
   static void select_nine(KeyFn key, F (&best)[kKnn], I (&index)[kKnn]) noexcept {
 #pragma GCC unroll 9

@@ -1,16 +1,17 @@
 // KNNBlock vectorised across pixels: 16 adjacent pixels of a row share one AVX-512 register.
-// Per group of 16 the window distances are 16-lane vectors, the stable select-9 is an
-// insertion ladder of vector compares/min/max/blends (strict "<", so an equal key never passes
-// an earlier one: ties keep the lower window index, exactly as the scalar rank counting), the
-// neighbours are fetched with gathers from a small planar (SoA) copy of the window rows, and
-// the 32 x 36 / 32 x 27 products run per pixel as 16-lane FMAs over the output channels so
-// the result is written channels-last without a transpose. Summation order and the atan2
-// polynomial follow the scalar kernel (knn_ref.cpp), which stays the oracle.
+// Per group of 16 the window distances are 16-lane vectors; the stable select-9 runs as
+// sorting networks on 64-bit (key, window index) lanes, where a compare-exchange is one min
+// and one max; the neighbours are fetched with gathers from a small planar (SoA) copy of the
+// window rows, and the 32 x 36 / 32 x 27 products run per pixel as 16-lane FMAs over the
+// output channels so the result is written channels-last without a transpose. Summation
+// order and the atan2 polynomial follow the scalar kernel (knn_ref.cpp), which stays the
+// oracle.
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include "kernels/knn.hpp"
 
@@ -27,6 +28,11 @@
 #define LDN_KNN_HAVE_AVX512 1
 #else
 #define LDN_KNN_HAVE_AVX512 0
+#endif
+
+#if LDN_KNN_HAVE_AVX512
+#include "kernels/avx512/simd_avx512.hpp"
+#include "kernels/quantize_vector.hpp"
 #endif
 
 namespace ldn::core::nn::detail {
@@ -91,39 +97,138 @@ void load_planar(const TensorView& src, int y, int x0,
   }
 }
 
-/// Stable select-9 over N window keys (16 pixels per lane); key(j) yields the 16-lane key of
-/// window index j. A sorted insertion per candidate: m[s] = candidate < best[s] (strict, so
-/// the candidate lands after equal keys of lower window index); the masks are monotonic in s,
-/// every slot at or after the insertion point shifts down by one and the last drops out. For
-/// the keys that is best[s] = max(best[s-1], min(c, best[s])), no mask needed. Slots start at
-/// +inf: keys are finite, so the first candidates always enter. Slots below kFirst are
-/// preset by the caller with keys no candidate undercuts (the forced spatial centre), and
-/// window index `skip` is not offered.
-template <int N, int kFirst, int kSkip, typename KeyFn>
-inline void select_nine_x16(KeyFn key, __m512 (&best)[kKnn], __m512i (&index)[kKnn]) noexcept {
-#pragma GCC unroll 9
-  for (int s = kFirst; s < kKnn; ++s) {
-    best[s] = _mm512_set1_ps(INFINITY);
-    index[s] = _mm512_setzero_si512();
+/// The stable select-9 as sorting networks. A candidate is one 64-bit lane: its key's bits
+/// above its window index. Keys are finite and >= 0, so their bits order as the keys do and
+/// the lanes order as (key, index): the stable order, ties to the lower window index, with
+/// every candidate distinct. Then a compare-exchange is one min and one max, and any network
+/// that selects the 9 smallest yields the reference's indices. 16 pixels are two halves of
+/// 8 lanes; the candidates go in groups of 8: each group sorted (19 compare-exchanges), then
+/// merged into the best 8 so far (min against the reversed group gives the 8 smallest as a
+/// bitonic sequence, 12 compare-exchanges sort it) while the larger halves keep the 9th.
+struct Candidates {
+  __m512i v[2][8];
+};
+
+inline void compare_exchange(Candidates& c, int i, int j) noexcept {
+#pragma GCC unroll 2
+  for (int h = 0; h < 2; ++h) {
+    const __m512i lo = _mm512_min_epi64(c.v[h][i], c.v[h][j]);
+    c.v[h][j] = _mm512_max_epi64(c.v[h][i], c.v[h][j]);
+    c.v[h][i] = lo;
   }
-  for (int j = 0; j < N; ++j) {
-    if (j == kSkip) continue;
-    const __m512 c = key(j);
-    const __m512i ci = _mm512_set1_epi32(j);
-    // Descending, so best[s - 1] is still the old value when its mask is taken; two masks
-    // live at a time (there are only seven usable mask registers).
-    __mmask16 m_hi = _mm512_cmp_ps_mask(c, best[kKnn - 1], _CMP_LT_OQ);
-#pragma GCC unroll 9
-    for (int s = kKnn - 1; s > kFirst; --s) {
-      const __mmask16 m_lo = _mm512_cmp_ps_mask(c, best[s - 1], _CMP_LT_OQ);
-      index[s] =
-          _mm512_mask_mov_epi32(_mm512_mask_mov_epi32(index[s], m_hi, ci), m_lo, index[s - 1]);
-      best[s] = _mm512_max_ps(best[s - 1], _mm512_min_ps(c, best[s]));
-      m_hi = m_lo;
+}
+
+inline void sort8(Candidates& c) noexcept {
+  constexpr int kNetwork[19][2] = {{0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6},
+                                   {3, 7}, {0, 1}, {2, 3}, {4, 5}, {6, 7}, {2, 4}, {3, 5},
+                                   {1, 4}, {3, 6}, {1, 2}, {3, 4}, {5, 6}};
+#pragma GCC unroll 19
+  for (const auto& e : kNetwork) compare_exchange(c, e[0], e[1]);
+}
+
+inline void sort_bitonic8(Candidates& c) noexcept {
+  constexpr int kNetwork[12][2] = {{0, 4}, {1, 5}, {2, 6}, {3, 7}, {0, 2}, {1, 3},
+                                   {4, 6}, {5, 7}, {0, 1}, {2, 3}, {4, 5}, {6, 7}};
+#pragma GCC unroll 12
+  for (const auto& e : kNetwork) compare_exchange(c, e[0], e[1]);
+}
+
+/// best := the 8 smallest of best and group (both sorted), sorted; ninth := the 9th smallest
+/// of everything seen, when it held that of what best and ninth held before.
+inline void merge8(Candidates& best, const Candidates& group, __m512i (&ninth)[2]) noexcept {
+#pragma GCC unroll 2
+  for (int h = 0; h < 2; ++h) {
+    __m512i rest = ninth[h];
+#pragma GCC unroll 8
+    for (int i = 0; i < 8; ++i) {
+      const __m512i a = best.v[h][i], b = group.v[h][7 - i];
+      best.v[h][i] = _mm512_min_epi64(a, b);
+      rest = _mm512_min_epi64(rest, _mm512_max_epi64(a, b));
     }
-    best[kFirst] = _mm512_min_ps(c, best[kFirst]);
-    index[kFirst] = _mm512_mask_mov_epi32(index[kFirst], m_hi, ci);
+    ninth[h] = rest;
   }
+  sort_bitonic8(best);
+}
+
+/// Candidate `j` with 16 keys, as two halves of (key bits << 32 | j).
+inline void pack_candidate(__m512 key, int j, __m512i (&out)[2]) noexcept {
+  const __m512i lo_perm =
+      _mm512_setr_epi32(0, 16, 0, 17, 0, 18, 0, 19, 0, 20, 0, 21, 0, 22, 0, 23);
+  const __m512i hi_perm =
+      _mm512_setr_epi32(0, 24, 0, 25, 0, 26, 0, 27, 0, 28, 0, 29, 0, 30, 0, 31);
+  const __m512i index = _mm512_set1_epi32(j);
+  out[0] = _mm512_permutex2var_epi32(index, lo_perm, _mm512_castps_si512(key));
+  out[1] = _mm512_permutex2var_epi32(index, hi_perm, _mm512_castps_si512(key));
+}
+
+/// The window indices of two halves of candidates, as 16 int32 lanes.
+inline __m512i window_indices(const __m512i (&c)[2]) noexcept {
+  return _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(c[0])),
+                            _mm512_cvtepi64_epi32(c[1]), 1);
+}
+
+template <typename KeyFn>
+inline void load_group(KeyFn key, const int (&window)[8], Candidates& c) noexcept {
+#pragma GCC unroll 8
+  for (int i = 0; i < 8; ++i) {
+    __m512i pair[2];
+    pack_candidate(key(window[i]), window[i], pair);
+    c.v[0][i] = pair[0];
+    c.v[1][i] = pair[1];
+  }
+}
+
+/// Spatial: the centre (12) first, then the 8 smallest of the other 24 keys of the 5 x 5 window.
+template <typename KeyFn>
+inline void select_spatial_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
+  constexpr int kGroups[3][8] = {
+      {0, 1, 2, 3, 4, 5, 6, 7}, {8, 9, 10, 11, 13, 14, 15, 16}, {17, 18, 19, 20, 21, 22, 23, 24}};
+  Candidates best, group;
+  __m512i unused[2] = {};
+  load_group(key, kGroups[0], best);
+  sort8(best);
+#pragma GCC unroll 1
+  for (int g = 1; g < 3; ++g) {
+    load_group(key, kGroups[g], group);
+    sort8(group);
+    merge8(best, group, unused);
+  }
+  index[0] = _mm512_set1_epi32(12);
+#pragma GCC unroll 8
+  for (int s = 0; s < 8; ++s) index[s + 1] = window_indices({best.v[0][s], best.v[1][s]});
+}
+
+/// Temporal: the 9 smallest of the 49 keys of the 7 x 7 window.
+template <typename KeyFn>
+inline void select_temporal_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
+  constexpr int kGroups[6][8] = {{0, 1, 2, 3, 4, 5, 6, 7},         {8, 9, 10, 11, 12, 13, 14, 15},
+                                 {16, 17, 18, 19, 20, 21, 22, 23}, {24, 25, 26, 27, 28, 29, 30, 31},
+                                 {32, 33, 34, 35, 36, 37, 38, 39}, {40, 41, 42, 43, 44, 45, 46, 47}};
+  Candidates best, group;
+  __m512i ninth[2] = {_mm512_set1_epi64(std::numeric_limits<std::int64_t>::max()), _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max())};
+  load_group(key, kGroups[0], best);
+  sort8(best);
+#pragma GCC unroll 1
+  for (int g = 1; g < 6; ++g) {
+    load_group(key, kGroups[g], group);
+    sort8(group);
+    merge8(best, group, ninth);
+  }
+  // The 49th candidate by insertion: best[s] = max(best[s-1], min(c, best[s])), last slot first.
+  __m512i last[2];
+  pack_candidate(key(48), 48, last);
+#pragma GCC unroll 2
+  for (int h = 0; h < 2; ++h) {
+    const __m512i c = last[h];
+    ninth[h] = _mm512_min_epi64(ninth[h], _mm512_max_epi64(best.v[h][7], c));
+#pragma GCC unroll 7
+    for (int s = 7; s > 0; --s)
+      best.v[h][s] = _mm512_max_epi64(best.v[h][s - 1], _mm512_min_epi64(c, best.v[h][s]));
+    best.v[h][0] = _mm512_min_epi64(c, best.v[h][0]);
+  }
+#pragma GCC unroll 8
+  for (int s = 0; s < 8; ++s) index[s] = window_indices({best.v[0][s], best.v[1][s]});
+  index[8] = window_indices(ninth);
 }
 
 /// atan2_nonneg (knn.hpp) on 16 lanes, operation for operation.
@@ -145,11 +250,38 @@ inline __m512 atan2_nonneg_x16(__m512 y, __m512 x) noexcept {
                             _mm512_set1_ps(1.570796326794897f), r);
 }
 
+/// Where the 32 outputs of a pixel go: float channels, or (an int8 engine) their bytes
+/// quantized as quantize_value() does, straight from the registers. Quantizing the float
+/// tensor afterwards read 16 MB back per frame and cost a third of the block's time.
+class OutputStore {
+ public:
+  explicit OutputStore(const TensorView& out) noexcept : out_(&out), quantize_(1.0f, 0) {}
+  OutputStore(const QTensorView& out, ActivationQuant q) noexcept
+      : quantized_(&out), quantize_(1.0f / q.scale, q.zero_point) {}
+
+  void pixel(int y, int x, __m512 low, __m512 high) const noexcept {
+    if (quantized_ == nullptr) {
+      float* d = out_->at(y, x);
+      _mm512_storeu_ps(d, low);
+      _mm512_storeu_ps(d + kLanes, high);
+      return;
+    }
+    auto* d = reinterpret_cast<__m128i*>(quantized_->at(y, x));
+    _mm_storeu_si128(d, _mm512_cvtepi32_epi8(quantize_(low)));  // lanes already in 0..255
+    _mm_storeu_si128(d + 1, _mm512_cvtepi32_epi8(quantize_(high)));
+  }
+
+ private:
+  const TensorView* out_ = nullptr;
+  const QTensorView* quantized_ = nullptr;
+  VectorQuantizer<Avx512Vectors> quantize_;
+};
+
 /// dst(y, x + l)[o] = ReLU(sum_j v[j][l] * w[j][o]) for l < n, j summed in order (as the
 /// scalar kernel), 4 pixels at a time so each weight row is loaded once per 4 pixels.
 template <int J>
 inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOutputs],
-                         const TensorView& dst, int y, int x, int n) noexcept {
+                         const OutputStore& dst, int y, int x, int n) noexcept {
   const __m512 zero = _mm512_setzero_ps();
   int l = 0;
   for (; l + 4 <= n; l += 4) {
@@ -166,11 +298,8 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
       }
     }
 #pragma GCC unroll 4
-    for (int i = 0; i < 4; ++i) {
-      float* d = dst.at(y, x + l + i);
-      _mm512_storeu_ps(d, _mm512_max_ps(a[2 * i], zero));  // acc > 0 ? acc : 0
-      _mm512_storeu_ps(d + 16, _mm512_max_ps(a[2 * i + 1], zero));
-    }
+    for (int i = 0; i < 4; ++i)  // ReLU: acc > 0 ? acc : 0
+      dst.pixel(y, x + l + i, _mm512_max_ps(a[2 * i], zero), _mm512_max_ps(a[2 * i + 1], zero));
   }
   for (; l < n; ++l) {
     __m512 a0 = zero, a1 = zero;
@@ -179,9 +308,7 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
       a0 = _mm512_fmadd_ps(b, _mm512_loadu_ps(w[j]), a0);
       a1 = _mm512_fmadd_ps(b, _mm512_loadu_ps(w[j] + 16), a1);
     }
-    float* d = dst.at(y, x + l);
-    _mm512_storeu_ps(d, _mm512_max_ps(a0, zero));
-    _mm512_storeu_ps(d + 16, _mm512_max_ps(a1, zero));
+    dst.pixel(y, x + l, _mm512_max_ps(a0, zero), _mm512_max_ps(a1, zero));
   }
 }
 
@@ -195,7 +322,7 @@ void store_indices(const __m512i (&index)[kKnn], std::uint8_t* planes, std::size
 }
 
 void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
-                  const TensorView* spatial, const TensorView* temporal, int temporal_key_channel,
+                  const OutputStore* spatial, const OutputStore* temporal, int temporal_key_channel,
                   std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                   int row_end) noexcept {
   const int width = cur.w;
@@ -214,7 +341,6 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
   Tile tile;
   alignas(64) float v[36][kLanes];
   alignas(64) float u[27][kLanes];
-  __m512 best[kKnn];
   __m512i index[kKnn];
   const float* key_plane = tile.prev[temporal_key_channel][0];
 
@@ -230,14 +356,12 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
 
         // Spatial: 5 x 5 window of cur, centre forced first (key -1).
         const float* range_rows = tile.cur[0][0] + g;
-        best[0] = _mm512_set1_ps(-1.0f);  // the centre is always first
-        index[0] = _mm512_set1_epi32(12);
-        select_nine_x16<25, 1, 12>(
+        select_spatial_x16(
             [&](int j) noexcept {
               const __m512 q = _mm512_loadu_ps(range_rows + (j / 5) * kStride + j % 5);
               return _mm512_abs_ps(_mm512_sub_ps(q, rc));
             },
-            best, index);
+            index);
         if (spatial_index != nullptr) store_indices(index, spatial_index, plane, p, n);
         if (spatial != nullptr) {
           for (int k = 0; k < kKnn; ++k) {
@@ -251,12 +375,12 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
 
         // Temporal: 7 x 7 window of prev, keyed by the chosen channel against rc.
         const float* key_rows = key_plane + g;
-        select_nine_x16<49, 0, -1>(
+        select_temporal_x16(
             [&](int j) noexcept {
               const __m512 q = _mm512_loadu_ps(key_rows + (j / 7) * kStride + j % 7);
               return _mm512_abs_ps(_mm512_sub_ps(q, rc));
             },
-            best, index);
+            index);
         if (temporal_index != nullptr) store_indices(index, temporal_index, plane, p, n);
         if (temporal != nullptr) {
           const __m512 cx = _mm512_loadu_ps(&tile.cur[1][2][g + 2]);
@@ -295,8 +419,18 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
                            int row_end) noexcept {
-  knn_rows_x16(w, cur, prev, &spatial, &temporal, w.temporal_key_channel, nullptr, nullptr,
-               row_begin, row_end);
+  const OutputStore s(spatial), t(temporal);
+  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin,
+               row_end);
+}
+
+void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
+                                     const TensorView& prev, const TensorView&, const TensorView&,
+                                     const KnnQuantizedOutputs& out, int row_begin,
+                                     int row_end) noexcept {
+  const OutputStore s(out.spatial, out.spatial_quant), t(out.temporal, out.temporal_quant);
+  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin,
+               row_end);
 }
 
 void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,
@@ -310,6 +444,15 @@ void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,
 #pragma GCC pop_options
 
 #else  // no AVX-512 build support: the scalar kernel is always used.
+
+void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
+                                     const TensorView& prev, const TensorView& spatial,
+                                     const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                     int row_begin, int row_end) noexcept {
+  knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
+  quantize_rows(spatial, out.spatial, out.spatial_quant, row_begin, row_end);
+  quantize_rows(temporal, out.temporal, out.temporal_quant, row_begin, row_end);
+}
 
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,

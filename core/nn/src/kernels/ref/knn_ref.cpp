@@ -86,6 +86,18 @@ void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView
     knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
 
+void knn_block_rows_quantized(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
+                              const TensorView& spatial, const TensorView& temporal,
+                              const KnnQuantizedOutputs& out, int row_begin, int row_end) noexcept {
+  if (avx512_available()) {
+    knn_block_rows_quantized_avx512(w, cur, prev, spatial, temporal, out, row_begin, row_end);
+    return;
+  }
+  knn_block_rows(w, cur, prev, spatial, temporal, row_begin, row_end);
+  quantize_rows(spatial, out.spatial, out.spatial_quant, row_begin, row_end);
+  quantize_rows(temporal, out.temporal, out.temporal_quant, row_begin, row_end);
+}
+
 void knn_indices_rows(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                       std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                       int row_end) noexcept {
