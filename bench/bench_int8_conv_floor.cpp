@@ -3,6 +3,8 @@
 // oneDNN int8 kernel builds it, on dense tensors with random weights and zero points 128, run
 // back to back. Nothing else of the network (kNN, attention, pooling, copies) is included:
 // the total is the time no int8 engine built on these kernels can beat.
+// `--backend native` times the project's own AVX-512 VNNI kernels on the same layers, and
+// `--backend both` the network on each in every run, for same-run ratios.
 
 #include <algorithm>
 #include <chrono>
@@ -15,10 +17,14 @@
 #include <vector>
 
 #include "kernels/kernels.hpp"
+#include "ldn/core/nn/thread_pool.hpp"
 
 namespace {
 
+using ldn::core::nn::ThreadPool;
 using ldn::core::nn::detail::make_onednn_qconv;
+using ldn::core::nn::detail::make_vnni_qconv;
+using ldn::core::nn::detail::vnni_available;
 using ldn::core::nn::detail::QConvKernel;
 using ldn::core::nn::detail::QConvSpec;
 
@@ -93,12 +99,17 @@ double median(std::vector<double> v) {
 
 void usage(const char* argv0) {
   std::printf(
-      "usage: %s [--size RxC] [--threads N] [--runs N] [--bn-negative] [--slices] [--json]\n"
+      "usage: %s [--size RxC] [--threads N] [--runs N] [--backend B] [--bn-negative] [--slices]\n"
+      "       [--json]\n"
       "  Times every convolution of 4DenoiseNet as oneDNN int8 kernels (u8 x s8, zero points\n"
       "  128, dense tensors), back to back: the convolution-only floor of the network.\n"
       "  --size RxC     input rows x columns (default 64x2048; both even)\n"
       "  --threads N    OpenMP threads for oneDNN (default 1)\n"
       "  --runs N       timed runs after one warm-up; medians reported (default 7)\n"
+      "  --backend B    onednn (default), native (the project's AVX-512 VNNI kernels, the\n"
+      "                engine's thread pool, no slices), or both (every run times the network\n"
+      "                on one, then the other; adds the ratio native / onednn; with\n"
+      "                OMP_WAIT_POLICY=passive OpenMP's idle workers leave the cores alone)\n"
       "  --bn-negative  some BN scales negative (per-channel multiply post-op kept)\n"
       "  --slices       source and destination are channel slices of wider tensors (32 more\n"
       "                channels per pixel), as concatenations written in place: adds the\n"
@@ -112,6 +123,7 @@ void usage(const char* argv0) {
 int main(int argc, char** argv) {
   int H = 64, W = 2048, threads = 1, runs = 7;
   bool json = false, bn_negative = false, slices = false;
+  std::string backend = "onednn";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* {
@@ -133,6 +145,12 @@ int main(int argc, char** argv) {
       threads = std::atoi(value());
     } else if (a == "--runs") {
       runs = std::atoi(value());
+    } else if (a == "--backend") {
+      backend = value();
+      if (backend != "onednn" && backend != "native" && backend != "both") {
+        std::fprintf(stderr, "--backend wants onednn, native or both\n");
+        return 2;
+      }
     } else if (a == "--json") {
       json = true;
     } else if (a == "--slices") {
@@ -149,19 +167,30 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "invalid size, threads or runs\n");
     return 2;
   }
+  const bool time_onednn = backend != "native", time_native = backend != "onednn";
+  if (time_native && (slices || !vnni_available())) {
+    std::fprintf(stderr, "%s\n",
+                 slices ? "--slices applies to oneDNN only"
+                        : "the native int8 kernels need AVX-512 VNNI, which this CPU lacks");
+    return 2;
+  }
 
   const std::vector<Layer> layers = network_layers(H, W);
   std::mt19937 rng(42);
-  std::vector<std::unique_ptr<QConvKernel>> kernels;
+  ThreadPool pool(threads);
+  // kernels[b][i]: backend b (0 oneDNN, 1 native) of layer i, the same spec for both.
+  std::vector<std::unique_ptr<QConvKernel>> kernels[2];
   std::size_t src_bytes = 0, dst_bytes = 0, scratch_bytes = 0;
   double total_macs = 0;
   const int extra = slices ? 32 : 0;
   for (const Layer& l : layers) {
-    kernels.push_back(
-        make_onednn_qconv(random_spec(l, bn_negative, rng), l.h, l.w, l.out_c + extra, threads));
+    const QConvSpec spec = random_spec(l, bn_negative, rng);
+    if (time_onednn) kernels[0].push_back(make_onednn_qconv(spec, l.h, l.w, l.out_c + extra, threads));
+    if (time_native) kernels[1].push_back(make_vnni_qconv(spec, l.h, l.w, pool));
     src_bytes = std::max(src_bytes, static_cast<std::size_t>(l.h) * l.w * (l.in_c + extra));
     dst_bytes = std::max(dst_bytes, static_cast<std::size_t>(l.h) * l.w * (l.out_c + extra));
-    scratch_bytes = std::max(scratch_bytes, kernels.back()->scratch_bytes());
+    for (const auto& k : kernels)
+      if (!k.empty()) scratch_bytes = std::max(scratch_bytes, k.back()->scratch_bytes());
     total_macs += macs(l);
   }
   // Tensors shared by all layers (each layer reads and writes one of the network's sizes);
@@ -171,59 +200,91 @@ int main(int argc, char** argv) {
   std::uniform_int_distribution<int> byte(0, 255);
   for (auto& x : src) x = static_cast<std::uint8_t>(byte(rng));
   for (auto& x : dst) x = static_cast<std::uint8_t>(byte(rng));
-  for (std::size_t i = 0; i < layers.size(); ++i) {
-    const Layer& l = layers[i];
-    kernels[i]->bind({src.data() + extra / 2, l.h, l.w, l.in_c, l.in_c + extra},
-                     {dst.data() + extra / 2, l.h, l.w, l.out_c, l.out_c + extra}, scratch.data());
-  }
+  for (auto& backend_kernels : kernels)
+    for (std::size_t i = 0; i < backend_kernels.size(); ++i) {
+      const Layer& l = layers[i];
+      backend_kernels[i]->bind({src.data() + extra / 2, l.h, l.w, l.in_c, l.in_c + extra},
+                               {dst.data() + extra / 2, l.h, l.w, l.out_c, l.out_c + extra},
+                               scratch.data());
+    }
 
   using clock = std::chrono::steady_clock;
-  std::vector<std::vector<double>> layer_ms(layers.size());
-  std::vector<double> total_ms;
+  std::vector<std::vector<double>> layer_ms[2];
+  std::vector<double> total_ms[2];
+  for (int b = 0; b < 2; ++b) layer_ms[b].resize(layers.size());
+  // With both backends each run times the whole network on one, then on the other (not layer
+  // by layer: OpenMP's workers spin for a while after each oneDNN call and would steal the
+  // cores from the native pool's threads right after it).
   for (int r = -1; r < runs; ++r) {  // run -1: warm-up
-    double sum = 0;
-    for (std::size_t i = 0; i < layers.size(); ++i) {
-      const auto t0 = clock::now();
-      kernels[i]->run();
-      const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
-      sum += ms;
-      if (r >= 0) layer_ms[i].push_back(ms);
+    for (int b = 0; b < 2; ++b) {
+      if (kernels[b].empty()) continue;
+      double sum = 0;
+      for (std::size_t i = 0; i < layers.size(); ++i) {
+        const auto t0 = clock::now();
+        kernels[b][i]->run();
+        const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+        sum += ms;
+        if (r >= 0) layer_ms[b][i].push_back(ms);
+      }
+      if (r >= 0) total_ms[b].push_back(sum);
     }
-    if (r >= 0) total_ms.push_back(sum);
   }
-  const double total = median(total_ms);
-  const double best = *std::min_element(total_ms.begin(), total_ms.end());
+  // The figures of the first backend timed (oneDNN unless native only); with both, native's
+  // beside them.
+  const int primary = time_onednn ? 0 : 1;
+  const double total = median(total_ms[primary]);
+  const double best = *std::min_element(total_ms[primary].begin(), total_ms[primary].end());
   const double gmacs = total_macs / (total * 1e6);
+  const bool both = time_onednn && time_native;
+  const double native_total = both ? median(total_ms[1]) : 0.0;
 
   if (json) {
     std::printf(
-        "{\"size\": [%d, %d], \"threads\": %d, \"runs\": %d, \"bn_negative\": %s, \"slices\": %s, "
-        "\"gmac\": %.4f, \"total_ms\": %.3f, \"best_ms\": %.3f, \"gmac_per_s\": %.1f, "
-        "\"layers\": [",
-        H, W, threads, runs, bn_negative ? "true" : "false", slices ? "true" : "false",
-        total_macs * 1e-9, total, best, gmacs);
+        "{\"size\": [%d, %d], \"threads\": %d, \"runs\": %d, \"backend\": \"%s\", "
+        "\"bn_negative\": %s, \"slices\": %s, \"gmac\": %.4f, \"total_ms\": %.3f, "
+        "\"best_ms\": %.3f, \"gmac_per_s\": %.1f, ",
+        H, W, threads, runs, backend.c_str(), bn_negative ? "true" : "false",
+        slices ? "true" : "false", total_macs * 1e-9, total, best, gmacs);
+    if (both)
+      std::printf("\"native_total_ms\": %.3f, \"native_over_onednn\": %.4f, ", native_total,
+                  native_total / total);
+    std::printf("\"layers\": [");
     for (std::size_t i = 0; i < layers.size(); ++i) {
-      const double ms = median(layer_ms[i]);
+      const double ms = median(layer_ms[primary][i]);
       std::printf(
           "%s{\"name\": \"%s\", \"implementation\": \"%s\", \"gmac\": %.4f, \"ms\": %.3f, "
-          "\"gmac_per_s\": %.1f}",
-          i ? ", " : "", layers[i].name.c_str(), kernels[i]->implementation(),
+          "\"gmac_per_s\": %.1f",
+          i ? ", " : "", layers[i].name.c_str(), kernels[primary][i]->implementation(),
           macs(layers[i]) * 1e-9, ms, macs(layers[i]) / (ms * 1e6));
+      if (both)
+        std::printf(", \"native_implementation\": \"%s\", \"native_ms\": %.3f",
+                    kernels[1][i]->implementation(), median(layer_ms[1][i]));
+      std::printf("}");
     }
     std::printf("]}\n");
     return 0;
   }
-  std::printf("oneDNN int8 convolution floor, %dx%d, %d thread(s), median of %d runs%s%s\n", H, W,
-              threads, runs, slices ? ", channel-slice views" : "",
+  std::printf("%s int8 convolution%s, %dx%d, %d thread(s), median of %d runs%s%s\n",
+              primary == 0 ? "oneDNN" : "Native", primary == 0 ? " floor" : "s", H, W, threads,
+              runs, slices ? ", channel-slice views" : "",
               bn_negative ? ", some BN scales negative" : "");
-  std::printf("%-22s %-28s %8s %9s %9s\n", "layer", "implementation", "GMAC", "ms", "GMAC/s");
+  std::printf("%-22s %-28s %8s %9s %9s%s\n", "layer", "implementation", "GMAC", "ms", "GMAC/s",
+              both ? "  native ms  native/onednn" : "");
   for (std::size_t i = 0; i < layers.size(); ++i) {
-    const double ms = median(layer_ms[i]);
-    std::printf("%-22s %-28s %8.3f %9.3f %9.1f\n", layers[i].name.c_str(),
-                kernels[i]->implementation(), macs(layers[i]) * 1e-9, ms,
+    const double ms = median(layer_ms[primary][i]);
+    std::printf("%-22s %-28s %8.3f %9.3f %9.1f", layers[i].name.c_str(),
+                kernels[primary][i]->implementation(), macs(layers[i]) * 1e-9, ms,
                 macs(layers[i]) / (ms * 1e6));
+    if (both) {
+      const double native_ms = median(layer_ms[1][i]);
+      std::printf("  %9.3f  %13.2f", native_ms, native_ms / ms);
+    }
+    std::printf("\n");
   }
   std::printf("total: %.2f GMAC, %.2f ms median (best %.2f), %.1f GMAC/s\n", total_macs * 1e-9,
               total, best, gmacs);
+  if (both)
+    std::printf("native (%s): %.2f ms median, %.2f x oneDNN\n", kernels[1][0]->implementation(),
+                native_total, native_total / total);
   return 0;
 }

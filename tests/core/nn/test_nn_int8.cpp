@@ -260,6 +260,42 @@ TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
   EXPECT_LT(worst, 0.02f * 4) << "worst error " << worst / 0.02f << " output steps";
 }
 
+TEST(NnInt8Kernels, AverageOfNineIsTheRoundedDivision) {
+  for (int sum = 0; sum <= 9 * 255; ++sum)
+    ASSERT_EQ(d::average_of_nine(static_cast<std::uint16_t>(sum)), (2 * sum + 9) / 18) << sum;
+}
+
+TEST(NnInt8Kernels, PoolingMatchesTheNaiveAverageAtBordersAndFullScale) {
+  // Odd sizes (a last output column and row with a partial window), 64 channels as in the
+  // network and 5 (a partial vector), zero points 0, 128 and 255, a row sub-range, and an
+  // image of 255s whose sums reach the top of the 16-bit range.
+  std::mt19937 rng(8);
+  std::uniform_int_distribution<int> byte(0, 255);
+  for (const int c : {64, 5})
+    for (const int zp : {0, 128, 255})
+      for (const bool full : {false, true}) {
+        const int h = 7, w = 13, oh = 4, ow = 7;
+        std::vector<std::uint8_t> src(static_cast<std::size_t>(h) * w * c);
+        for (auto& v : src) v = full ? 255 : static_cast<std::uint8_t>(byte(rng));
+        std::vector<std::uint8_t> dst(static_cast<std::size_t>(oh) * ow * c, 7);
+        d::avg_pool_rows({src.data(), h, w, c, c}, {dst.data(), oh, ow, c, c}, zp, 1, oh);
+        for (int oy = 0; oy < oh; ++oy)
+          for (int ox = 0; ox < ow; ++ox)
+            for (int ch = 0; ch < c; ++ch) {
+              int sum = 0;
+              for (int a = -1; a <= 1; ++a)
+                for (int b = -1; b <= 1; ++b) {
+                  const int iy = 2 * oy + a, ix = 2 * ox + b;
+                  const bool inside = iy >= 0 && iy < h && ix >= 0 && ix < w;
+                  sum += inside ? src[(static_cast<std::size_t>(iy) * w + ix) * c + ch] : zp;
+                }
+              const int want = oy < 1 ? 7 : static_cast<int>(std::lround(sum / 9.0 + 1e-9));
+              ASSERT_EQ(dst[(static_cast<std::size_t>(oy) * ow + ox) * c + ch], want)
+                  << "c " << c << " zp " << zp << " at " << oy << "," << ox << "," << ch;
+            }
+      }
+}
+
 TEST(NnInt8Kernels, PoolingAndShuffleKeepTheQuantization) {
   // 3 x 3 average with count_include_pad on u8: padded taps are real zeros (q = zero point).
   std::vector<std::uint8_t> src(4 * 4, 0), dst(2 * 2, 0);

@@ -233,6 +233,14 @@ void pixel_shuffle_rows(const TensorView& src, const TensorView& dst, int row_be
 /// range): the padded taps count as real zeros (q = zero_point), the sum is rounded half up.
 void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_point, int row_begin,
                    int row_end) noexcept;
+/// The pooled byte of a sum of nine taps (0 .. 9 * 255): sum / 9 rounded half up, i.e.
+/// (2 * sum + 9) / 18, as the multiply-high (n * 3641) >> 16, which equals the division for
+/// every numerator n up to 2 * 2295 + 9 (NnInt8Kernels.AverageOfNineIsTheRoundedDivision
+/// checks them all) and vectorises on 16-bit lanes.
+[[nodiscard]] inline std::uint8_t average_of_nine(std::uint16_t sum) noexcept {
+  const auto n = static_cast<std::uint16_t>(2 * sum + 9);
+  return static_cast<std::uint8_t>((static_cast<std::uint32_t>(n) * 3641u) >> 16);
+}
 void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_begin,
                         int row_end) noexcept;
 /// float -> u8 (quantize_value) and back, for rows in range. quantize_rows dispatches at run

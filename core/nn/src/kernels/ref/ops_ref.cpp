@@ -71,16 +71,19 @@ void quantize_span(const float* __restrict s, std::uint8_t* __restrict d, int n,
   for (int ch = 0; ch < n; ++ch) d[ch] = quantize_value(s[ch], inv, zero_point);
 }
 
-void add_span(std::int32_t* __restrict sum, const std::uint8_t* __restrict s, int n) noexcept {
-  for (int ch = 0; ch < n; ++ch) sum[ch] += s[ch];
+void add_span(std::uint16_t* __restrict sum, const std::uint8_t* __restrict s, int n) noexcept {
+  for (int ch = 0; ch < n; ++ch) sum[ch] = static_cast<std::uint16_t>(sum[ch] + s[ch]);
 }
 
 }  // namespace
 
 void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_point, int row_begin,
                    int row_end) noexcept {
+  // Nine taps of at most 255, padding included, stay below 2^16: the sums are 16-bit lanes and
+  // the rounded division is average_of_nine()'s multiply-high, so both loops vectorise (with
+  // int32 sums and a division they did not).
   const int c = src.c, src_h = src.h, src_w = src.w, dst_w = dst.w;
-  std::int32_t sum[512];  // channels of one pixel; the network's widest pooled tensor has 64
+  std::uint16_t sum[512];  // channels of one pixel; the network's widest pooled tensor has 64
   for (int oy = row_begin; oy < row_end; ++oy) {
     for (int ox = 0; ox < dst_w; ++ox) {
       int inside = 0;
@@ -95,10 +98,10 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
           add_span(sum, src.at(iy, ix), c);
         }
       }
-      const int padding = (9 - inside) * zero_point;
+      const auto padding = static_cast<std::uint16_t>((9 - inside) * zero_point);
       std::uint8_t* __restrict d = dst.at(oy, ox);
       for (int ch = 0; ch < c; ++ch)
-        d[ch] = static_cast<std::uint8_t>((2 * (sum[ch] + padding) + 9) / 18);
+        d[ch] = average_of_nine(static_cast<std::uint16_t>(sum[ch] + padding));
     }
   }
 }
