@@ -9,16 +9,19 @@ namespace ldn::core::nn::detail {
 
 /// atan2(y, x) for y >= 0, x >= 0 (both arguments are squares or norms here), atan2(0, 0) = 0.
 /// Branch-free so the 9-neighbour loop vectorises; libm's atan2f made the kNN stage ~10x
-/// slower. t = min/max in [0, 1]; above tan(pi/8) it is reduced by atan(t) = pi/4 +
-/// atan((t - 1) / (t + 1)); the odd polynomial is the classic single-precision minimax one
-/// (max error ~2e-7 against libm, checked by NnKernels.FirstQuadrantAtan2MatchesLibm).
+/// slower. t = lo / hi in [0, 1]; above tan(pi/8) it is reduced by atan(t) = pi/4 +
+/// atan((lo - hi) / (lo + hi)), so either way it takes one division (the two divisions of
+/// t and then (t - 1) / (t + 1) were a fifth of the kNN block's time); the odd polynomial is
+/// the classic single-precision minimax one (max error ~2e-7 against libm, checked by
+/// NnKernels.FirstQuadrantAtan2MatchesLibm).
 inline float atan2_nonneg(float y, float x) noexcept {
   constexpr float kPi4 = 0.785398163397448f, kPi2 = 1.570796326794897f;
   const float hi = x > y ? x : y;
   const float lo = x > y ? y : x;
-  const float t = hi > 0.0f ? lo / hi : 0.0f;
-  const bool big = t > 0.414213562373095f;
-  const float z = big ? (t - 1.0f) / (t + 1.0f) : t;
+  const bool big = lo > 0.414213562373095f * hi;
+  const float num = big ? lo - hi : lo;
+  const float den = big ? lo + hi : hi;
+  const float z = hi > 0.0f ? num / den : 0.0f;
   const float z2 = z * z;
   float p = 8.05374449538e-2f;
   p = p * z2 - 1.38776856032e-1f;

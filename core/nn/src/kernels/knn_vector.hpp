@@ -111,10 +111,10 @@ struct KnnVector {
   static F atan2_nonneg(F y, F x) noexcept {
     const F hi = Simd::max(x, y);  // x > y ? x : y
     const F lo = Simd::min(y, x);  // y < x ? y : x  (== x > y ? y : x)
-    const F one = Simd::broadcast(1.0f);
-    const F t = Simd::keep(Simd::greater(hi, Simd::zero()), Simd::div(lo, hi));
-    const auto big = Simd::greater(t, Simd::broadcast(0.414213562373095f));
-    const F z = Simd::blend(t, Simd::div(Simd::sub(t, one), Simd::add(t, one)), big);
+    const auto big = Simd::greater(lo, Simd::mul(Simd::broadcast(0.414213562373095f), hi));
+    const F num = Simd::blend(lo, Simd::sub(lo, hi), big);
+    const F den = Simd::blend(hi, Simd::add(lo, hi), big);
+    const F z = Simd::keep(Simd::greater(hi, Simd::zero()), Simd::div(num, den));
     const F z2 = Simd::mul(z, z);
     F p = Simd::fmsub(Simd::broadcast(8.05374449538e-2f), z2, Simd::broadcast(1.38776856032e-1f));
     p = Simd::fmadd(p, z2, Simd::broadcast(1.99777106478e-1f));

@@ -235,10 +235,12 @@ inline void select_temporal_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
 inline __m512 atan2_nonneg_x16(__m512 y, __m512 x) noexcept {
   const __m512 hi = _mm512_max_ps(x, y);  // x > y ? x : y
   const __m512 lo = _mm512_min_ps(y, x);  // y < x ? y : x  (== x > y ? y : x)
-  const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f);
-  const __m512 t = _mm512_maskz_div_ps(_mm512_cmp_ps_mask(hi, zero, _CMP_GT_OQ), lo, hi);
-  const __mmask16 big = _mm512_cmp_ps_mask(t, _mm512_set1_ps(0.414213562373095f), _CMP_GT_OQ);
-  const __m512 z = _mm512_mask_div_ps(t, big, _mm512_sub_ps(t, one), _mm512_add_ps(t, one));
+  const __m512 zero = _mm512_setzero_ps();
+  const __mmask16 big = _mm512_cmp_ps_mask(
+      lo, _mm512_mul_ps(_mm512_set1_ps(0.414213562373095f), hi), _CMP_GT_OQ);
+  const __m512 num = _mm512_mask_sub_ps(lo, big, lo, hi);
+  const __m512 den = _mm512_mask_add_ps(hi, big, lo, hi);
+  const __m512 z = _mm512_maskz_div_ps(_mm512_cmp_ps_mask(hi, zero, _CMP_GT_OQ), num, den);
   const __m512 z2 = _mm512_mul_ps(z, z);
   __m512 p =
       _mm512_fmsub_ps(_mm512_set1_ps(8.05374449538e-2f), z2, _mm512_set1_ps(1.38776856032e-1f));
