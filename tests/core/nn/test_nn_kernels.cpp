@@ -533,8 +533,22 @@ TEST(NnKernels, Avx512KnnQuantizesInRegistersToTheBytesOfQuantizeRows) {
   check_quantized_knn(d::knn_block_rows_avx512, d::knn_block_rows_quantized_avx512, true);
 }
 
+TEST(NnKernels, Avx2KnnQuantizesInRegistersToTheBytesOfQuantizeRows) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  check_quantized_knn(d::knn_block_rows_avx2, d::knn_block_rows_quantized_avx2, true);
+}
+
+TEST(NnKernels, NeonKnnQuantizesInRegistersToTheBytesOfQuantizeRows) {
+  if (!d::neon_available()) GTEST_SKIP() << "not an ARM64 CPU with Advanced SIMD";
+  check_quantized_knn(d::knn_block_rows_neon, d::knn_block_rows_quantized_neon, true);
+}
+
+TEST(NnKernels, ScalarQuantizedKnnQuantizesItsFloatScratch) {
+  check_quantized_knn(d::knn_block_rows_ref, d::knn_block_rows_quantized_ref, false);
+}
+
 TEST(NnKernels, QuantizedKnnEntryGivesTheBytesOfTheFloatBlockQuantized) {
-  // The dispatcher on this CPU: fused on AVX-512, float scratch then quantize_rows elsewhere.
+  // The dispatcher on this CPU and ISA limit.
   check_quantized_knn(d::knn_block_rows, d::knn_block_rows_quantized, false);
 }
 

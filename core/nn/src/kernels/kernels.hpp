@@ -215,8 +215,8 @@ struct KnnQuantizedOutputs {
   ActivationQuant spatial_quant, temporal_quant;
 };
 /// knn_block_rows() into `out`. `spatial` and `temporal` are float scratch of the output
-/// shape, for the kernels that quantize after the fact; AVX-512 quantizes in registers and
-/// never touches them.
+/// shape, for the scalar kernel, which quantizes after the fact; the vector kernels quantize
+/// in registers and never touch them.
 void knn_block_rows_quantized(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                               const TensorView& spatial, const TensorView& temporal,
                               const KnnQuantizedOutputs& out, int row_begin, int row_end) noexcept;

@@ -119,12 +119,6 @@ void knn_block_rows_ref(const KnnWeights& w, const TensorView& cur, const Tensor
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
                            int row_end) noexcept;
-/// knn_block_rows_quantized() on AVX-512: the outputs quantized in registers, the float
-/// scratch unused; the bytes of knn_block_rows_avx512() then quantize_rows().
-void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
-                                     const TensorView& prev, const TensorView& spatial,
-                                     const TensorView& temporal, const KnnQuantizedOutputs& out,
-                                     int row_begin, int row_end) noexcept;
 
 /// AVX2 + FMA kernel, 8 pixels per register (avx2/knn_avx2.cpp, the generic knn_vector.hpp),
 /// the AVX-512 kernel's layout; the same guarantees. Call only when avx2_available().
@@ -144,6 +138,27 @@ void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const Tenso
 void knn_indices_rows_neon(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                            std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept;
+
+/// knn_block_rows_quantized() per kernel: the bytes of the ISA's float kernel followed by
+/// quantize_rows(). The vector kernels quantize in registers and leave the float scratch
+/// `spatial` / `temporal` alone; the reference (and a build without the ISA) writes it and
+/// quantizes it. Same preconditions as the float kernels.
+void knn_block_rows_quantized_ref(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView& spatial,
+                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                  int row_begin, int row_end) noexcept;
+void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
+                                     const TensorView& prev, const TensorView& spatial,
+                                     const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                     int row_begin, int row_end) noexcept;
+void knn_block_rows_quantized_avx2(const KnnWeights& w, const TensorView& cur,
+                                   const TensorView& prev, const TensorView& spatial,
+                                   const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                   int row_begin, int row_end) noexcept;
+void knn_block_rows_quantized_neon(const KnnWeights& w, const TensorView& cur,
+                                   const TensorView& prev, const TensorView& spatial,
+                                   const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                   int row_begin, int row_end) noexcept;
 
 /// Indices selected by the AVX-512 kernel, same layout as knn_indices_rows(); for tests.
 void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,

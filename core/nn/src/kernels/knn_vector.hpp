@@ -21,6 +21,7 @@
 #include <cstring>
 
 #include "kernels/knn.hpp"
+#include "kernels/knn_output.hpp"
 
 namespace ldn::core::nn::detail {
 namespace {  // instantiated in each ISA's translation unit, with that unit's target
@@ -33,6 +34,7 @@ struct KnnVector {
   static constexpr int kTile = 128;          // output columns per tile (a multiple of kLanes)
   static constexpr int kStride = kTile + 8;  // row stride of the planar tile rows (>= kTile + 6)
   static constexpr int kOutputVectors = kKnnOutputs / kLanes;
+  using OutputStore = KnnOutputStore<Simd>;
   static_assert(kTile % kLanes == 0 && kKnnOutputs % kLanes == 0);
 
   /// Planar copies of the window rows of one tile: [channel][window row][column], column 0 =
@@ -128,7 +130,7 @@ struct KnnVector {
   /// scalar kernel), 2 pixels at a time: 2 * kOutputVectors accumulators and one weight row.
   template <int J>
   static void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOutputs],
-                           const TensorView& dst, int y, int x, int n) noexcept {
+                           const OutputStore& dst, int y, int x, int n) noexcept {
     constexpr int Q = kOutputVectors;
     const F zero = Simd::zero();
     int l = 0;
@@ -149,10 +151,10 @@ struct KnnVector {
       }
 #pragma GCC unroll 2
       for (int i = 0; i < 2; ++i) {
-        float* d = dst.at(y, x + l + i);
+        F out[Q];
 #pragma GCC unroll 8
-        for (int q = 0; q < Q; ++q)
-          Simd::store(d + kLanes * q, Simd::max(a[Q * i + q], zero));  // acc > 0 ? acc : 0
+        for (int q = 0; q < Q; ++q) out[q] = Simd::max(a[Q * i + q], zero);  // acc > 0 ? acc : 0
+        dst.pixel(y, x + l + i, out);
       }
     }
     for (; l < n; ++l) {
@@ -164,9 +166,9 @@ struct KnnVector {
 #pragma GCC unroll 8
         for (int q = 0; q < Q; ++q) a[q] = Simd::fmadd(b, Simd::load(w[j] + kLanes * q), a[q]);
       }
-      float* d = dst.at(y, x + l);
 #pragma GCC unroll 8
-      for (int q = 0; q < Q; ++q) Simd::store(d + kLanes * q, Simd::max(a[q], zero));
+      for (int q = 0; q < Q; ++q) a[q] = Simd::max(a[q], zero);
+      dst.pixel(y, x + l, a);
     }
   }
 
@@ -194,8 +196,8 @@ struct KnnVector {
   /// Rows [row_begin, row_end): the block's outputs where `spatial` / `temporal` are given,
   /// the selected indices where the index planes are.
   static void rows(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
-                   const TensorView* spatial, const TensorView* temporal, int temporal_key_channel,
-                   std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
+                   const OutputStore* spatial, const OutputStore* temporal,
+                   int temporal_key_channel, std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                    int row_end) noexcept {
     const int width = cur.w;
     const std::size_t plane = static_cast<std::size_t>(cur.h) * width;
@@ -276,8 +278,15 @@ struct KnnVector {
   static void block_rows(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                          const TensorView& spatial, const TensorView& temporal, int row_begin,
                          int row_end) noexcept {
-    rows(w, cur, prev, &spatial, &temporal, w.temporal_key_channel, nullptr, nullptr, row_begin,
-         row_end);
+    const OutputStore s(spatial), t(temporal);
+    rows(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin, row_end);
+  }
+
+  static void block_rows_quantized(const KnnWeights& w, const TensorView& cur,
+                                   const TensorView& prev, const KnnQuantizedOutputs& out,
+                                   int row_begin, int row_end) noexcept {
+    const OutputStore s(out.spatial, out.spatial_quant), t(out.temporal, out.temporal_quant);
+    rows(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin, row_end);
   }
 
   static void indices_rows(const TensorView& cur, const TensorView& prev, int temporal_key_channel,

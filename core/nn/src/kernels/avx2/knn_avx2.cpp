@@ -37,6 +37,13 @@ void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const Tenso
   KnnVector<Avx2Vectors>::block_rows(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
 
+void knn_block_rows_quantized_avx2(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView&, const TensorView&,
+                                  const KnnQuantizedOutputs& out, int row_begin,
+                                  int row_end) noexcept {
+  KnnVector<Avx2Vectors>::block_rows_quantized(w, cur, prev, out, row_begin, row_end);
+}
+
 void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                            std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept {
@@ -52,6 +59,13 @@ void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const Tenso
                          const TensorView& spatial, const TensorView& temporal, int row_begin,
                          int row_end) noexcept {
   knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
+}
+
+void knn_block_rows_quantized_avx2(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView& spatial,
+                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                  int row_begin, int row_end) noexcept {
+  knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
 }
 
 void knn_indices_rows_avx2(const TensorView& cur, const TensorView& prev, int temporal_key_channel,

@@ -32,7 +32,7 @@
 
 #if LDN_KNN_HAVE_AVX512
 #include "kernels/avx512/simd_avx512.hpp"
-#include "kernels/quantize_vector.hpp"
+#include "kernels/knn_output.hpp"
 #endif
 
 namespace ldn::core::nn::detail {
@@ -252,32 +252,7 @@ inline __m512 atan2_nonneg_x16(__m512 y, __m512 x) noexcept {
                             _mm512_set1_ps(1.570796326794897f), r);
 }
 
-/// Where the 32 outputs of a pixel go: float channels, or (an int8 engine) their bytes
-/// quantized as quantize_value() does, straight from the registers. Quantizing the float
-/// tensor afterwards read 16 MB back per frame and cost a third of the block's time.
-class OutputStore {
- public:
-  explicit OutputStore(const TensorView& out) noexcept : out_(&out), quantize_(1.0f, 0) {}
-  OutputStore(const QTensorView& out, ActivationQuant q) noexcept
-      : quantized_(&out), quantize_(1.0f / q.scale, q.zero_point) {}
-
-  void pixel(int y, int x, __m512 low, __m512 high) const noexcept {
-    if (quantized_ == nullptr) {
-      float* d = out_->at(y, x);
-      _mm512_storeu_ps(d, low);
-      _mm512_storeu_ps(d + kLanes, high);
-      return;
-    }
-    auto* d = reinterpret_cast<__m128i*>(quantized_->at(y, x));
-    _mm_storeu_si128(d, _mm512_cvtepi32_epi8(quantize_(low)));  // lanes already in 0..255
-    _mm_storeu_si128(d + 1, _mm512_cvtepi32_epi8(quantize_(high)));
-  }
-
- private:
-  const TensorView* out_ = nullptr;
-  const QTensorView* quantized_ = nullptr;
-  VectorQuantizer<Avx512Vectors> quantize_;
-};
+using OutputStore = KnnOutputStore<Avx512Vectors>;
 
 /// dst(y, x + l)[o] = ReLU(sum_j v[j][l] * w[j][o]) for l < n, j summed in order (as the
 /// scalar kernel), 4 pixels at a time so each weight row is loaded once per 4 pixels.
@@ -300,8 +275,10 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
       }
     }
 #pragma GCC unroll 4
-    for (int i = 0; i < 4; ++i)  // ReLU: acc > 0 ? acc : 0
-      dst.pixel(y, x + l + i, _mm512_max_ps(a[2 * i], zero), _mm512_max_ps(a[2 * i + 1], zero));
+    for (int i = 0; i < 4; ++i) {  // ReLU: acc > 0 ? acc : 0
+      const __m512 out[2] = {_mm512_max_ps(a[2 * i], zero), _mm512_max_ps(a[2 * i + 1], zero)};
+      dst.pixel(y, x + l + i, out);
+    }
   }
   for (; l < n; ++l) {
     __m512 a0 = zero, a1 = zero;
@@ -310,7 +287,8 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
       a0 = _mm512_fmadd_ps(b, _mm512_loadu_ps(w[j]), a0);
       a1 = _mm512_fmadd_ps(b, _mm512_loadu_ps(w[j] + 16), a1);
     }
-    dst.pixel(y, x + l, _mm512_max_ps(a0, zero), _mm512_max_ps(a1, zero));
+    const __m512 out[2] = {_mm512_max_ps(a0, zero), _mm512_max_ps(a1, zero)};
+    dst.pixel(y, x + l, out);
   }
 }
 
@@ -451,9 +429,7 @@ void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
                                      const TensorView& prev, const TensorView& spatial,
                                      const TensorView& temporal, const KnnQuantizedOutputs& out,
                                      int row_begin, int row_end) noexcept {
-  knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
-  quantize_rows(spatial, out.spatial, out.spatial_quant, row_begin, row_end);
-  quantize_rows(temporal, out.temporal, out.temporal_quant, row_begin, row_end);
+  knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
 }
 
 void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const TensorView& prev,

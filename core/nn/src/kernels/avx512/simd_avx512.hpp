@@ -30,6 +30,7 @@ struct Avx512Vectors {
   static F load_first(const float* p, int live) noexcept {
     return _mm512_maskz_loadu_ps(first_lanes(live), p);
   }
+  static void store(float* p, F v) noexcept { _mm512_storeu_ps(p, v); }
   static void store_first(float* p, F v, int live) noexcept {
     _mm512_mask_storeu_ps(p, first_lanes(live), v);
   }
@@ -46,6 +47,10 @@ struct Avx512Vectors {
   }
   static void store_first_u8(std::uint8_t* p, I v, int live) noexcept {
     _mm_mask_storeu_epi8(p, first_lanes(live), _mm512_cvtepi32_epi8(v));
+  }
+  /// The low byte of all 16 lanes (each in 0..255), with AVX-512F alone.
+  static void store_u8(std::uint8_t* p, I v) noexcept {
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm512_cvtepi32_epi8(v));
   }
 };
 

@@ -27,6 +27,13 @@ void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const Tenso
   KnnVector<NeonVectors>::block_rows(w, cur, prev, spatial, temporal, row_begin, row_end);
 }
 
+void knn_block_rows_quantized_neon(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView&, const TensorView&,
+                                  const KnnQuantizedOutputs& out, int row_begin,
+                                  int row_end) noexcept {
+  KnnVector<NeonVectors>::block_rows_quantized(w, cur, prev, out, row_begin, row_end);
+}
+
 void knn_indices_rows_neon(const TensorView& cur, const TensorView& prev, int temporal_key_channel,
                            std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
                            int row_end) noexcept {
@@ -40,6 +47,13 @@ void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const Tenso
                          const TensorView& spatial, const TensorView& temporal, int row_begin,
                          int row_end) noexcept {
   knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
+}
+
+void knn_block_rows_quantized_neon(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView& spatial,
+                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                  int row_begin, int row_end) noexcept {
+  knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
 }
 
 void knn_indices_rows_neon(const TensorView& cur, const TensorView& prev, int temporal_key_channel,

@@ -89,11 +89,21 @@ void knn_block_rows(const KnnWeights& w, const TensorView& cur, const TensorView
 void knn_block_rows_quantized(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                               const TensorView& spatial, const TensorView& temporal,
                               const KnnQuantizedOutputs& out, int row_begin, int row_end) noexcept {
-  if (avx512_available()) {
+  if (avx512_available())
     knn_block_rows_quantized_avx512(w, cur, prev, spatial, temporal, out, row_begin, row_end);
-    return;
-  }
-  knn_block_rows(w, cur, prev, spatial, temporal, row_begin, row_end);
+  else if (avx2_available())
+    knn_block_rows_quantized_avx2(w, cur, prev, spatial, temporal, out, row_begin, row_end);
+  else if (neon_available())
+    knn_block_rows_quantized_neon(w, cur, prev, spatial, temporal, out, row_begin, row_end);
+  else
+    knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
+}
+
+void knn_block_rows_quantized_ref(const KnnWeights& w, const TensorView& cur,
+                                  const TensorView& prev, const TensorView& spatial,
+                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                  int row_begin, int row_end) noexcept {
+  knn_block_rows_ref(w, cur, prev, spatial, temporal, row_begin, row_end);
   quantize_rows(spatial, out.spatial, out.spatial_quant, row_begin, row_end);
   quantize_rows(temporal, out.temporal, out.temporal_quant, row_begin, row_end);
 }
