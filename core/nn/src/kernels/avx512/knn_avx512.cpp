@@ -1,8 +1,8 @@
 // KNNBlock vectorised across pixels: 16 adjacent pixels of a row share one AVX-512 register.
 // Per group of 16 the window distances are 16-lane vectors; the stable select-9 runs as
 // sorting networks on 64-bit (key, window index) lanes, where a compare-exchange is one min
-// and one max; the neighbours are fetched with gathers from a small planar (SoA) copy of the
-// window rows, and the 32 x 36 / 32 x 27 products run per pixel as 16-lane FMAs over the
+// and one max; the neighbours are picked by permutes from a small planar (SoA) copy of the
+// window rows (one per window row, merged by row masks), and the 32 x 36 / 32 x 27 products run per pixel as 16-lane FMAs over the
 // output channels so the result is written channels-last without a transpose. Summation
 // order and the atan2 polynomial follow the scalar kernel (knn_ref.cpp), which stays the
 // oracle.
@@ -42,7 +42,9 @@ namespace {
 
 constexpr int kLanes = 16;
 constexpr int kTile = 128;          // output columns per tile (a multiple of kLanes)
-constexpr int kStride = kTile + 8;  // row stride of the planar tile rows (>= kTile + 2 * 3)
+// Row stride of the planar tile rows: each group of 16 reads two whole vectors of a row
+// (columns g .. g + 31), and rows stay 64-byte aligned.
+constexpr int kStride = kTile + kLanes;
 
 /// Planar copies of the window rows of one tile: [channel][window row][column], column 0 =
 /// image column x0 - radius. Zero outside the image (the network's zero padding).
@@ -205,7 +207,8 @@ inline void select_temporal_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
                                  {16, 17, 18, 19, 20, 21, 22, 23}, {24, 25, 26, 27, 28, 29, 30, 31},
                                  {32, 33, 34, 35, 36, 37, 38, 39}, {40, 41, 42, 43, 44, 45, 46, 47}};
   Candidates best, group;
-  __m512i ninth[2] = {_mm512_set1_epi64(std::numeric_limits<std::int64_t>::max()), _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max())};
+  const __m512i none = _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max());
+  __m512i ninth[2] = {none, none};
   load_group(key, kGroups[0], best);
   sort8(best);
 #pragma GCC unroll 1
@@ -292,6 +295,47 @@ inline void matvec_store(const float (&v)[J][kLanes], const float (&w)[J][kKnnOu
   }
 }
 
+/// Window index j = row * K + column of 16 lanes, split by a multiply-high (exact for
+/// j < K * K, checked below): the column a neighbour lies in relative to its lane, and a mask
+/// per window row.
+template <int K>
+struct WindowPick {
+  static constexpr int kMultiplier = K == 5 ? 13 : 37;
+  static constexpr int kShift = K == 5 ? 6 : 8;
+  static constexpr bool exact() {
+    for (int j = 0; j < K * K; ++j)
+      if ((j * kMultiplier) >> kShift != j / K) return false;
+    return true;
+  }
+  static_assert((K == 5 || K == 7) && exact());
+
+  explicit WindowPick(__m512i j) noexcept {
+    const __m512i row = _mm512_srli_epi32(_mm512_mullo_epi32(j, _mm512_set1_epi32(kMultiplier)),
+                                          kShift);
+    const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    column = _mm512_add_epi32(iota, _mm512_sub_epi32(j, _mm512_mullo_epi32(row, _mm512_set1_epi32(K))));
+#pragma GCC unroll 7
+    for (int r = 1; r < K; ++r) in_row[r] = _mm512_cmpeq_epi32_mask(row, _mm512_set1_epi32(r));
+  }
+
+  /// The neighbours' values in one channel's planar window rows, for the group at column g:
+  /// a row's 16 + K - 1 columns lie in the two vectors at g and g + 16, so one permute per row
+  /// picks them and the row masks merge the rows. Four times cheaper than a 16-lane gather.
+  [[nodiscard]] __m512 pick(const float (&rows)[K][kStride], int g) const noexcept {
+    __m512 v = _mm512_permutex2var_ps(_mm512_load_ps(rows[0] + g), column,
+                                      _mm512_load_ps(rows[0] + g + kLanes));
+#pragma GCC unroll 7
+    for (int r = 1; r < K; ++r)
+      v = _mm512_mask_mov_ps(v, in_row[r],
+                             _mm512_permutex2var_ps(_mm512_load_ps(rows[r] + g), column,
+                                                    _mm512_load_ps(rows[r] + g + kLanes)));
+    return v;
+  }
+
+  __m512i column;
+  __mmask16 in_row[K];  // [0] unused: row 0 is the default
+};
+
 void store_indices(const __m512i (&index)[kKnn], std::uint8_t* planes, std::size_t plane,
                    std::size_t p, int n) noexcept {
   alignas(64) std::int32_t tmp[kLanes];
@@ -307,18 +351,7 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
                   int row_end) noexcept {
   const int width = cur.w;
   const std::size_t plane = static_cast<std::size_t>(cur.h) * width;
-  const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  // Window index -> offset into the planar tile rows (before adding the group's column).
-  alignas(64) std::int32_t soff[32] = {};
-  alignas(64) std::int32_t toff[64] = {};
-  for (int j = 0; j < 25; ++j) soff[j] = (j / 5) * kStride + j % 5;
-  for (int j = 0; j < 49; ++j) toff[j] = (j / 7) * kStride + j % 7;
-  const __m512i s0 = _mm512_load_si512(soff), s1 = _mm512_load_si512(soff + 16);
-  const __m512i t0 = _mm512_load_si512(toff), t1 = _mm512_load_si512(toff + 16);
-  const __m512i t2 = _mm512_load_si512(toff + 32), t3 = _mm512_load_si512(toff + 48);
-  const __m512i thirty_one = _mm512_set1_epi32(31);
-
-  Tile tile;
+  Tile tile{};  // also the columns past the rows' ends, which the picks load but never select
   alignas(64) float v[36][kLanes];
   alignas(64) float u[27][kLanes];
   __m512i index[kKnn];
@@ -345,10 +378,9 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
         if (spatial_index != nullptr) store_indices(index, spatial_index, plane, p, n);
         if (spatial != nullptr) {
           for (int k = 0; k < kKnn; ++k) {
-            const __m512i off = _mm512_add_epi32(_mm512_permutex2var_epi32(s0, index[k], s1),
-                                                 _mm512_add_epi32(iota, _mm512_set1_epi32(g)));
+            const WindowPick<5> neighbour(index[k]);
             for (int ch = 0; ch < 4; ++ch)
-              _mm512_store_ps(v[ch * kKnn + k], _mm512_i32gather_ps(off, tile.cur[ch][0], 4));
+              _mm512_store_ps(v[ch * kKnn + k], neighbour.pick(tile.cur[ch], g));
           }
           matvec_store<36>(v, w.spatial, *spatial, y, xt + g, n);
         }
@@ -367,15 +399,10 @@ void knn_rows_x16(const KnnWeights& w, const TensorView& cur, const TensorView& 
           const __m512 cy = _mm512_loadu_ps(&tile.cur[2][2][g + 2]);
           const __m512 cz = _mm512_loadu_ps(&tile.cur[3][2][g + 2]);
           for (int k = 0; k < kKnn; ++k) {
-            const __m512i j = index[k];
-            const __m512i lo = _mm512_permutex2var_epi32(t0, j, t1);
-            const __m512i hi = _mm512_permutex2var_epi32(t2, _mm512_and_si512(j, thirty_one), t3);
-            const __mmask16 upper = _mm512_cmp_epi32_mask(j, thirty_one, _MM_CMPINT_GT);
-            const __m512i off = _mm512_add_epi32(_mm512_mask_blend_epi32(upper, lo, hi),
-                                                 _mm512_add_epi32(iota, _mm512_set1_epi32(g)));
-            const __m512 dx = _mm512_sub_ps(_mm512_i32gather_ps(off, tile.prev[1][0], 4), cx);
-            const __m512 dy = _mm512_sub_ps(_mm512_i32gather_ps(off, tile.prev[2][0], 4), cy);
-            const __m512 dz = _mm512_sub_ps(_mm512_i32gather_ps(off, tile.prev[3][0], 4), cz);
+            const WindowPick<7> neighbour(index[k]);
+            const __m512 dx = _mm512_sub_ps(neighbour.pick(tile.prev[1], g), cx);
+            const __m512 dy = _mm512_sub_ps(neighbour.pick(tile.prev[2], g), cy);
+            const __m512 dz = _mm512_sub_ps(neighbour.pick(tile.prev[3], g), cz);
             // Contracted as GCC contracts the scalar code: xy fused, dz^2 rounded first
             // (it is also theta's argument).
             const __m512 xy = _mm512_fmadd_ps(dx, dx, _mm512_mul_ps(dy, dy));
