@@ -24,9 +24,9 @@ namespace {
 using ldn::core::nn::ThreadPool;
 using ldn::core::nn::detail::make_onednn_qconv;
 using ldn::core::nn::detail::make_vnni_qconv;
-using ldn::core::nn::detail::vnni_available;
 using ldn::core::nn::detail::QConvKernel;
 using ldn::core::nn::detail::QConvSpec;
+using ldn::core::nn::detail::vnni_available;
 
 struct Layer {
   std::string name;
@@ -185,7 +185,8 @@ int main(int argc, char** argv) {
   const int extra = slices ? 32 : 0;
   for (const Layer& l : layers) {
     const QConvSpec spec = random_spec(l, bn_negative, rng);
-    if (time_onednn) kernels[0].push_back(make_onednn_qconv(spec, l.h, l.w, l.out_c + extra, threads));
+    if (time_onednn)
+      kernels[0].push_back(make_onednn_qconv(spec, l.h, l.w, l.out_c + extra, threads));
     if (time_native) kernels[1].push_back(make_vnni_qconv(spec, l.h, l.w, pool));
     src_bytes = std::max(src_bytes, static_cast<std::size_t>(l.h) * l.w * (l.in_c + extra));
     dst_bytes = std::max(dst_bytes, static_cast<std::size_t>(l.h) * l.w * (l.out_c + extra));

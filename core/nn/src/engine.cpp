@@ -776,8 +776,7 @@ void Engine::Impl::run_knn(const TensorView& cur, const TensorView& prev, bool q
   const detail::KnnQuantizedOutputs quantized{s.q, t.q, s.aq, t.aq};
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     if (quantize)
-      detail::knn_block_rows_quantized(knn_weights, cur, prev, s.out, t.out, quantized, begin,
-                                       end);
+      detail::knn_block_rows_quantized(knn_weights, cur, prev, s.out, t.out, quantized, begin, end);
     else
       detail::knn_block_rows(knn_weights, cur, prev, s.out, t.out, begin, end);
   });

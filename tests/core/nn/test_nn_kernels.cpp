@@ -492,8 +492,8 @@ void check_quantized_knn(KnnBlockRows float_rows, KnnBlockRowsQuantized quantize
     auto cur = tie_heavy_image(H, W, 4, rng);
     auto pre = tie_heavy_image(H, W, 4, rng);
     const d::TensorView cv{cur.data(), H, W, 4, 4}, pv{pre.data(), H, W, 4, 4};
-    for (const ldn::core::nn::ActivationQuant aq : {ldn::core::nn::ActivationQuant{0.02f, 0},
-                                                    ldn::core::nn::ActivationQuant{0.003f, 128}}) {
+    for (const ldn::core::nn::ActivationQuant aq :
+         {ldn::core::nn::ActivationQuant{0.02f, 0}, ldn::core::nn::ActivationQuant{0.003f, 128}}) {
       std::vector<float> s_f(HW * 32, -7.0f), t_f = s_f;
       const d::TensorView sv{s_f.data(), H, W, 32, 32}, tv{t_f.data(), H, W, 32, 32};
       float_rows(kw, cv, pv, sv, tv, cs.row_begin, cs.row_end);
@@ -503,18 +503,20 @@ void check_quantized_knn(KnnBlockRows float_rows, KnnBlockRowsQuantized quantize
 
       std::vector<float> s_scratch(HW * 32, -7.0f), t_scratch = s_scratch;
       std::vector<std::uint8_t> s_got(HW * 32, 3), t_got = s_got;
-      const d::KnnQuantizedOutputs out{{s_got.data(), H, W, 32, 32},
-                                       {t_got.data(), H, W, 32, 32}, aq, aq};
-      quantized(kw, cv, pv, {s_scratch.data(), H, W, 32, 32}, {t_scratch.data(), H, W, 32, 32},
-                out, cs.row_begin, cs.row_end);
+      const d::KnnQuantizedOutputs out{
+          {s_got.data(), H, W, 32, 32}, {t_got.data(), H, W, 32, 32}, aq, aq};
+      quantized(kw, cv, pv, {s_scratch.data(), H, W, 32, 32}, {t_scratch.data(), H, W, 32, 32}, out,
+                cs.row_begin, cs.row_end);
       for (int i = 0; i < HW * 32; ++i) {
         ASSERT_EQ(s_got[i], s_want[i]) << H << "x" << W << " spatial byte " << i;
         ASSERT_EQ(t_got[i], t_want[i]) << H << "x" << W << " temporal byte " << i;
         saturated += (s_got[i] == 255) + (t_got[i] == 255);
       }
       if (scratch_untouched) {
-        EXPECT_TRUE(std::all_of(s_scratch.begin(), s_scratch.end(), [](float v) { return v == -7.0f; }));
-        EXPECT_TRUE(std::all_of(t_scratch.begin(), t_scratch.end(), [](float v) { return v == -7.0f; }));
+        EXPECT_TRUE(
+            std::all_of(s_scratch.begin(), s_scratch.end(), [](float v) { return v == -7.0f; }));
+        EXPECT_TRUE(
+            std::all_of(t_scratch.begin(), t_scratch.end(), [](float v) { return v == -7.0f; }));
       }
     }
   }

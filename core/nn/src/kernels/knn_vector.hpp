@@ -197,8 +197,8 @@ struct KnnVector {
   /// the selected indices where the index planes are.
   static void rows(const KnnWeights& w, const TensorView& cur, const TensorView& prev,
                    const OutputStore* spatial, const OutputStore* temporal,
-                   int temporal_key_channel, std::uint8_t* spatial_index, std::uint8_t* temporal_index, int row_begin,
-                   int row_end) noexcept {
+                   int temporal_key_channel, std::uint8_t* spatial_index,
+                   std::uint8_t* temporal_index, int row_begin, int row_end) noexcept {
     const int width = cur.w;
     const std::size_t plane = static_cast<std::size_t>(cur.h) * width;
     // Window index -> offset into the planar tile rows (before adding the group's column).

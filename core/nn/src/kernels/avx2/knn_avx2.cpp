@@ -38,9 +38,9 @@ void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const Tenso
 }
 
 void knn_block_rows_quantized_avx2(const KnnWeights& w, const TensorView& cur,
-                                  const TensorView& prev, const TensorView&, const TensorView&,
-                                  const KnnQuantizedOutputs& out, int row_begin,
-                                  int row_end) noexcept {
+                                   const TensorView& prev, const TensorView&, const TensorView&,
+                                   const KnnQuantizedOutputs& out, int row_begin,
+                                   int row_end) noexcept {
   KnnVector<Avx2Vectors>::block_rows_quantized(w, cur, prev, out, row_begin, row_end);
 }
 
@@ -62,9 +62,9 @@ void knn_block_rows_avx2(const KnnWeights& w, const TensorView& cur, const Tenso
 }
 
 void knn_block_rows_quantized_avx2(const KnnWeights& w, const TensorView& cur,
-                                  const TensorView& prev, const TensorView& spatial,
-                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
-                                  int row_begin, int row_end) noexcept {
+                                   const TensorView& prev, const TensorView& spatial,
+                                   const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                   int row_begin, int row_end) noexcept {
   knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
 }
 

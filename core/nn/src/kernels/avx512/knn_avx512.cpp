@@ -41,7 +41,7 @@ namespace ldn::core::nn::detail {
 namespace {
 
 constexpr int kLanes = 16;
-constexpr int kTile = 128;          // output columns per tile (a multiple of kLanes)
+constexpr int kTile = 128;  // output columns per tile (a multiple of kLanes)
 // Row stride of the planar tile rows: each group of 16 reads two whole vectors of a row
 // (columns g .. g + 31), and rows stay 64-byte aligned.
 constexpr int kStride = kTile + kLanes;
@@ -154,10 +154,8 @@ inline void merge8(Candidates& best, const Candidates& group, __m512i (&ninth)[2
 
 /// Candidate `j` with 16 keys, as two halves of (key bits << 32 | j).
 inline void pack_candidate(__m512 key, int j, __m512i (&out)[2]) noexcept {
-  const __m512i lo_perm =
-      _mm512_setr_epi32(0, 16, 0, 17, 0, 18, 0, 19, 0, 20, 0, 21, 0, 22, 0, 23);
-  const __m512i hi_perm =
-      _mm512_setr_epi32(0, 24, 0, 25, 0, 26, 0, 27, 0, 28, 0, 29, 0, 30, 0, 31);
+  const __m512i lo_perm = _mm512_setr_epi32(0, 16, 0, 17, 0, 18, 0, 19, 0, 20, 0, 21, 0, 22, 0, 23);
+  const __m512i hi_perm = _mm512_setr_epi32(0, 24, 0, 25, 0, 26, 0, 27, 0, 28, 0, 29, 0, 30, 0, 31);
   const __m512i index = _mm512_set1_epi32(j);
   out[0] = _mm512_permutex2var_epi32(index, lo_perm, _mm512_castps_si512(key));
   out[1] = _mm512_permutex2var_epi32(index, hi_perm, _mm512_castps_si512(key));
@@ -203,9 +201,10 @@ inline void select_spatial_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
 /// Temporal: the 9 smallest of the 49 keys of the 7 x 7 window.
 template <typename KeyFn>
 inline void select_temporal_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
-  constexpr int kGroups[6][8] = {{0, 1, 2, 3, 4, 5, 6, 7},         {8, 9, 10, 11, 12, 13, 14, 15},
-                                 {16, 17, 18, 19, 20, 21, 22, 23}, {24, 25, 26, 27, 28, 29, 30, 31},
-                                 {32, 33, 34, 35, 36, 37, 38, 39}, {40, 41, 42, 43, 44, 45, 46, 47}};
+  constexpr int kGroups[6][8] = {
+      {0, 1, 2, 3, 4, 5, 6, 7},         {8, 9, 10, 11, 12, 13, 14, 15},
+      {16, 17, 18, 19, 20, 21, 22, 23}, {24, 25, 26, 27, 28, 29, 30, 31},
+      {32, 33, 34, 35, 36, 37, 38, 39}, {40, 41, 42, 43, 44, 45, 46, 47}};
   Candidates best, group;
   const __m512i none = _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max());
   __m512i ninth[2] = {none, none};
@@ -239,8 +238,8 @@ inline __m512 atan2_nonneg_x16(__m512 y, __m512 x) noexcept {
   const __m512 hi = _mm512_max_ps(x, y);  // x > y ? x : y
   const __m512 lo = _mm512_min_ps(y, x);  // y < x ? y : x  (== x > y ? y : x)
   const __m512 zero = _mm512_setzero_ps();
-  const __mmask16 big = _mm512_cmp_ps_mask(
-      lo, _mm512_mul_ps(_mm512_set1_ps(0.414213562373095f), hi), _CMP_GT_OQ);
+  const __mmask16 big =
+      _mm512_cmp_ps_mask(lo, _mm512_mul_ps(_mm512_set1_ps(0.414213562373095f), hi), _CMP_GT_OQ);
   const __m512 num = _mm512_mask_sub_ps(lo, big, lo, hi);
   const __m512 den = _mm512_mask_add_ps(hi, big, lo, hi);
   const __m512 z = _mm512_maskz_div_ps(_mm512_cmp_ps_mask(hi, zero, _CMP_GT_OQ), num, den);
@@ -310,10 +309,11 @@ struct WindowPick {
   static_assert((K == 5 || K == 7) && exact());
 
   explicit WindowPick(__m512i j) noexcept {
-    const __m512i row = _mm512_srli_epi32(_mm512_mullo_epi32(j, _mm512_set1_epi32(kMultiplier)),
-                                          kShift);
+    const __m512i row =
+        _mm512_srli_epi32(_mm512_mullo_epi32(j, _mm512_set1_epi32(kMultiplier)), kShift);
     const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    column = _mm512_add_epi32(iota, _mm512_sub_epi32(j, _mm512_mullo_epi32(row, _mm512_set1_epi32(K))));
+    column =
+        _mm512_add_epi32(iota, _mm512_sub_epi32(j, _mm512_mullo_epi32(row, _mm512_set1_epi32(K))));
 #pragma GCC unroll 7
     for (int r = 1; r < K; ++r) in_row[r] = _mm512_cmpeq_epi32_mask(row, _mm512_set1_epi32(r));
   }
@@ -427,8 +427,7 @@ void knn_block_rows_avx512(const KnnWeights& w, const TensorView& cur, const Ten
                            const TensorView& spatial, const TensorView& temporal, int row_begin,
                            int row_end) noexcept {
   const OutputStore s(spatial), t(temporal);
-  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin,
-               row_end);
+  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin, row_end);
 }
 
 void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
@@ -436,8 +435,7 @@ void knn_block_rows_quantized_avx512(const KnnWeights& w, const TensorView& cur,
                                      const KnnQuantizedOutputs& out, int row_begin,
                                      int row_end) noexcept {
   const OutputStore s(out.spatial, out.spatial_quant), t(out.temporal, out.temporal_quant);
-  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin,
-               row_end);
+  knn_rows_x16(w, cur, prev, &s, &t, w.temporal_key_channel, nullptr, nullptr, row_begin, row_end);
 }
 
 void knn_indices_rows_avx512(const TensorView& cur, const TensorView& prev,

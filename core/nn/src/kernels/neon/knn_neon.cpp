@@ -28,9 +28,9 @@ void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const Tenso
 }
 
 void knn_block_rows_quantized_neon(const KnnWeights& w, const TensorView& cur,
-                                  const TensorView& prev, const TensorView&, const TensorView&,
-                                  const KnnQuantizedOutputs& out, int row_begin,
-                                  int row_end) noexcept {
+                                   const TensorView& prev, const TensorView&, const TensorView&,
+                                   const KnnQuantizedOutputs& out, int row_begin,
+                                   int row_end) noexcept {
   KnnVector<NeonVectors>::block_rows_quantized(w, cur, prev, out, row_begin, row_end);
 }
 
@@ -50,9 +50,9 @@ void knn_block_rows_neon(const KnnWeights& w, const TensorView& cur, const Tenso
 }
 
 void knn_block_rows_quantized_neon(const KnnWeights& w, const TensorView& cur,
-                                  const TensorView& prev, const TensorView& spatial,
-                                  const TensorView& temporal, const KnnQuantizedOutputs& out,
-                                  int row_begin, int row_end) noexcept {
+                                   const TensorView& prev, const TensorView& spatial,
+                                   const TensorView& temporal, const KnnQuantizedOutputs& out,
+                                   int row_begin, int row_end) noexcept {
   knn_block_rows_quantized_ref(w, cur, prev, spatial, temporal, out, row_begin, row_end);
 }
 
