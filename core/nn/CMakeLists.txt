@@ -44,6 +44,7 @@ add_library(ldn_nn
   src/kernels/ref/conv_ref.cpp
   src/kernels/ref/knn_ref.cpp
   src/kernels/avx512/knn_avx512.cpp
+  src/kernels/avx512/head_avx512.cpp
   src/kernels/avx512/conv_avx512.cpp
   src/kernels/ref/ops_ref.cpp
   src/kernels/cpu_features.cpp
@@ -81,11 +82,11 @@ target_compile_definitions(ldn_nn PRIVATE EIGEN_DONT_PARALLELIZE)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen's
 # GEMM kernels are inlined (avx512fintrin.h '__Y'); nothing in our code is uninitialised.
 set_source_files_properties(src/kernels/ref/conv_ref.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
-# The same false positive in the conversion and broadcast intrinsics of the convolution
-# kernels, and in the gather/div intrinsics of the kNN kernel, whose 64 -> 32-bit narrowing
+# The same false positive in the conversion and broadcast intrinsics of the convolution and
+# head kernels, and in the gather/div intrinsics of the kNN kernel, whose 64 -> 32-bit narrowing
 # (_mm512_cvtepi64_epi32, an '__Y' undefined vector) GCC 12 even reports as -Wuninitialized.
 set_source_files_properties(src/kernels/avx512/qconv_vnni.cpp src/kernels/avx512/conv_avx512.cpp
-  PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+  src/kernels/avx512/head_avx512.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 set_source_files_properties(src/kernels/avx512/knn_avx512.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized;-Wno-uninitialized")
 # The int8 kernels must round exactly as the reference does: no multiply-add fused that the

@@ -697,6 +697,15 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up) noexcept
     b[k] = head_b[k];
     for (int c = 0; c < C; ++c) wt[k][c] = head_w[k * C + c];
   }
+  if constexpr (std::is_same_v<T, std::uint8_t>) {
+    if (detail::avx512_available() && C % 4 == 0) {
+      const detail::HeadParams head{head_w.data(), head_b.data(), logits, probs, label, plane};
+      pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+        detail::head_rows_avx512(up, head, begin, end);
+      });
+      return;
+    }
+  }
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y) {
       const std::size_t row = static_cast<std::size_t>(y) * W;

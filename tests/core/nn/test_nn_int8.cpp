@@ -260,6 +260,56 @@ TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
   EXPECT_LT(worst, 0.02f * 4) << "worst error " << worst / 0.02f << " output steps";
 }
 
+TEST(NnInt8Kernels, Avx512HeadMatchesTheHeadInDoublePrecision) {
+  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+  // Widths that leave a partial group of 16, 32 channels (the network's) and 4, a channel
+  // slice of a wider tensor (ld > c), and a row sub-range: rows outside it stay untouched.
+  std::mt19937 rng(21);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::uniform_real_distribution<float> u(-0.05f, 0.05f);
+  struct Case {
+    int h, w, c, ld;
+  };
+  for (const Case cs : {Case{3, 37, 32, 32}, Case{2, 16, 4, 4}, Case{4, 21, 32, 40}}) {
+    const std::size_t plane = static_cast<std::size_t>(cs.h) * cs.w;
+    std::vector<std::uint8_t> up(plane * cs.ld);
+    for (auto& v : up) v = static_cast<std::uint8_t>(byte(rng));
+    std::vector<float> weight(3 * cs.c), bias(3);
+    for (auto& v : weight) v = u(rng);
+    for (auto& v : bias) v = 20.0f * u(rng);
+    std::vector<float> logits(3 * plane, -9.0f), probs(3 * plane, -9.0f);
+    std::vector<std::uint8_t> labels(plane, 9);
+    const d::HeadParams head{weight.data(), bias.data(),   logits.data(),
+                             probs.data(),  labels.data(), plane};
+    d::head_rows_avx512({up.data(), cs.h, cs.w, cs.c, cs.ld}, head, 1, cs.h);
+    for (std::size_t p = 0; p < plane; ++p) {
+      if (p < static_cast<std::size_t>(cs.w)) {  // row 0: outside the range
+        EXPECT_EQ(labels[p], 9);
+        EXPECT_EQ(logits[p], -9.0f);
+        continue;
+      }
+      double l[3];
+      for (int k = 0; k < 3; ++k) {
+        l[k] = bias[k];
+        for (int ch = 0; ch < cs.c; ++ch)
+          l[k] += double{weight[k * cs.c + ch]} * up[p * cs.ld + ch];
+      }
+      const double m = std::max(l[0], std::max(l[1], l[2]));
+      const double sum = std::exp(l[0] - m) + std::exp(l[1] - m) + std::exp(l[2] - m);
+      int best = 0;
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_NEAR(logits[k * plane + p], l[k], 2e-5 * std::max(1.0, std::fabs(l[k]))) << p;
+        ASSERT_NEAR(probs[k * plane + p], std::exp(l[k] - m) / sum, 2e-6) << p;
+        if (l[k] > l[best]) best = k;
+      }
+      const double second = l[0] + l[1] + l[2] - m - std::min(l[0], std::min(l[1], l[2]));
+      if (m - second > 1e-4) {
+        ASSERT_EQ(labels[p], best) << p;
+      }
+    }
+  }
+}
+
 TEST(NnInt8Kernels, AverageOfNineIsTheRoundedDivision) {
   for (int sum = 0; sum <= 9 * 255; ++sum)
     ASSERT_EQ(d::average_of_nine(static_cast<std::uint16_t>(sum)), (2 * sum + 9) / 18) << sum;

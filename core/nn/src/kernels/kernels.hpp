@@ -243,6 +243,23 @@ void avg_pool_rows(const QTensorView& src, const QTensorView& dst, int zero_poin
 }
 void pixel_shuffle_rows(const QTensorView& src, const QTensorView& dst, int row_begin,
                         int row_end) noexcept;
+/// The network's head: per pixel the 3 logits (weight [3][C] and bias, an int8 engine's
+/// input quantization folded in), their softmax and the arg-max label, each output planar
+/// ([3][plane] floats, [plane] labels) at the pixel's index y * w + x.
+struct HeadParams {
+  const float* weight = nullptr;
+  const float* bias = nullptr;
+  float* logits = nullptr;
+  float* probs = nullptr;
+  std::uint8_t* labels = nullptr;
+  std::size_t plane = 0;
+};
+/// The head on u8 activations whose channels are a multiple of 4, 16 pixels per register;
+/// call only when avx512_available(). The engine's scalar head is the reference: the logits
+/// differ by float rounding (summation order), nothing else.
+void head_rows_avx512(const QTensorView& up, const HeadParams& head, int row_begin,
+                      int row_end) noexcept;
+
 /// float -> u8 (quantize_value) and back, for rows in range. quantize_rows dispatches at run
 /// time to the vector kernel of the CPU (AVX2 also on AVX-512 CPUs, NEON), every one bit-exact
 /// with the reference; each may run on disjoint row ranges concurrently.
