@@ -55,6 +55,7 @@ add_library(ldn_nn
   src/kernels/avx2/qconv_avx2.cpp
   src/kernels/avx2/qconv_avx2_vnni.cpp
   src/kernels/avx2/knn_avx2.cpp
+  src/kernels/avx2/head_avx2.cpp
   src/kernels/avx2/quantize_avx2.cpp
   src/kernels/neon/conv_neon.cpp
   src/kernels/neon/knn_neon.cpp

@@ -698,10 +698,14 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up) noexcept
     for (int c = 0; c < C; ++c) wt[k][c] = head_w[k * C + c];
   }
   if constexpr (std::is_same_v<T, std::uint8_t>) {
-    if (detail::avx512_available() && C % 4 == 0) {
+    const bool avx512 = detail::avx512_available();
+    if ((avx512 || detail::avx2_available()) && C % 4 == 0) {
       const detail::HeadParams head{head_w.data(), head_b.data(), logits, probs, label, plane};
       pool->parallel_for(H, [&](int begin, int end, int) noexcept {
-        detail::head_rows_avx512(up, head, begin, end);
+        if (avx512)
+          detail::head_rows_avx512(up, head, begin, end);
+        else
+          detail::head_rows_avx2(up, head, begin, end);
       });
       return;
     }

@@ -32,8 +32,9 @@ assert r["isa"] == "avx2", f"the AVX2 int8 kernel should run on an AVX2 CPU, got
 PY
 # One small-grid golden parity case, the native backend (the 64 x 256 grid and the other
 # backends take minutes under emulation; the native one is what the CPU check protects), and
-# the AVX2 int8 kernel's bit-exactness, with the dispatch the emulated CPU gives.
+# the AVX2 int8 kernels' bit-exactness and the AVX2 head, with the dispatch the emulated CPU
+# gives.
 parity=$("${emulate[@]}" "$test_nn" --gtest_filter='*NnParity.*/golden_16x64_native_t1:NnInt8Kernels.Avx2*' 2>/dev/null)
 echo "$parity" | tail -3
-# A filter that matched nothing would pass silently: the three cases must have run and passed.
-grep -q '^\[  PASSED  \] 3 tests' <<< "$parity"
+# A filter that matched nothing would pass silently: the four cases must have run and passed.
+grep -q '^\[  PASSED  \] 4 tests' <<< "$parity"

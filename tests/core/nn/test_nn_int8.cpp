@@ -260,8 +260,12 @@ TEST(NnInt8Kernels, QuantizedConvApproximatesTheFloatConv) {
   EXPECT_LT(worst, 0.02f * 4) << "worst error " << worst / 0.02f << " output steps";
 }
 
-TEST(NnInt8Kernels, Avx512HeadMatchesTheHeadInDoublePrecision) {
-  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+namespace {
+
+using HeadRows = void (*)(const d::QTensorView&, const d::HeadParams&, int, int) noexcept;
+
+// A vector head kernel against the head in double precision.
+void check_head(HeadRows head_rows) {
   // Widths that leave a partial group of 16, 32 channels (the network's) and 4, a channel
   // slice of a wider tensor (ld > c), and a row sub-range: rows outside it stay untouched.
   std::mt19937 rng(21);
@@ -281,7 +285,7 @@ TEST(NnInt8Kernels, Avx512HeadMatchesTheHeadInDoublePrecision) {
     std::vector<std::uint8_t> labels(plane, 9);
     const d::HeadParams head{weight.data(), bias.data(),   logits.data(),
                              probs.data(),  labels.data(), plane};
-    d::head_rows_avx512({up.data(), cs.h, cs.w, cs.c, cs.ld}, head, 1, cs.h);
+    head_rows({up.data(), cs.h, cs.w, cs.c, cs.ld}, head, 1, cs.h);
     for (std::size_t p = 0; p < plane; ++p) {
       if (p < static_cast<std::size_t>(cs.w)) {  // row 0: outside the range
         EXPECT_EQ(labels[p], 9);
@@ -308,6 +312,18 @@ TEST(NnInt8Kernels, Avx512HeadMatchesTheHeadInDoublePrecision) {
       }
     }
   }
+}
+
+}  // namespace
+
+TEST(NnInt8Kernels, Avx512HeadMatchesTheHeadInDoublePrecision) {
+  if (!d::avx512_available()) GTEST_SKIP() << "CPU or build without AVX-512";
+  check_head(d::head_rows_avx512);
+}
+
+TEST(NnInt8Kernels, Avx2HeadMatchesTheHeadInDoublePrecision) {
+  if (!d::avx2_available()) GTEST_SKIP() << "this CPU has no AVX2/FMA";
+  check_head(d::head_rows_avx2);
 }
 
 TEST(NnInt8Kernels, AverageOfNineIsTheRoundedDivision) {

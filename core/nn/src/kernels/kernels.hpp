@@ -259,6 +259,9 @@ struct HeadParams {
 /// differ by float rounding (summation order), nothing else.
 void head_rows_avx512(const QTensorView& up, const HeadParams& head, int row_begin,
                       int row_end) noexcept;
+/// The same on AVX2 + FMA, 8 pixels per register; call only when avx2_available().
+void head_rows_avx2(const QTensorView& up, const HeadParams& head, int row_begin,
+                    int row_end) noexcept;
 
 /// float -> u8 (quantize_value) and back, for rows in range. quantize_rows dispatches at run
 /// time to the vector kernel of the CPU (AVX2 also on AVX-512 CPUs, NEON), every one bit-exact
