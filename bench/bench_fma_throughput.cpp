@@ -3,13 +3,11 @@
 // input values broadcast, P x V FMAs into P x V accumulators, the operands in L1. It says how
 // far apart the AVX-512 and AVX2 kernels can be on this CPU at best: a CPU with full-width
 // AVX-512 units does twice the multiply-adds per zmm instruction at the ymm rate, one that
-// splits zmm into two halves does not. The same for int8's vpdpbusd (AVX-512 VNNI against
-// AVX-VNNI). Counter: multiply-adds per second (a vpdpbusd lane does 4).
+// splits zmm into two halves does not. Counter: multiply-adds (lanes) per second.
 
 #include <benchmark/benchmark.h>
 
 #include <cstddef>
-#include <cstdint>
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #include <immintrin.h>
@@ -23,81 +21,49 @@ alignas(64) float g_out[16][64];
 template <int P, int V>
 __attribute__((target("avx512f,fma"), noinline)) void tile_zmm() noexcept {
   __m512 acc[P][V];
+#pragma GCC unroll 8
   for (int p = 0; p < P; ++p)
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) acc[p][v] = _mm512_setzero_ps();
   for (int j = 0; j < 64; ++j) {
     __m512 w[V];
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) w[v] = _mm512_load_ps(g_weights[j] + 16 * v);
 #pragma GCC unroll 8
     for (int p = 0; p < P; ++p) {
       const __m512 b = _mm512_set1_ps(g_inputs[j][p]);
+#pragma GCC unroll 8
       for (int v = 0; v < V; ++v) acc[p][v] = _mm512_fmadd_ps(b, w[v], acc[p][v]);
     }
   }
+#pragma GCC unroll 8
   for (int p = 0; p < P; ++p)
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) _mm512_store_ps(g_out[p] + 16 * v, acc[p][v]);
 }
 
 template <int P, int V>
 __attribute__((target("avx2,fma"), noinline)) void tile_ymm() noexcept {
   __m256 acc[P][V];
+#pragma GCC unroll 8
   for (int p = 0; p < P; ++p)
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) acc[p][v] = _mm256_setzero_ps();
   for (int j = 0; j < 64; ++j) {
     __m256 w[V];
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) w[v] = _mm256_load_ps(g_weights[j] + 8 * v);
 #pragma GCC unroll 8
     for (int p = 0; p < P; ++p) {
       const __m256 b = _mm256_broadcast_ss(&g_inputs[j][p]);
+#pragma GCC unroll 8
       for (int v = 0; v < V; ++v) acc[p][v] = _mm256_fmadd_ps(b, w[v], acc[p][v]);
     }
   }
+#pragma GCC unroll 8
   for (int p = 0; p < P; ++p)
+#pragma GCC unroll 8
     for (int v = 0; v < V; ++v) _mm256_store_ps(g_out[p] + 8 * v, acc[p][v]);
-}
-
-alignas(64) std::int8_t g_qweights[64][256];
-alignas(64) std::int32_t g_qinputs[64][16];
-alignas(64) std::int32_t g_qout[16][64];
-
-// The int8 tiles of qconv_vnni.cpp and qconv_avx2_vnni.cpp: vpdpbusd, 4 multiply-adds per
-// 32-bit lane.
-template <int P, int V>
-__attribute__((target("avx512f,avx512vnni"), noinline)) void tile_dpbusd_zmm() noexcept {
-  __m512i acc[P][V];
-  for (int p = 0; p < P; ++p)
-    for (int v = 0; v < V; ++v) acc[p][v] = _mm512_setzero_si512();
-  for (int j = 0; j < 64; ++j) {
-    __m512i w[V];
-    for (int v = 0; v < V; ++v) w[v] = _mm512_load_si512(g_qweights[j] + 64 * v);
-#pragma GCC unroll 8
-    for (int p = 0; p < P; ++p) {
-      const __m512i a = _mm512_set1_epi32(g_qinputs[j][p]);
-      for (int v = 0; v < V; ++v) acc[p][v] = _mm512_dpbusd_epi32(acc[p][v], a, w[v]);
-    }
-  }
-  for (int p = 0; p < P; ++p)
-    for (int v = 0; v < V; ++v) _mm512_store_si512(g_qout[p] + 16 * v, acc[p][v]);
-}
-
-template <int P, int V>
-__attribute__((target("avx2,avxvnni"), noinline)) void tile_dpbusd_ymm() noexcept {
-  __m256i acc[P][V];
-  for (int p = 0; p < P; ++p)
-    for (int v = 0; v < V; ++v) acc[p][v] = _mm256_setzero_si256();
-  for (int j = 0; j < 64; ++j) {
-    __m256i w[V];
-    for (int v = 0; v < V; ++v)
-      w[v] = _mm256_load_si256(reinterpret_cast<const __m256i*>(g_qweights[j] + 32 * v));
-#pragma GCC unroll 8
-    for (int p = 0; p < P; ++p) {
-      const __m256i a = _mm256_set1_epi32(g_qinputs[j][p]);
-      for (int v = 0; v < V; ++v) acc[p][v] = _mm256_dpbusd_avx_epi32(acc[p][v], a, w[v]);
-    }
-  }
-  for (int p = 0; p < P; ++p)
-    for (int v = 0; v < V; ++v)
-      _mm256_store_si256(reinterpret_cast<__m256i*>(g_qout[p] + 8 * v), acc[p][v]);
 }
 
 template <void (*Tile)() noexcept>
@@ -118,24 +84,14 @@ void run(benchmark::State& state, bool supported, int lanes, int fmas_per_call) 
 // a second shape of each.
 bool has_avx512() { return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma"); }
 bool has_avx2() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
-bool has_vnni() {
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vnni");
-}
-bool has_avx_vnni() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni"); }
 void zmm_6x4(benchmark::State& s) { run<tile_zmm<6, 4>>(s, has_avx512(), 16, 64 * 24); }
 void zmm_4x2(benchmark::State& s) { run<tile_zmm<4, 2>>(s, has_avx512(), 16, 64 * 8); }
 void ymm_6x2(benchmark::State& s) { run<tile_ymm<6, 2>>(s, has_avx2(), 8, 64 * 12); }
 void ymm_4x3(benchmark::State& s) { run<tile_ymm<4, 3>>(s, has_avx2(), 8, 64 * 12); }
-void dpbusd_zmm_6x4(benchmark::State& s) { run<tile_dpbusd_zmm<6, 4>>(s, has_vnni(), 64, 64 * 24); }
-void dpbusd_ymm_6x2(benchmark::State& s) {
-  run<tile_dpbusd_ymm<6, 2>>(s, has_avx_vnni(), 32, 64 * 12);
-}
 BENCHMARK(zmm_6x4);
 BENCHMARK(zmm_4x2);
 BENCHMARK(ymm_6x2);
 BENCHMARK(ymm_4x3);
-BENCHMARK(dpbusd_zmm_6x4);
-BENCHMARK(dpbusd_ymm_6x2);
 
 }  // namespace
 

@@ -3,7 +3,7 @@
 // oneDNN int8 kernel builds it, on dense tensors with random weights and zero points 128, run
 // back to back. Nothing else of the network (kNN, attention, pooling, copies) is included:
 // the total is the time no int8 engine built on these kernels can beat.
-// `--backend native` times the project's own AVX-512 VNNI kernels on the same layers, and
+// `--backend native` times the project's own int8 kernels (`--native-isa`) on the same layers, and
 // `--backend both` the network on each in every run, for same-run ratios.
 
 #include <algorithm>
@@ -22,6 +22,10 @@
 namespace {
 
 using ldn::core::nn::ThreadPool;
+using ldn::core::nn::detail::avx2_available;
+using ldn::core::nn::detail::avx2_vnni_available;
+using ldn::core::nn::detail::make_avx2_qconv;
+using ldn::core::nn::detail::make_avx2_vnni_qconv;
 using ldn::core::nn::detail::make_onednn_qconv;
 using ldn::core::nn::detail::make_vnni_qconv;
 using ldn::core::nn::detail::QConvKernel;
@@ -106,10 +110,11 @@ void usage(const char* argv0) {
       "  --size RxC     input rows x columns (default 64x2048; both even)\n"
       "  --threads N    OpenMP threads for oneDNN (default 1)\n"
       "  --runs N       timed runs after one warm-up; medians reported (default 7)\n"
-      "  --backend B    onednn (default), native (the project's AVX-512 VNNI kernels, the\n"
-      "                engine's thread pool, no slices), or both (every run times the network\n"
+      "  --backend B    onednn (default), native (the project's int8 kernels, the engine's\n"
+      "                thread pool, no slices), or both (every run times the network\n"
       "                on one, then the other; adds the ratio native / onednn; with\n"
       "                OMP_WAIT_POLICY=passive OpenMP's idle workers leave the cores alone)\n"
+      "  --native-isa I avx512-vnni (default), avx2-vnni or avx2: which native kernel\n"
       "  --bn-negative  some BN scales negative (per-channel multiply post-op kept)\n"
       "  --slices       source and destination are channel slices of wider tensors (32 more\n"
       "                channels per pixel), as concatenations written in place: adds the\n"
@@ -123,7 +128,7 @@ void usage(const char* argv0) {
 int main(int argc, char** argv) {
   int H = 64, W = 2048, threads = 1, runs = 7;
   bool json = false, bn_negative = false, slices = false;
-  std::string backend = "onednn";
+  std::string backend = "onednn", native_isa = "avx512-vnni";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* {
@@ -151,6 +156,12 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "--backend wants onednn, native or both\n");
         return 2;
       }
+    } else if (a == "--native-isa") {
+      native_isa = value();
+      if (native_isa != "avx512-vnni" && native_isa != "avx2-vnni" && native_isa != "avx2") {
+        std::fprintf(stderr, "--native-isa wants avx512-vnni, avx2-vnni or avx2\n");
+        return 2;
+      }
     } else if (a == "--json") {
       json = true;
     } else if (a == "--slices") {
@@ -168,12 +179,17 @@ int main(int argc, char** argv) {
     return 2;
   }
   const bool time_onednn = backend != "native", time_native = backend != "onednn";
-  if (time_native && (slices || !vnni_available())) {
-    std::fprintf(stderr, "%s\n",
-                 slices ? "--slices applies to oneDNN only"
-                        : "the native int8 kernels need AVX-512 VNNI, which this CPU lacks");
+  const bool cpu_has = native_isa == "avx512-vnni" ? vnni_available()
+                       : native_isa == "avx2-vnni" ? avx2_vnni_available()
+                                                   : avx2_available();
+  if (time_native && (slices || !cpu_has)) {
+    std::fprintf(stderr, "%s%s\n", slices ? "--slices applies to oneDNN only" : "this CPU lacks ",
+                 slices ? "" : native_isa.c_str());
     return 2;
   }
+  const auto make_native = native_isa == "avx512-vnni" ? make_vnni_qconv
+                           : native_isa == "avx2-vnni" ? make_avx2_vnni_qconv
+                                                       : make_avx2_qconv;
 
   const std::vector<Layer> layers = network_layers(H, W);
   std::mt19937 rng(42);
@@ -187,7 +203,7 @@ int main(int argc, char** argv) {
     const QConvSpec spec = random_spec(l, bn_negative, rng);
     if (time_onednn)
       kernels[0].push_back(make_onednn_qconv(spec, l.h, l.w, l.out_c + extra, threads));
-    if (time_native) kernels[1].push_back(make_vnni_qconv(spec, l.h, l.w, pool));
+    if (time_native) kernels[1].push_back(make_native(spec, l.h, l.w, pool));
     src_bytes = std::max(src_bytes, static_cast<std::size_t>(l.h) * l.w * (l.in_c + extra));
     dst_bytes = std::max(dst_bytes, static_cast<std::size_t>(l.h) * l.w * (l.out_c + extra));
     for (const auto& k : kernels)
