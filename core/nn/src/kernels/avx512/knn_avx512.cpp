@@ -178,21 +178,30 @@ inline void load_group(KeyFn key, const int (&window)[8], Candidates& c) noexcep
   }
 }
 
+/// best := the 8 smallest candidates of the groups of window indices, sorted; ninth := the
+/// 9th smallest, when it starts as "none".
+template <int G, typename KeyFn>
+inline void best_eight(KeyFn key, const int (&groups)[G][8], Candidates& best,
+                       __m512i (&ninth)[2]) noexcept {
+  Candidates group;
+  load_group(key, groups[0], best);
+  sort8(best);
+#pragma GCC unroll 1
+  for (int g = 1; g < G; ++g) {
+    load_group(key, groups[g], group);
+    sort8(group);
+    merge8(best, group, ninth);
+  }
+}
+
 /// Spatial: the centre (12) first, then the 8 smallest of the other 24 keys of the 5 x 5 window.
 template <typename KeyFn>
 inline void select_spatial_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
   constexpr int kGroups[3][8] = {
       {0, 1, 2, 3, 4, 5, 6, 7}, {8, 9, 10, 11, 13, 14, 15, 16}, {17, 18, 19, 20, 21, 22, 23, 24}};
-  Candidates best, group;
+  Candidates best;
   __m512i unused[2] = {};
-  load_group(key, kGroups[0], best);
-  sort8(best);
-#pragma GCC unroll 1
-  for (int g = 1; g < 3; ++g) {
-    load_group(key, kGroups[g], group);
-    sort8(group);
-    merge8(best, group, unused);
-  }
+  best_eight(key, kGroups, best, unused);
   index[0] = _mm512_set1_epi32(12);
 #pragma GCC unroll 8
   for (int s = 0; s < 8; ++s) index[s + 1] = window_indices({best.v[0][s], best.v[1][s]});
@@ -205,17 +214,10 @@ inline void select_temporal_x16(KeyFn key, __m512i (&index)[kKnn]) noexcept {
       {0, 1, 2, 3, 4, 5, 6, 7},         {8, 9, 10, 11, 12, 13, 14, 15},
       {16, 17, 18, 19, 20, 21, 22, 23}, {24, 25, 26, 27, 28, 29, 30, 31},
       {32, 33, 34, 35, 36, 37, 38, 39}, {40, 41, 42, 43, 44, 45, 46, 47}};
-  Candidates best, group;
+  Candidates best;
   const __m512i none = _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max());
   __m512i ninth[2] = {none, none};
-  load_group(key, kGroups[0], best);
-  sort8(best);
-#pragma GCC unroll 1
-  for (int g = 1; g < 6; ++g) {
-    load_group(key, kGroups[g], group);
-    sort8(group);
-    merge8(best, group, ninth);
-  }
+  best_eight(key, kGroups, best, ninth);
   // The 49th candidate by insertion: best[s] = max(best[s-1], min(c, best[s])), last slot first.
   __m512i last[2];
   pack_candidate(key(48), 48, last);
