@@ -15,11 +15,8 @@ struct Result {
   std::string out;  // stdout and stderr together
 };
 
-/// Runs the CLI; `with_stderr` folds stderr into `out`, otherwise stderr is discarded (JSON
-/// on stdout must parse on its own).
-Result run(const std::string& arguments, bool with_stderr) {
-  const std::string command =
-      std::string(LDN_CLI_PATH) + " " + arguments + (with_stderr ? " 2>&1" : " 2>/dev/null");
+/// Runs a shell command line, e.g. a script that runs the CLI.
+Result run_command(const std::string& command) {
   Result result;
   FILE* pipe = popen(command.c_str(), "r");
   if (pipe == nullptr) return result;
@@ -28,6 +25,13 @@ Result run(const std::string& arguments, bool with_stderr) {
   const int status = pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
+}
+
+/// Runs the CLI; `with_stderr` folds stderr into `out`, otherwise stderr is discarded (JSON
+/// on stdout must parse on its own).
+Result run(const std::string& arguments, bool with_stderr) {
+  return run_command(std::string(LDN_CLI_PATH) + " " + arguments +
+                     (with_stderr ? " 2>&1" : " 2>/dev/null"));
 }
 
 /// `p` in single quotes, one shell word. Built piece by piece: GCC 12's -Wrestrict misreads

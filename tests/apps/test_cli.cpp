@@ -105,6 +105,25 @@ TEST(CliBench, TimesANetworkDescriptionWithRandomWeights) {
       << with_model.out;
 }
 
+TEST(CliBench, StageScriptTimesEachPartOfABlockOnItsOwn) {
+  if (std::system("command -v python3 > /dev/null 2>&1") != 0) GTEST_SKIP() << "no python3";
+  const std::string script = "python3 " +
+                             quoted(ldn::test::source_file("scripts/bench-stages.py")) + " --cli " +
+                             quoted(LDN_CLI_PATH) + " --arch ";
+  const Result r =
+      run_command(script + quoted(ldn::test::source_file("models/arch/4denoisenet.json")) +
+                  " --json -- --size 8x32 --runs 1 --warmup 0 2>&1");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  for (const char* stage :
+       {"knn", "resBlock1.convs", "resBlock1.conv-last", "resBlock1.pool", "resBlock7.conv-last",
+        "upBlock6.shuffle", "upBlock6.convs", "attention", "head"})
+    EXPECT_TRUE(report["stages"].contains(stage)) << stage << ": " << r.out;
+  const Result missing = run_command(script + "no-such-description.json 2>&1");
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.out.find("cannot read network description"), std::string::npos) << missing.out;
+}
+
 TEST(CliErrors, AbsurdInputSizeNamesTheArenaSizeInsteadOfBadAlloc) {
   const Result bench = run_cli("bench --random-weights --size 4096x65536 --runs 1 --warmup 0");
   EXPECT_NE(bench.exit_code, 0) << bench.out;
