@@ -692,11 +692,6 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up) noexcept
   constexpr int kMax = 256;  // the description allows no wider head input
   const int C = up.c;
   const std::size_t plane = static_cast<std::size_t>(H) * W;
-  float wt[3][kMax], b[3];
-  for (int k = 0; k < 3; ++k) {
-    b[k] = head_b[k];
-    for (int c = 0; c < C; ++c) wt[k][c] = head_w[k * C + c];
-  }
   if constexpr (std::is_same_v<T, std::uint8_t>) {
     const bool avx512 = detail::avx512_available();
     if ((avx512 || detail::avx2_available()) && C % 4 == 0) {
@@ -709,6 +704,11 @@ void Engine::Impl::logits_softmax(const detail::BasicTensorView<T>& up) noexcept
       });
       return;
     }
+  }
+  float wt[3][kMax], b[3];
+  for (int k = 0; k < 3; ++k) {
+    b[k] = head_b[k];
+    for (int c = 0; c < C; ++c) wt[k][c] = head_w[k * C + c];
   }
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y) {

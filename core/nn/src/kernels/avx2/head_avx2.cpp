@@ -102,7 +102,7 @@ void head_rows_avx2(const QTensorView& up, const HeadParams& head, int row_begin
 
 #pragma GCC pop_options
 
-#else
+#else  // no AVX2 build support: never called, avx2_available() is false
 
 void head_rows_avx2(const QTensorView&, const HeadParams&, int, int) noexcept {}
 

@@ -101,7 +101,7 @@ void head_rows_avx512(const QTensorView& up, const HeadParams& head, int row_beg
 
 #pragma GCC pop_options
 
-#else
+#else  // no AVX-512 build support: never called, avx512_available() is false
 
 void head_rows_avx512(const QTensorView&, const HeadParams&, int, int) noexcept {}
 
