@@ -79,6 +79,29 @@ ds::RingTable velodyne_rings(const velodyne::Calibration& calibration) {
 
 }  // namespace
 
+void apply_intensity_scale_option(const std::string& value, ds::EvalOptions& options,
+                                  const std::string& what) {
+  if (value == "auto") {
+    options.intensity_scale.reset();
+    return;
+  }
+  if (value == "none") {
+    options.intensity_scale = 0.0f;
+    return;
+  }
+  float scale = -1.0f;
+  std::size_t used = 0;
+  try {
+    scale = std::stof(value, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != value.size() || !(scale >= 0.0f) || !std::isfinite(scale))
+    throw std::invalid_argument(what + " '" + value +
+                                "': expected auto, none or a finite number >= 0");
+  options.intensity_scale = scale;
+}
+
 void apply_rings_option(const std::string& value, bool width_given, ds::EvalOptions& options,
                         const std::string& what) {
   if (value == "auto") {
@@ -130,6 +153,7 @@ struct EvalArgs {
   std::string collision_rule = "nearest";
   std::string precision = "fp32";
   std::string rings = "uniform";
+  std::string intensity_scale = "auto";
   int snow_label = -1;
   bool per_class = false, no_per_class = false;
   bool json = false;
@@ -181,7 +205,9 @@ void print_classes(const ds::EvalResult& r) {
 void print_text(const ds::EvalResult& r) {
   std::cout << "filter " << r.filter << " on " << r.scans.size() << " scans ("
             << ds::to_string(r.layout) << ", snow label " << r.snow_label << ", jitter "
-            << r.jitter_m << " m)\n";
+            << r.jitter_m << " m";
+  if (r.filter == "4dn") std::cout << ", intensity scale " << r.intensity_scale;
+  std::cout << ")\n";
   const auto& pc = r.projection;
   std::cout << "  projection " << pc.rows << " x " << pc.cols << ": ";
   if (pc.ring_elevations_deg.empty())
@@ -281,6 +307,8 @@ void add_eval_command(CLI::App& app) {
                   "name; the columns then come from the sensor unless --width is given")
       ->capture_default_str();
   cmd->add_option("--frames", args->frames, "Inclusive frame-number range, e.g. 30-39");
+  cmd->add_option("--intensity-scale", args->intensity_scale, kIntensityScaleHelp)
+      ->capture_default_str();
   auto* per_class = cmd->add_flag(
       "--per-class", args->per_class,
       "Report points removed per semantic class (default for the SemanticKITTI layout)");
@@ -294,6 +322,7 @@ void add_eval_command(CLI::App& app) {
     if (args->rings != "uniform")
       apply_rings_option(args->rings, width->count() > 0, options, "eval: --rings");
     if (!args->frames.empty()) options.frames = parse_frame_range(args->frames, "eval: --frames");
+    apply_intensity_scale_option(args->intensity_scale, options, "eval: --intensity-scale");
     options.precision = *core::nn::precision_from_name(args->precision);  // CLI11 checked it
     if (args->per_class || args->no_per_class) options.per_class = args->per_class;
     if (args->snow_label >= 0) options.snow_label = static_cast<std::uint16_t>(args->snow_label);

@@ -32,6 +32,7 @@ struct QuantizeArgs {
   std::string method = "mse";
   nn::ProjectionConfig projection;
   std::string rings = "uniform";
+  std::string intensity_scale = "auto";
   bool width_given = false;
   bool json = false;
 };
@@ -68,6 +69,7 @@ void run_quantize(const QuantizeArgs& a) {
     options.projection = a.projection;
     if (a.rings != "uniform")
       apply_rings_option(a.rings, a.width_given, options, "quantize: --rings");
+    apply_intensity_scale_option(a.intensity_scale, options, "quantize: --intensity-scale");
     options.activation_observer = [&](std::string_view name, const float* data, int h, int w, int c,
                                       int ld) { calibrator.observe(name, data, h, w, c, ld); };
     std::unique_ptr<ProgressBar> progress;
@@ -156,6 +158,8 @@ void add_quantize_command(CLI::App& app) {
   cmd->add_option("--rings", args->rings,
                   "Projection rows, as for eval: uniform, auto, a calibration file or a Velodyne "
                   "model name")
+      ->capture_default_str();
+  cmd->add_option("--intensity-scale", args->intensity_scale, kIntensityScaleHelp)
       ->capture_default_str();
   cmd->add_flag("--json", args->json, "Print the scales as JSON on stdout");
   cmd->callback([args, width] {

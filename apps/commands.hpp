@@ -53,4 +53,15 @@ std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& tex
 void apply_rings_option(const std::string& value, bool width_given,
                         core::dataset::EvalOptions& options, const std::string& what);
 
+/// Help text of `--intensity-scale`, shared by the commands that take it.
+inline constexpr const char* kIntensityScaleHelp =
+    "4dn, networks that read intensity: the factor to the model's 0..255; auto (SnowyKITTI: "
+    "none, its intensity is a simulation artefact; 255 where a scan's intensities are 0..1 "
+    "reflectance; else 1), none (intensity unknown) or a number";
+
+/// Applies `--intensity-scale VALUE` ("auto", "none" or a finite number >= 0) to `options`.
+/// Throws std::invalid_argument starting with `what`.
+void apply_intensity_scale_option(const std::string& value, core::dataset::EvalOptions& options,
+                                  const std::string& what);
+
 }  // namespace ldn::apps

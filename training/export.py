@@ -131,14 +131,32 @@ def export_model(model: model_lib.FourDenoiseNet, path: str, training_data: str 
                              arch=model.arch, **meta_kwargs)
 
 
-def load_model(path: str) -> model_lib.FourDenoiseNet:
+def load_model(path: str, arch=None) -> model_lib.FourDenoiseNet:
     """Rebuilds an eval-mode model from a weight file (BN as identity-statistics affine), of
-    the network its metadata describes (`network`; files without it are 4DenoiseNet)."""
+    the network its metadata describes (`network`; files without it are 4DenoiseNet).
+
+    `arch` builds another description from the file's weights instead: one whose
+    convolutions read more input channels than the file's (4denoisenet-intensity.json from a
+    4denoisenet.json file) gets zero weights for the added trailing input channels, so the
+    widened network computes exactly what the file's does until it is trained."""
     tensors, meta = safetensors_io.load(path)
     if meta.get("architecture") != model_lib.ARCHITECTURE or meta.get("version") != model_lib.VERSION:
         raise ValueError(f"{path}: not a {model_lib.ARCHITECTURE} v{model_lib.VERSION} weight file")
     net = model_lib.FourDenoiseNet(temporal_key=meta.get("temporal_knn_key", "range"),
-                                   arch=meta.get("network"))
+                                   arch=arch if arch is not None else meta.get("network"))
+    if arch is not None:
+        tensors = dict(tensors)
+        for name, value in net.state_dict().items():
+            t = tensors.get(name)
+            if t is None or t.shape == tuple(value.shape):
+                continue
+            widened = t.ndim == 4 and t.shape[0] == value.shape[0] and t.shape[2:] == tuple(value.shape[2:]) \
+                and t.shape[1] < value.shape[1]
+            if not widened:
+                raise ValueError(f"{path}: tensor {name} {t.shape} does not fit {tuple(value.shape)}")
+            padded = np.zeros(tuple(value.shape), dtype=np.float32)
+            padded[:, :t.shape[1]] = t
+            tensors[name] = padded
     sd = net.state_dict()
     new_sd = {}
     bns = set(_bn_prefixes(sd))

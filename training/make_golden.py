@@ -167,9 +167,23 @@ def _distances(cur, pre, temporal_key, k5, k7):
     return d, torch.abs(p - centre)
 
 
+def add_intensity(frame: Dict[str, np.ndarray], rng: np.random.Generator) -> None:
+    """Gives a rendered frame an intensity per return (0 where empty): a fifth exactly 0, the
+    rest whole bytes 1..120 with every tenth a half step (the engine's non-integer path)."""
+    valid = frame["range"] > 0
+    i = rng.integers(1, 121, size=valid.shape).astype(np.float32)
+    i = np.where(rng.random(valid.shape) < 0.1, i + 0.5, i)
+    i = np.where(rng.random(valid.shape) < 0.2, 0.0, i)
+    frame["intensity"] = np.where(valid, i, 0.0).astype(np.float32)
+
+
 def run_golden(net: model_lib.FourDenoiseNet, cur_raw, pre_raw, omit=()) -> Tuple[Dict[str, np.ndarray], Dict[str, str]]:
+    reads_intensity = net.input_channels == 5
+
     def to_t(f):
-        return model_lib.normalise(*(torch.from_numpy(f[k]) for k in ("range", "x", "y", "z"))).unsqueeze(0)
+        intensity = torch.from_numpy(f["intensity"]) if reads_intensity else None
+        return model_lib.normalise(*(torch.from_numpy(f[k]) for k in ("range", "x", "y", "z")),
+                                   intensity=intensity).unsqueeze(0)
 
     cur, pre = to_t(cur_raw), to_t(pre_raw)
     extras: Dict[str, torch.Tensor] = {}
@@ -192,7 +206,7 @@ def run_golden(net: model_lib.FourDenoiseNet, cur_raw, pre_raw, omit=()) -> Tupl
     tensors: Dict[str, np.ndarray] = {}
     meta: Dict[str, str] = {}
     for side, raw in (("current", cur_raw), ("previous", pre_raw)):
-        for k in ("range", "x", "y", "z"):
+        for k in ("range", "x", "y", "z") + (("intensity",) if reads_intensity else ()):
             tensors[f"input.{side}.{k}"] = raw[k].astype(np.float32)
     for name, value in extras.items():
         if name in omit:
@@ -240,6 +254,10 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(args.seed)
     cur_full = render(np.array([0.0, 0.0, 0.0]), 0.0, rng)
     pre_full = render(np.array([-0.35, 0.02, 0.0]), np.deg2rad(-0.6), rng)
+    if net.input_channels == 5:  # its own stream: the other golden files stay as they are
+        intensity_rng = np.random.default_rng(args.seed + 7)
+        add_intensity(cur_full, intensity_rng)
+        add_intensity(pre_full, intensity_rng)
 
     jobs = (("golden_64x256.safetensors", CROP_64x256, "range", OMIT_64x256),
             ("golden_16x64.safetensors", CROP_16x64, "range", ()),

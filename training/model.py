@@ -5,7 +5,10 @@ models/arch/4denoisenet-half.json, build the same way).
 Module and parameter names match the published implementation so that its state dicts load
 unchanged. Inputs to ``FourDenoiseNet.forward`` are the *normalised, masked* 4-channel images
 (range, x, y, z) of the current and previous scan, ``[B, 4, H, W]`` float32 with H and W even;
-build them with ``normalise``.
+build them with ``normalise``. A description whose input also lists "intensity"
+(models/arch/4denoisenet-intensity.json) takes ``[B, 5, H, W]``: the fifth channel is each
+pixel's intensity in the model's units (0..255, the drivers' reflectivity byte), or -1 where
+the pixel has no return or its intensity is unknown (``normalise(..., intensity=...)``).
 """
 
 from __future__ import annotations
@@ -37,13 +40,26 @@ SPATIAL_WINDOW = 5
 TEMPORAL_WINDOW = 7
 KNN = 9
 
+# The intensity features (NETWORK.md §7): real falling snow returns almost always exactly 0,
+# while surfaces right behind or beside it (signs, poles) return 10 and more, so the features
+# resolve the dim end: a log scale and two flags.
+INTENSITY_FEATURES = 4
+INTENSITY_FULL_SCALE = 255.0
+INTENSITY_ZERO_BELOW = 0.5
+INTENSITY_DIM_BELOW = 8.0
+UNKNOWN_INTENSITY = -1.0
 
-def normalise(rng: torch.Tensor, x: torch.Tensor, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+
+def normalise(rng: torch.Tensor, x: torch.Tensor, y: torch.Tensor, z: torch.Tensor,
+              intensity: Optional[torch.Tensor] = None) -> torch.Tensor:
     """Stacks raw (range, x, y, z) images ``[..., H, W]`` into ``[..., 4, H, W]`` network input.
 
     A pixel is empty when its range is <= 0 or not finite; all four channels of an empty pixel
     become exactly 0 after normalisation. The division is a true float32 division so that the
     C++ engine, doing the same, sees identical bits in the kNN comparisons.
+
+    With ``intensity`` (raw, in the model's units; negative = unknown) the result has a fifth
+    channel: the intensity, or -1 for an empty pixel or an unknown intensity.
     """
     raw = torch.stack([rng, x, y, z], dim=-3).to(torch.float32)
     mean = torch.tensor(MEANS, dtype=torch.float32).view(4, 1, 1)
@@ -51,7 +67,24 @@ def normalise(rng: torch.Tensor, x: torch.Tensor, y: torch.Tensor, z: torch.Tens
     valid = torch.isfinite(rng) & (rng > 0)
     valid = valid & torch.isfinite(raw).all(dim=-3)
     out = (raw - mean) / std
-    return torch.where(valid.unsqueeze(-3), out, torch.zeros_like(out))
+    out = torch.where(valid.unsqueeze(-3), out, torch.zeros_like(out))
+    if intensity is None:
+        return out
+    i = intensity.to(torch.float32)
+    known = valid & torch.isfinite(i) & (i >= 0)
+    i = torch.where(known, i, torch.full_like(i, UNKNOWN_INTENSITY))
+    return torch.cat([out, i.unsqueeze(-3)], dim=-3)
+
+
+def intensity_features(intensity: torch.Tensor) -> torch.Tensor:
+    """``[B, H, W]`` intensity channel of the input -> ``[B, 4, H, W]``: log1p(min(I, 255)) /
+    log(256), I < 0.5 (zero), I < 8 (dim), 1; all four 0 where the intensity is unknown."""
+    known = intensity >= 0
+    i = torch.clamp(intensity, 0.0, INTENSITY_FULL_SCALE)
+    one = torch.ones_like(i)
+    feats = torch.stack([torch.log1p(i) / math.log1p(INTENSITY_FULL_SCALE),
+                         (i < INTENSITY_ZERO_BELOW).to(i.dtype), (i < INTENSITY_DIM_BELOW).to(i.dtype), one], dim=1)
+    return torch.where(known.unsqueeze(1), feats, torch.zeros_like(feats))
 
 
 def _stable_smallest(dist: torch.Tensor, k: int) -> torch.Tensor:
@@ -166,6 +199,10 @@ def arch_text(arch=None) -> str:
     return json.dumps(load_arch(arch), separators=(",", ":"))
 
 
+# Ops without parameters of their own.
+PARAMETERLESS = ("concat", "avg_pool", "pixel_shuffle", "intensity")
+
+
 def _inputs(op: dict):
     return op.get("inputs", [op["input"]] if "input" in op else [])
 
@@ -191,12 +228,16 @@ class FourDenoiseNet(nn.Module):
         self.arch = load_arch(arch)
         self.nclasses = nclasses
         self.ops = self.arch["ops"]
+        channels = list(self.arch.get("input", {}).get("channels", CHANNELS))
+        if channels not in (list(CHANNELS), list(CHANNELS) + ["intensity"]):
+            raise ValueError(f"input channels must be {list(CHANNELS)}, optionally + ['intensity'], got {channels}")
+        self.input_channels = len(channels)
         self._channels: Dict[str, int] = {"input.current": 4, "input.previous": 4}
         for op in self.ops:
             self._channels[op["name"]] = self._out_channels(op)
         modules = list(self.arch.get("modules", []))
         for op in self.ops:
-            if op["op"] not in ("concat", "avg_pool", "pixel_shuffle") and _module_of(op) not in modules:
+            if op["op"] not in PARAMETERLESS and _module_of(op) not in modules:
                 modules.append(_module_of(op))
         for module in modules:
             self._build_module(module, temporal_key)
@@ -210,6 +251,12 @@ class FourDenoiseNet(nn.Module):
         ins = [self._channels[i] for i in _inputs(op)]
         if kind in ("knn_spatial", "knn_temporal", "conv"):
             return op["out"]
+        if kind == "intensity":
+            if op.get("out") != INTENSITY_FEATURES or _inputs(op) != ["input.current"]:
+                raise ValueError(f"op {op['name']}: 'intensity' reads ['input.current'] and has out {INTENSITY_FEATURES}")
+            if self.input_channels != 5:
+                raise ValueError(f"op {op['name']}: the input must list 'intensity'")
+            return INTENSITY_FEATURES
         if kind == "concat":
             return sum(ins)
         if kind == "pixel_shuffle":
@@ -219,8 +266,7 @@ class FourDenoiseNet(nn.Module):
         return ins[0]
 
     def _build_module(self, module: str, temporal_key: str) -> None:
-        ops = [op for op in self.ops if op["op"] not in ("concat", "avg_pool", "pixel_shuffle")
-               and _module_of(op) == module]
+        ops = [op for op in self.ops if op["op"] not in PARAMETERLESS and _module_of(op) == module]
         if ops[0]["op"].startswith("knn_"):
             by_kind = {op["op"]: op for op in ops}
             self.add_module(module, KNNConvBlock(4, by_kind["knn_spatial"]["out"], temporal_key,
@@ -262,9 +308,12 @@ class FourDenoiseNet(nn.Module):
     def forward_logits(self, current: torch.Tensor, previous: torch.Tensor,
                        extras: Optional[Dict[str, torch.Tensor]] = None) -> torch.Tensor:
         """The graph up to the logits (training takes the softmax inside its losses)."""
-        if current.shape != previous.shape or current.dim() != 4 or current.shape[1] != 4:
-            raise ValueError(f"expected two [B, 4, H, W] inputs, got {tuple(current.shape)} "
+        c = self.input_channels
+        if current.shape != previous.shape or current.dim() != 4 or current.shape[1] != c:
+            raise ValueError(f"expected two [B, {c}, H, W] inputs, got {tuple(current.shape)} "
                              f"and {tuple(previous.shape)}")
+        intensity = current[:, 4] if c == 5 else None
+        current, previous = current[:, :4], previous[:, :4]
         if current.shape[2] % 2 or current.shape[3] % 2:
             raise ValueError(f"H and W must be even, got {tuple(current.shape[2:])}")
         t: Dict[str, torch.Tensor] = {"input.current": current, "input.previous": previous}
@@ -282,6 +331,8 @@ class FourDenoiseNet(nn.Module):
                     out = self._submodule(op["bn"])(out)
                 if op.get("residual"):
                     out = t[op["residual"]] + out
+            elif kind == "intensity":
+                out = intensity_features(intensity)
             elif kind == "concat":
                 out = torch.cat(x, dim=1)
             elif kind == "avg_pool":

@@ -17,7 +17,9 @@ def project(points: np.ndarray, height: int = 64, width: int = 2048,
             ring_elevations_deg: Optional[Sequence[float]] = None,
             ring_origin_height_m: float = 0.0) -> Dict[str, np.ndarray]:
     """points: [N, >=3] (x, y, z, ...) in metres. Returns float32 [H, W] 'range', 'x', 'y', 'z',
-    bool 'mask', and int64 [N] 'row', 'col' (pixel of each input point; -1 for dropped points).
+    bool 'mask', and int64 [N] 'row', 'col' (pixel of each input point; -1 for dropped points);
+    with a fourth column (intensity) also float32 [H, W] 'intensity' of the point that won
+    each pixel (0 where empty).
 
     With `ring_elevations_deg` (the sensor's rings, descending, at most `height` of them) the
     rows are the rings instead of a uniform field of view: a point goes to the ring nearest to
@@ -78,6 +80,9 @@ def project(points: np.ndarray, height: int = 64, width: int = 2048,
     out["x"][r_o, c_o] = xyz[i_o, 0]
     out["y"][r_o, c_o] = xyz[i_o, 1]
     out["z"][r_o, c_o] = xyz[i_o, 2]
+    if pts.shape[1] >= 4:
+        out["intensity"] = np.zeros((height, width), dtype=np.float32)
+        out["intensity"][r_o, c_o] = pts[i_o, 3]
     out["mask"] = out["range"] > 0
     out["row"] = row_all
     out["col"] = col_all

@@ -400,9 +400,12 @@ class GoldenFilesAreCurrent(unittest.TestCase):
         for fname in sorted(f for f in os.listdir(directory) if f.startswith("golden_")):
             t, meta = safetensors_io.load(os.path.join(directory, fname))
             net.KNNBlock.temporal_key = meta["temporal_knn_key"]
-            cur = model_lib.normalise(*(torch.from_numpy(t[f"input.current.{k}"]) for k in "range x y z".split()))
-            pre = model_lib.normalise(*(torch.from_numpy(t[f"input.previous.{k}"]) for k in "range x y z".split()))
-            np.testing.assert_array_equal(cur.numpy(), t["input.current.normalised"])
+            def inputs(side):
+                intensity = t.get(f"input.{side}.intensity")
+                return model_lib.normalise(*(torch.from_numpy(t[f"input.{side}.{k}"]) for k in "range x y z".split()),
+                                           intensity=None if intensity is None else torch.from_numpy(intensity))
+            cur, pre = inputs("current"), inputs("previous")
+            np.testing.assert_array_equal(cur[:4].numpy(), t["input.current.normalised"])
             ex = {}
             with torch.no_grad():
                 net(cur[None], pre[None], ex)
@@ -413,7 +416,9 @@ class GoldenFilesAreCurrent(unittest.TestCase):
                 if name.endswith(".index"):
                     np.testing.assert_array_equal(got, want, err_msg=f"{fname}: {name}")
                 else:
-                    np.testing.assert_allclose(got, want, atol=1e-5, rtol=1e-5, err_msg=f"{fname}: {name}")
+                    # 5e-5: torch's convolutions round differently on other CPUs (AVX-512 vs
+                    # AVX2); the C++ parity test holds the engine to 1e-4.
+                    np.testing.assert_allclose(got, want, atol=5e-5, rtol=1e-5, err_msg=f"{fname}: {name}")
             self.assertEqual(int(meta["height"]), t["probabilities"].shape[1])
 
 
@@ -533,14 +538,16 @@ class TrainerSources(unittest.TestCase):
             # A wall of non-snow at 10 m straight ahead; snow at 5 m in front of it, snow at 20 m behind it.
             geometry = train.Projection(64, 2048)
             wall = np.array([[10.0, 0.0, 0.0]], dtype=np.float32)
-            front = np.array([[5.0, 0.0, 0.0]], dtype=np.float32)
-            behind = np.array([[20.0, 0.0, 0.0], [0.0, 8.0, -1.0]], dtype=np.float32)
-            pts, snow, thin = train.paste_snow(wall, np.zeros(1, bool), np.array([True]), np.concatenate([front, behind]))
+            front = np.array([[5.0, 0.0, 0.0, 0.0]], dtype=np.float32)
+            behind = np.array([[20.0, 0.0, 0.0, 3.0], [0.0, 8.0, -1.0, 0.0]], dtype=np.float32)
+            pts, snow, thin, intensity = train.paste_snow(wall, np.zeros(1, bool), np.array([True]),
+                                                          np.array([40.0], np.float32), np.concatenate([front, behind]))
             self.assertEqual((len(pts), int(snow.sum()), int(thin.sum())), (4, 3, 1))
+            self.assertEqual(intensity.tolist(), [40.0, 0.0, 3.0, 0.0])
             _, y, thin_map = train.to_image(pts, snow, geometry, thin)
             self.assertEqual(int((y == train.SNOW).sum()), 2)   # the flake in front and the free one
             self.assertFalse(bool(thin_map.any()))              # the wall lost its pixel to the flake
-            pts, snow, thin = train.paste_snow(wall, np.zeros(1, bool), np.array([True]), behind[:1])
+            pts, snow, thin, _ = train.paste_snow(wall, np.zeros(1, bool), np.array([True]), None, behind[:1])
             _, y, thin_map = train.to_image(pts, snow, geometry, thin)
             self.assertEqual(int((y == train.SNOW).sum()), 0)   # hidden behind the wall
             self.assertTrue(bool(thin_map.any()))
@@ -552,6 +559,69 @@ class TrainerSources(unittest.TestCase):
             _, _, y_plain, _ = train.make_pair(seq, 1, np.random.default_rng(1), False)
             _, _, y_pasted, _ = train.make_pair(seq, 1, np.random.default_rng(1), True)
             self.assertGreater(int((y_pasted == train.SNOW).sum()), int((y_plain == train.SNOW).sum()))
+
+    def test_intensity_reaches_the_input_in_model_units_and_is_unknown_where_it_is_an_artefact(self):
+        import train
+        with tempfile.TemporaryDirectory() as d:
+            # 0..1 reflectance (KITTI's) is scaled to 0..255; 0..255 stays; "none" is unknown.
+            self._write_sequence(os.path.join(d, "refl"), frames=2)
+            raw = np.fromfile(os.path.join(d, "refl", "sequences", "00", "velodyne", "000000.bin"), "<f4").reshape(-1, 4)
+            seq = train.parse_source(f"path={d}/refl").sequences[0]
+            self.assertEqual(float(train.intensity_scale_of(raw[:, 3] / 40.0, "auto")), 255.0)
+            self.assertEqual(float(train.intensity_scale_of(raw[:, 3], "7")), 7.0)
+            self.assertIsNone(train.intensity_scale_of(raw[:, 3], "none"))
+            self.assertIsNone(train.parse_source(f"path={d}/refl,intensity=none").sequences[0].scans[0].intensity)
+            scan = seq.scans[0]
+            self.assertIsNotNone(scan.intensity)
+            scan.intensity = np.abs(scan.intensity)   # the fixture's column is -20..20
+            geometry = train.Projection(64, 2048)
+            x4, _, _ = train.to_image(scan.points, scan.snow, geometry, scan.thin, scan.intensity)
+            x5, _, _ = train.to_image(scan.points, scan.snow, geometry, scan.thin, scan.intensity, True)
+            self.assertEqual(tuple(x4.shape), (4, 64, 2048))
+            self.assertTrue(torch.equal(x5[:4], x4))
+            valid = (x4 != 0).any(dim=0)
+            self.assertTrue(bool((x5[4][valid] >= 0).all()) and bool((x5[4][~valid] == -1).all()))
+            self.assertAlmostEqual(float(x5[4][valid].max()), float(scan.intensity.max()), places=4)
+            # Unknown intensity: -1 everywhere, and the features are all 0 there.
+            xu, _, _ = train.to_image(scan.points, scan.snow, geometry, scan.thin, None, True)
+            self.assertTrue(bool((xu[4] == -1).all()))
+            self.assertEqual(float(model_lib.intensity_features(xu[4][None]).abs().sum()), 0.0)
+            # Dropout and dark returns only while training.
+            pair = train.make_pair(seq, 1, np.random.default_rng(0), True, True, intensity_dropout=1.0)
+            self.assertTrue(bool((pair[0][4] == -1).all()))
+            pair = train.make_pair(seq, 1, np.random.default_rng(0), False, True, intensity_dropout=1.0)
+            self.assertTrue(bool((pair[0][4] >= 0).any()))
+            self.assertTrue(bool((pair[1][4] == -1).all()))   # the previous scan's intensity is not read
+
+    def test_intensity_features_resolve_the_dim_end(self):
+        i = torch.tensor([[[-1.0, 0.0, 0.4, 3.0, 8.0, 255.0, 400.0]]])
+        f = model_lib.intensity_features(i)[0, :, 0]
+        self.assertEqual(f[:, 0].tolist(), [0.0, 0.0, 0.0, 0.0])           # unknown
+        self.assertEqual(f[3].tolist(), [0.0, 1, 1, 1, 1, 1, 1])           # known flag
+        self.assertEqual(f[1].tolist(), [0.0, 1, 1, 0, 0, 0, 0])           # zero
+        self.assertEqual(f[2].tolist(), [0.0, 1, 1, 1, 0, 0, 0])           # dim
+        self.assertAlmostEqual(float(f[0, 5]), 1.0, places=6)
+        self.assertAlmostEqual(float(f[0, 6]), 1.0, places=6)              # clamped at full scale
+        self.assertAlmostEqual(float(f[0, 3]), math.log1p(3.0) / math.log1p(255.0), places=6)
+
+    def test_a_description_that_reads_intensity_widens_a_plain_model_without_changing_it(self):
+        with tempfile.TemporaryDirectory() as d:
+            torch.manual_seed(3)
+            plain = model_lib.FourDenoiseNet()
+            path = os.path.join(d, "plain.safetensors")
+            export.export_model(plain, path)
+            arch = os.path.join(model_lib.ARCH_DIR, "4denoisenet-intensity.json")
+            widened = export.load_model(path, arch=arch)
+            self.assertEqual(widened.input_channels, 5)
+            cur = torch.randn(1, 4, 8, 32)
+            pre = torch.randn(1, 4, 8, 32)
+            intensity = torch.randint(-1, 60, (1, 1, 8, 32)).float()
+            with torch.no_grad():
+                want = export.load_model(path)(cur, pre)
+                got = widened(torch.cat([cur, intensity], 1), torch.cat([pre, intensity], 1))
+            self.assertTrue(torch.allclose(got, want, atol=1e-6))
+            with self.assertRaises(ValueError):
+                widened(cur, pre)   # four channels where five are read
 
     def test_thin_weight_raises_the_loss_of_misclassified_thin_pixels(self):
         import train

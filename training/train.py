@@ -74,6 +74,7 @@ class Scan:
     points: np.ndarray  # [N, 3] float32
     snow: np.ndarray    # [N] bool
     thin: Optional[np.ndarray] = None  # [N] bool: non-snow point of a thin-structure class
+    intensity: Optional[np.ndarray] = None  # [N] float32 in the model's units (0..255); None: unknown
 
 
 @dataclass
@@ -112,9 +113,23 @@ def find_sequences(root: str) -> List[str]:
     return seqs
 
 
+def intensity_scale_of(raw_intensity: np.ndarray, setting: str) -> Optional[float]:
+    """The factor that takes a scan's stored intensity to the model's units (0..255, the
+    drivers' reflectivity byte): `setting` is a number, "none" (unknown) or "auto" (x 255 for
+    0..1 reflectance as KITTI stores it, else 1)."""
+    if setting == "none":
+        return None
+    if setting == "auto":
+        return 255.0 if raw_intensity.size and float(np.max(raw_intensity)) <= 1.0 else 1.0
+    return float(setting)
+
+
 def load_sequence(seq_dir: str, frames: Optional[Tuple[int, int]] = None, static: bool = False,
                   range_jitter_m: float = 0.0, projection_: Optional[Projection] = None,
-                  snow_label: Optional[int] = None) -> Sequence_:
+                  snow_label: Optional[int] = None, intensity: str = "auto") -> Sequence_:
+    """A labelled sequence. `intensity` (see intensity_scale_of) is ignored for the SnowyKITTI
+    layout: its intensities are a simulation artefact (snow bright, 81 % of other points 0) and
+    count as unknown."""
     layout = "semantickitti" if os.path.isdir(os.path.join(seq_dir, "velodyne")) else "snowykitti"
     if snow_label is None:
         snow_label = 110 if layout == "semantickitti" else 1
@@ -134,7 +149,9 @@ def load_sequence(seq_dir: str, frames: Optional[Tuple[int, int]] = None, static
         cls = labels[keep] & 0xFFFF
         snow = cls == snow_label
         thin = np.isin(cls, THIN_CLASSES) & ~snow if layout == "semantickitti" else None
-        scans.append(Scan(raw[keep, :3].copy(), snow, thin))
+        scale = intensity_scale_of(raw[keep, 3], intensity) if layout == "semantickitti" else None
+        scan_intensity = None if scale is None else (raw[keep, 3] * scale).astype(np.float32)
+        scans.append(Scan(raw[keep, :3].copy(), snow, thin, scan_intensity))
     if len(scans) < 2:
         raise SystemExit(f"train.py: {seq_dir}: need at least two consecutive frames, found {len(scans)}")
     return Sequence_(seq_dir, scans, static, range_jitter_m, projection_)
@@ -145,12 +162,14 @@ class SnowBank:
     """The falling snow of consecutive real scans, in their sensor frame: (previous, current)
     pairs. Pasted into clean or lightly snowed scans it puts real, clustered, moving snow
     around poles, signs and people, and makes heavier snowfall than the drive it came from."""
-    pairs: List[Tuple[np.ndarray, np.ndarray]]
+    pairs: List[Tuple[np.ndarray, np.ndarray]]  # [N, 4]: x, y, z, intensity (-1: unknown)
 
     @staticmethod
     def from_sequences(sequences: List[Sequence_]) -> "SnowBank":
-        pairs = [(s.scans[i - 1].points[s.scans[i - 1].snow], s.scans[i].points[s.scans[i].snow])
-                 for s in sequences for i in range(1, len(s.scans))]
+        def snow_of(scan: Scan) -> np.ndarray:
+            i = scan.intensity if scan.intensity is not None else np.full(len(scan.points), -1.0, np.float32)
+            return np.concatenate([scan.points, i[:, None]], axis=1)[scan.snow]
+        pairs = [(snow_of(s.scans[i - 1]), snow_of(s.scans[i])) for s in sequences for i in range(1, len(s.scans))]
         pairs = [p for p in pairs if len(p[0]) and len(p[1])]
         if not pairs:
             raise SystemExit("train.py: --snow-bank: no consecutive scans with snow")
@@ -160,19 +179,23 @@ class SnowBank:
         """One pair, mirrored left-right half of the time (the wake stays behind the vehicle)."""
         pre, cur = self.pairs[rng.integers(len(self.pairs))]
         if rng.random() < 0.5:
-            mirror = np.array([1.0, -1.0, 1.0], dtype=np.float32)
+            mirror = np.array([1.0, -1.0, 1.0, 1.0], dtype=np.float32)
             pre, cur = pre * mirror, cur * mirror
         return pre, cur
 
 
-def paste_snow(points: np.ndarray, snow: np.ndarray, thin: Optional[np.ndarray], extra: np.ndarray):
-    """The scan with `extra` snow points added. Projection keeps the nearest point of a pixel, so
-    pasted snow occludes what lies behind it and is itself hidden behind nearer surfaces."""
-    points = np.concatenate([points, extra.astype(np.float32)])
+def paste_snow(points: np.ndarray, snow: np.ndarray, thin: Optional[np.ndarray],
+               intensity: Optional[np.ndarray], extra: np.ndarray):
+    """The scan with `extra` snow points ([N, 4] with intensity) added. Projection keeps the
+    nearest point of a pixel, so pasted snow occludes what lies behind it and is itself hidden
+    behind nearer surfaces."""
+    points = np.concatenate([points, extra[:, :3].astype(np.float32)])
     snow = np.concatenate([snow, np.ones(len(extra), dtype=bool)])
     if thin is not None:
         thin = np.concatenate([thin, np.zeros(len(extra), dtype=bool)])
-    return points, snow, thin
+    if intensity is not None:
+        intensity = np.concatenate([intensity, extra[:, 3].astype(np.float32)])
+    return points, snow, thin, intensity
 
 
 def jitter_range(points: np.ndarray, jitter_m: float, rng: np.random.Generator) -> np.ndarray:
@@ -192,10 +215,15 @@ def rigid(points: np.ndarray, yaw: float, t: Sequence[float], flip_x: bool) -> n
     return out.astype(np.float32)
 
 
-def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: Optional[np.ndarray] = None):
-    """Network input [4, H, W], per-pixel class [H, W] (label of the point that won the pixel)
-    and per-pixel thin-structure mask [H, W] (bool)."""
+def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: Optional[np.ndarray] = None,
+             intensity: Optional[np.ndarray] = None, intensity_input: bool = False):
+    """Network input [4, H, W] ([5, H, W] with `intensity_input`: the intensity of the point
+    that won each pixel, -1 where `intensity` is None), per-pixel class [H, W] (label of the
+    point that won the pixel) and per-pixel thin-structure mask [H, W] (bool)."""
     height, width = geometry.height, geometry.width
+    if intensity_input:
+        known = intensity if intensity is not None else np.full(len(points), -1.0, np.float32)
+        points = np.concatenate([points, known[:, None].astype(np.float32)], axis=1)
     proj = projection.project(points, height, width, geometry.fov_up_deg, geometry.fov_down_deg,
                               geometry.ring_elevations_deg, geometry.ring_origin_height_m)
     target = np.zeros((height, width), dtype=np.int64)
@@ -204,7 +232,7 @@ def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: O
     rows, cols = proj["row"], proj["col"]
     ok = rows >= 0
     r_o, c_o = rows[ok], cols[ok]
-    d = np.linalg.norm(points[ok], axis=1)
+    d = np.linalg.norm(points[ok, :3], axis=1)
     won = np.abs(proj["range"][r_o, c_o] - d) < 1e-6
     snow_pix = won & snow[ok]
     target[r_o[snow_pix], c_o[snow_pix]] = SNOW
@@ -212,21 +240,36 @@ def to_image(points: np.ndarray, snow: np.ndarray, geometry: Projection, thin: O
     if thin is not None:
         thin_pix = won & thin[ok]
         thin_map[r_o[thin_pix], c_o[thin_pix]] = True
-    x = model_lib.normalise(*(torch.from_numpy(proj[k]) for k in ("range", "x", "y", "z")))
+    x = model_lib.normalise(*(torch.from_numpy(proj[k]) for k in ("range", "x", "y", "z")),
+                            intensity=torch.from_numpy(proj["intensity"]) if intensity_input else None)
     return x, torch.from_numpy(target), torch.from_numpy(thin_map)
 
 
-def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
+def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool, intensity_input: bool = False,
+              intensity_dropout: float = 0.0, dark_returns: float = 0.0):
+    """(current input, previous input, current per-pixel class, current thin-structure mask).
+    With `intensity_input` the inputs carry the intensity channel; `intensity_dropout` is the
+    share of training pairs whose intensity is given as unknown (the model must still work
+    where a sensor's intensity cannot be used). `dark_returns` sets the intensity of a random
+    share of the non-snow points (uniform in [0, 2 x dark_returns] per pair) to 0: 3-9 % of
+    real non-snow returns read 0 (and 24-28 % of KITTI's poles and signs), 0.1 % of the
+    simulation's, and a model must not learn that 0 alone means snow."""
     cur, pre = seq.scans[i], seq.scans[i - 1]
     cur_pts, pre_pts = cur.points, pre.points
     cur_snow, pre_snow = cur.snow, pre.snow
     cur_thin = cur.thin
+    cur_int = cur.intensity if intensity_input else None
+    if augment and intensity_dropout > 0 and rng.random() < intensity_dropout:
+        cur_int = None
+    if augment and cur_int is not None and dark_returns > 0:
+        dark = ~cur_snow & (rng.random(len(cur_int)) < rng.uniform(0.0, 2.0 * dark_returns))
+        cur_int = np.where(dark, np.float32(0.0), cur_int)
     if augment and seq.paste_bank is not None and rng.random() < seq.paste_share:
         extra_pre, extra_cur = seq.paste_bank.draw(rng)
-        lift = np.array([0.0, 0.0, seq.paste_dz_m], dtype=np.float32)
+        lift = np.array([0.0, 0.0, seq.paste_dz_m, 0.0], dtype=np.float32)
         extra_pre, extra_cur = extra_pre + lift, extra_cur + lift
-        cur_pts, cur_snow, cur_thin = paste_snow(cur_pts, cur_snow, cur_thin, extra_cur)
-        pre_pts, pre_snow, _ = paste_snow(pre_pts, pre_snow, None, extra_pre)
+        cur_pts, cur_snow, cur_thin, cur_int = paste_snow(cur_pts, cur_snow, cur_thin, cur_int, extra_cur)
+        pre_pts, pre_snow, _, _ = paste_snow(pre_pts, pre_snow, None, None, extra_pre)
     if seq.range_jitter_m > 0:
         cur_pts = jitter_range(cur_pts, seq.range_jitter_m, rng)
         pre_pts = jitter_range(pre_pts, seq.range_jitter_m, rng)
@@ -237,6 +280,7 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
             k0 = rng.random(len(pre_pts)) >= frac
             cur_pts, cur_snow, pre_pts, pre_snow = cur_pts[k1], cur_snow[k1], pre_pts[k0], pre_snow[k0]
             cur_thin = cur_thin[k1] if cur_thin is not None else None
+            cur_int = cur_int[k1] if cur_int is not None else None
         yaw = rng.uniform(-math.pi, math.pi) if rng.random() < 0.5 else 0.0
         t = (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-0.2, 0.2)) if rng.random() < 0.5 else (0, 0, 0)
         if seq.projection.ring_elevations_deg is not None:
@@ -250,8 +294,9 @@ def make_pair(seq: Sequence_, i: int, rng: np.random.Generator, augment: bool):
             step = rng.uniform(0.0, 2.0)
             dyaw = math.radians(rng.uniform(-3.0, 3.0))
             pre_pts = rigid(pre_pts, dyaw, (step, 0.0, 0.0), False)
-    x_cur, y_cur, thin_cur = to_image(cur_pts, cur_snow, seq.projection, cur_thin)
-    x_pre, _, _ = to_image(pre_pts, pre_snow, seq.projection)
+    x_cur, y_cur, thin_cur = to_image(cur_pts, cur_snow, seq.projection, cur_thin, cur_int, intensity_input)
+    # The network reads the previous scan's geometry only.
+    x_pre, _, _ = to_image(pre_pts, pre_snow, seq.projection, intensity_input=intensity_input)
     return x_cur, x_pre, y_cur, thin_cur
 
 
@@ -400,7 +445,8 @@ def parse_args(argv=None):
     p.add_argument("--source", action="append", default=[], metavar="SPEC",
                    help="a labelled source with its own projection and sampling share: "
                         "path=DIR[,share=S][,frames=A-B][,height=H][,width=W][,fov_up=U][,fov_down=D][,rings=EVAL.json]"
-                        "[,jitter=M][,static=0|1][,snow_label=L][,paste=P][,paste_dz=M] (repeatable; SemanticKITTI "
+                        "[,jitter=M][,static=0|1][,snow_label=L][,paste=P][,paste_dz=M][,intensity=auto|none|S] "
+                        "(repeatable; SemanticKITTI "
                         "or SnowyKITTI layout; paste=P adds the real snow of --snow-bank to a share P of its samples, "
                         "raised by M metres for a sensor mounted at another height)")
     p.add_argument("--snow-bank", default=None, metavar="SPEC",
@@ -409,6 +455,13 @@ def parse_args(argv=None):
     p.add_argument("--val-source", action="append", default=[], metavar="SPEC",
                    help="held-out source, same syntax as --source (share ignored); logged as val:<name>")
     p.add_argument("--init", default=None, help="weight file to start from (fine-tuning)")
+    p.add_argument("--arch", default=None,
+                   help="network description to train (models/arch/*.json); with --init, the file's "
+                        "weights widened to it (export.load_model), e.g. 4denoisenet-intensity.json")
+    p.add_argument("--intensity-dropout", type=float, default=0.1,
+                   help="share of training pairs given with unknown intensity (intensity models only)")
+    p.add_argument("--dark-returns", type=float, default=0.06,
+                   help="mean share of non-snow points whose intensity is set to 0 (intensity models only)")
     p.add_argument("--freeze-bn", action="store_true",
                    help="keep batch norm as folded in --init (statistics frozen, affine still trained)")
     p.add_argument("--thin-weight", type=float, default=1.0,
@@ -462,7 +515,7 @@ def parse_source(spec: str) -> Source:
             raise SystemExit(f"train.py: --source {spec!r}: '{part}' is not key=value")
         fields[key.strip()] = value.strip()
     known = {"path", "share", "frames", "height", "width", "fov_up", "fov_down", "rings", "jitter", "static",
-             "snow_label", "name", "paste", "paste_dz"}
+             "snow_label", "name", "paste", "paste_dz", "intensity"}
     unknown = set(fields) - known
     if unknown or "path" not in fields:
         raise SystemExit(f"train.py: --source {spec!r}: needs path=, unknown keys {sorted(unknown)}")
@@ -478,7 +531,7 @@ def parse_source(spec: str) -> Source:
     snow_label = int(fields["snow_label"]) if "snow_label" in fields else None
     seqs = [load_sequence(d, frames, static=fields.get("static", "0") == "1",
                           range_jitter_m=float(fields.get("jitter", 0.0)), projection_=geometry,
-                          snow_label=snow_label)
+                          snow_label=snow_label, intensity=fields.get("intensity", "auto"))
             for d in find_sequences(fields["path"])]
     paste = float(fields.get("paste", 0.0))
     if not 0.0 <= paste <= 1.0:
@@ -539,7 +592,11 @@ def main(argv=None) -> int:
 
     rng = np.random.default_rng(args.seed)
     torch.manual_seed(args.seed)
-    net = export_lib.load_model(args.init).train() if args.init else model_lib.FourDenoiseNet()
+    net = (export_lib.load_model(args.init, arch=args.arch).train() if args.init
+           else model_lib.FourDenoiseNet(arch=args.arch))
+    with_intensity = net.input_channels == 5
+    if not 0.0 <= args.intensity_dropout <= 1.0:
+        raise SystemExit("train.py: --intensity-dropout must be in [0, 1]")
     lr = args.lr if args.lr is not None else (1e-3 if args.optimizer == "adam" else 1e-2)
     if args.optimizer == "adam":
         opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -566,7 +623,7 @@ def main(argv=None) -> int:
         torch.set_rng_state(ck["torch_rng"])
         print(f"resumed at step {step} ({elapsed_before / 60:.1f} min trained)", flush=True)
 
-    val_pairs = [make_pair(s, i, rng, False) for s in vals for i in range(1, len(s.scans))]
+    val_pairs = [make_pair(s, i, rng, False, with_intensity) for s in vals for i in range(1, len(s.scans))]
     monitor_pairs = {}
     if args.monitor:
         if args.snowykitti and os.path.samefile(args.monitor, args.snowykitti):
@@ -576,12 +633,12 @@ def main(argv=None) -> int:
                 raise SystemExit(f"train.py: --monitor-frames {args.monitor_frames} overlap the training "
                                  f"frames {args.snowykitti_frames}")
         mon = load_sequence(args.monitor, frame_range(args.monitor_frames))
-        monitor_pairs["dev"] = [make_pair(mon, i, rng, False) for i in range(1, len(mon.scans))]
+        monitor_pairs["dev"] = [make_pair(mon, i, rng, False, with_intensity) for i in range(1, len(mon.scans))]
         mon.range_jitter_m = 0.01
-        monitor_pairs["dev_jitter"] = [make_pair(mon, i, np.random.default_rng(0), False)
+        monitor_pairs["dev_jitter"] = [make_pair(mon, i, np.random.default_rng(0), False, with_intensity)
                                        for i in range(1, len(mon.scans))]
     for src in val_sources:
-        monitor_pairs["val:" + src.name] = [make_pair(s, i, np.random.default_rng(0), False)
+        monitor_pairs["val:" + src.name] = [make_pair(s, i, np.random.default_rng(0), False, with_intensity)
                                             for s in src.sequences for i in range(1, len(s.scans))]
 
     def evaluate(tag: str):
@@ -614,7 +671,8 @@ def main(argv=None) -> int:
         for _ in range(args.batch):
             pool = pools[int(rng.choice(len(pools), p=shares))]
             seq, i = pool[rng.integers(len(pool))]
-            x_cur, x_pre, y, thin = make_pair(seq, i, rng, True)
+            x_cur, x_pre, y, thin = make_pair(seq, i, rng, True, with_intensity, args.intensity_dropout,
+                                              args.dark_returns)
             c0 = crop_start(thin, args.crop, rng, args.thin_crop_share)
             ts.append(thin[:, c0:c0 + args.crop])
             xs.append(x_cur[:, :, c0:c0 + args.crop])

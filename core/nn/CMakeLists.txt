@@ -38,6 +38,7 @@ add_library(ldn_nn
   src/weights.cpp
   src/arena.cpp
   src/thread_pool.cpp
+  src/intensity.cpp
   src/projection.cpp
   src/synthetic.cpp
   src/engine.cpp

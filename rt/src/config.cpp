@@ -387,8 +387,8 @@ void parse_free_space(const Section& d, core::filters::FreeSpaceParams& p) {
 }
 
 void parse_filter(const Section& s, FilterConfig& c, const std::filesystem::path& base) {
-  s.allow({"type", "model", "precision", "backend", "threads", "threshold", "dror", "dsor", "lior",
-           "freespace"});
+  s.allow({"type", "model", "precision", "backend", "threads", "threshold", "intensity_scale",
+           "dror", "dsor", "lior", "freespace"});
   if (const auto type = s.read_enum("type", kFilterTypeNames)) c.type = *type;
   s.read_path("model", c.model, base);
   // bf16 is a precision users ask for (other engines have it): say so instead of "unknown".
@@ -400,6 +400,7 @@ void parse_filter(const Section& s, FilterConfig& c, const std::filesystem::path
   if (const auto backend = s.read_enum("backend", kBackendNames)) c.backend = *backend;
   s.read_int("threads", c.threads, 1, 64);
   s.read_double("threshold", c.threshold, 0.0, 1.0);
+  s.read_double("intensity_scale", c.intensity_scale, 0.0, 255.0);
   parse_dror(s.child("dror"), c.classical.dror);
   parse_dsor(s.child("dsor"), c.classical.dsor);
   parse_lior(s.child("lior"), c.classical.lior);

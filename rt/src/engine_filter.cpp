@@ -35,6 +35,7 @@ void EngineFilter::prepare(const core::RangeImageGeometry& geometry) {
   ec.precision = config_.precision;
   ec.geometry = {geometry.rows, geometry.cols, 1};
   ec.snow_threshold = static_cast<float>(config_.threshold);
+  ec.intensity_scale = static_cast<float>(config_.intensity_scale);
   try {
     engine_ = core::nn::Engine::create(weights_, ec);
   } catch (const std::exception& e) {

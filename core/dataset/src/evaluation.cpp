@@ -69,7 +69,7 @@ class ClassicalPredictor final : public Predictor {
 
 class NetworkPredictor final : public Predictor {
  public:
-  NetworkPredictor(const EvalOptions& o, const RangeImageGeometry& g)
+  NetworkPredictor(const EvalOptions& o, const RangeImageGeometry& g, float intensity_scale)
       : threshold_(o.snow_threshold) {
     const nn::Weights weights = nn::load_weights(o.model);
     nn::EngineConfig config;
@@ -77,6 +77,7 @@ class NetworkPredictor final : public Predictor {
     config.threads = o.threads;
     config.snow_threshold = o.snow_threshold;
     config.precision = o.precision;
+    config.intensity_scale = intensity_scale;
     engine_ = nn::Engine::create(weights, config);
     if (o.activation_observer) engine_->set_activation_observer(o.activation_observer);
   }
@@ -321,6 +322,20 @@ nn::ProjectionConfig projection_for(const Dataset& ds, std::span<const FrameRef*
   return pc;
 }
 
+/// EvalOptions::intensity_scale, resolved for this dataset.
+float intensity_scale_for(const Dataset& ds, const FrameRef& first, const EvalOptions& options) {
+  if (options.intensity_scale) {
+    if (!(*options.intensity_scale >= 0.0f) || !std::isfinite(*options.intensity_scale))
+      throw std::invalid_argument("eval: --intensity-scale must be finite and >= 0");
+    return *options.intensity_scale;
+  }
+  if (ds.layout() == Layout::kSnowyKitti) return 0.0f;
+  const Scan scan = ds.read(first);
+  const bool reflectance = std::all_of(scan.points.begin(), scan.points.end(),
+                                       [](const Point& p) { return !(p.intensity > 1.0f); });
+  return reflectance ? 255.0f : 1.0f;
+}
+
 /// The network needs an even number of rows: an odd ring count gets an empty row below the
 /// last ring.
 nn::ProjectionConfig network_rows(nn::ProjectionConfig pc, const EvalOptions& options) {
@@ -334,11 +349,12 @@ namespace {
 
 // The filter or network that decides per pixel.
 std::unique_ptr<Predictor> make_predictor(const EvalOptions& options,
-                                          const RangeImageGeometry& geometry) {
+                                          const RangeImageGeometry& geometry,
+                                          float intensity_scale) {
   if (options.filter == "4dn") {
     if (options.model.empty())
       throw std::invalid_argument("eval: --filter 4dn needs --model FILE (safetensors weights)");
-    return std::make_unique<NetworkPredictor>(options, geometry);
+    return std::make_unique<NetworkPredictor>(options, geometry, intensity_scale);
   }
   filters::FilterSettings settings;
   for (const std::string& assignment : options.filter_settings)
@@ -400,8 +416,11 @@ EvalResult evaluate(const EvalOptions& options, const EvalProgress& progress) {
   }
 
   const RangeImageGeometry geometry{pc.rows, pc.cols, 1};
-  const std::unique_ptr<Predictor> predictor = make_predictor(options, geometry);
+  const float intensity_scale =
+      options.filter == "4dn" ? intensity_scale_for(ds, *selected.front(), options) : 0.0f;
+  const std::unique_ptr<Predictor> predictor = make_predictor(options, geometry, intensity_scale);
   EvalResult result = empty_result(options, ds, pc);
+  result.intensity_scale = intensity_scale;
 
   ScanLoader loader(ds, options, pc);
   RangeImage current(geometry), previous(geometry);
@@ -508,6 +527,7 @@ nlohmann::json to_json(const EvalResult& r) {
   j["layout"] = to_string(r.layout);
   j["snow_label"] = r.snow_label;
   j["jitter_m"] = r.jitter_m;
+  if (r.filter == "4dn") j["intensity_scale"] = r.intensity_scale;
   j["collisions_rule"] = to_string(r.collisions);
   j["scans"] = r.scans.size();
   j["ms_per_scan"] = r.ms_per_scan;

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "default_architecture.hpp"  // generated from models/arch/4denoisenet.json
+#include "ldn/core/nn/intensity.hpp"
 
 namespace ldn::core::nn {
 namespace {
@@ -29,6 +30,7 @@ const std::map<std::string, OpKind, std::less<>>& op_kinds() {
       {"pixel_shuffle", OpKind::kPixelShuffle},
       {"attention", OpKind::kAttention},
       {"head", OpKind::kHead},
+      {"intensity", OpKind::kIntensity},
   };
   return kinds;
 }
@@ -78,8 +80,9 @@ void infer_shape(const Checker& c, const Architecture& arch, ArchOp& a) {
   const bool no_net_inputs =
       std::all_of(a.inputs.begin(), a.inputs.end(), [](int i) { return i >= 0; });
   c.require(net_inputs || no_net_inputs, "mixes network inputs and tensors");
-  if (a.kind != OpKind::kKnnSpatial && a.kind != OpKind::kKnnTemporal)
-    c.require(no_net_inputs, "only the kNN ops read the network input");
+  if (a.kind != OpKind::kKnnSpatial && a.kind != OpKind::kKnnTemporal &&
+      a.kind != OpKind::kIntensity)
+    c.require(no_net_inputs, "only the kNN and intensity ops read the network input");
   switch (a.kind) {
     case OpKind::kKnnSpatial:
     case OpKind::kKnnTemporal: {
@@ -142,6 +145,13 @@ void infer_shape(const Checker& c, const Architecture& arch, ArchOp& a) {
       c.require(a.channels <= 256, "at most 256 channels");
       a.level = in(0).level;
       return;
+    case OpKind::kIntensity:
+      c.require(a.inputs == std::vector<int>{kInputCurrent}, "reads [\"input.current\"]");
+      c.require(arch.reads_intensity, "needs \"intensity\" in 'input.channels'");
+      a.channels = c.integer("out", 0);
+      c.require(a.channels == kIntensityFeatures, "'out' must be 4 (NETWORK.md §7)");
+      a.level = 0;
+      return;
     case OpKind::kHead:
       arity(1);
       c.require(c.integer("classes", 0) == 3, "'classes' must be 3 (empty, non-snow, snow)");
@@ -181,7 +191,8 @@ ArchOp parse_op(std::string_view source, const json& op, const Architecture& arc
   a.alias = c.text("alias");
   a.param = a.kind == OpKind::kKnnSpatial || a.kind == OpKind::kKnnTemporal ? c.text("weight")
                                                                             : c.text("param");
-  if (a.param.empty() && a.kind != OpKind::kKnnSpatial && a.kind != OpKind::kKnnTemporal)
+  if (a.param.empty() && a.kind != OpKind::kKnnSpatial && a.kind != OpKind::kKnnTemporal &&
+      a.kind != OpKind::kIntensity)
     a.param = a.name;
   a.stage = c.text("stage");
   if (a.stage.empty()) a.stage = a.name.substr(0, a.name.find('.'));
@@ -208,12 +219,13 @@ ArchOp parse_op(std::string_view source, const json& op, const Architecture& arc
 void check_graph(std::string_view source, const Architecture& arch) {
   const int n = static_cast<int>(arch.ops.size());
   std::vector<int> in_concat(n, -1), consumers(n, 0), residual_of(n, -1);
-  int knn_spatial = 0, knn_temporal = 0, heads = 0;
+  int knn_spatial = 0, knn_temporal = 0, heads = 0, intensity = 0;
   for (int i = 0; i < n; ++i) {
     const ArchOp& op = arch.ops[i];
     knn_spatial += op.kind == OpKind::kKnnSpatial;
     knn_temporal += op.kind == OpKind::kKnnTemporal;
     heads += op.kind == OpKind::kHead;
+    intensity += op.kind == OpKind::kIntensity;
     for (int in : op.inputs) {
       if (in < 0) continue;
       ++consumers[in];
@@ -224,8 +236,8 @@ void check_graph(std::string_view source, const Architecture& arch) {
       if (k == OpKind::kConcat || k == OpKind::kKnnSpatial || k == OpKind::kKnnTemporal ||
           k == OpKind::kHead)
         fail(source, "concatenation '" + op.name +
-                         "' takes a conv, pooling, pixel shuffle or "
-                         "attention output, not '" +
+                         "' takes a conv, pooling, pixel shuffle, attention or "
+                         "intensity output, not '" +
                          arch.ops[in].name + "'");
     }
     if (op.residual >= 0) {
@@ -240,6 +252,9 @@ void check_graph(std::string_view source, const Architecture& arch) {
                        arch.ops[residual_of[i]].name + "', so nothing else may read it");
   if (knn_spatial != 1 || knn_temporal != 1)
     fail(source, "needs exactly one knn_spatial and one knn_temporal op");
+  if (arch.reads_intensity != (intensity == 1))
+    fail(source, arch.reads_intensity ? "lists \"intensity\" as an input but has no intensity op"
+                                      : "has more than one intensity op");
   if (heads != 1 || arch.ops.back().kind != OpKind::kHead)
     fail(source, "needs exactly one head, as the last op");
   std::set<std::string> finished;
@@ -263,7 +278,7 @@ std::vector<std::string> Architecture::quantized_activations() const {
   std::vector<std::string> names;
   for (const auto& op : ops)
     if (op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal ||
-        op.kind == OpKind::kConv || op.kind == OpKind::kAttention)
+        op.kind == OpKind::kConv || op.kind == OpKind::kAttention || op.kind == OpKind::kIntensity)
       names.push_back(op.name);
   return names;
 }
@@ -309,8 +324,12 @@ std::shared_ptr<const Architecture> parse_architecture(std::string_view text,
   arch->name = j["name"].get<std::string>();
   arch->text = std::string(text);
   const json channels = j.value("input", json::object()).value("channels", json::array());
-  if (channels != json::array({"range", "x", "y", "z"}))
-    fail(source, "the engine's input is [\"range\", \"x\", \"y\", \"z\"] ('input.channels')");
+  if (channels != json::array({"range", "x", "y", "z"}) &&
+      channels != json::array({"range", "x", "y", "z", "intensity"}))
+    fail(source,
+         "the engine's input is [\"range\", \"x\", \"y\", \"z\"], optionally followed by "
+         "\"intensity\" ('input.channels')");
+  arch->reads_intensity = channels.size() == 5;
   if (j.contains("modules")) {
     if (!j["modules"].is_array()) fail(source, "'modules' must be a list of names");
     for (const auto& m : j["modules"]) {

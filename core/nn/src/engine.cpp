@@ -21,6 +21,7 @@
 #include "ldn/core/nn/architecture.hpp"
 #include "ldn/core/nn/arena.hpp"
 #include "ldn/core/nn/float_mode.hpp"
+#include "ldn/core/nn/intensity.hpp"
 #include "ldn/core/nn/returns.hpp"
 #include "ldn/core/nn/thread_pool.hpp"
 
@@ -121,10 +122,11 @@ struct Engine::Impl {
   std::vector<float> head_w, head_b;
   std::vector<std::string> stage_names;
 
-  TensorView input[2];            // normalised (range, x, y, z), alternating current/previous
-  float* logits = nullptr;        // planar [3][H*W]
-  float* probs = nullptr;         // planar [3][H*W]
-  std::uint8_t* label = nullptr;  // [H*W]
+  TensorView input[2];                // normalised (range, x, y, z), alternating current/previous
+  const RangeImage* frame = nullptr;  // the scan of the running forward()
+  float* logits = nullptr;            // planar [3][H*W]
+  float* probs = nullptr;             // planar [3][H*W]
+  std::uint8_t* label = nullptr;      // [H*W]
   std::byte* conv_scratch = nullptr;
   bool int8 = false;
   bool dense_only = false;
@@ -141,6 +143,7 @@ struct Engine::Impl {
   void run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void run_node_int8(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
+  void intensity_features(const TensorView& dst) noexcept;
   void observe(const Node& n) const;
   void copy_channels(const TensorView& s, const TensorView& d) noexcept;
   void attention_block(const Attention& a, const TensorView& x, const TensorView& g,
@@ -213,6 +216,8 @@ void validate(const Weights& weights, const EngineConfig& config) {
                                 std::to_string(config.threads));
   if (!(config.snow_threshold >= 0.0f && config.snow_threshold <= 1.0f))
     throw std::invalid_argument("engine: snow_threshold must be in [0, 1]");
+  if (!(config.intensity_scale >= 0.0f) || !std::isfinite(config.intensity_scale))
+    throw std::invalid_argument("engine: intensity_scale must be finite and >= 0");
   if (!backend_available(config.backend))
     throw std::runtime_error(std::string("engine: backend '") + to_string(config.backend) +
                              "' is not available in this build (built without oneDNN); use "
@@ -474,12 +479,15 @@ void Plan::plan_int8() {
     if (!op.inputs.empty() && op.inputs[0] >= 0 && arch_.ops[op.inputs[0]].kind != OpKind::kConcat)
       node.in_aq = weights_.activation_quant(arch_.activation_of(op.inputs[0]));
     const bool knn = op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal;
-    if (knn || op.kind == OpKind::kAttention || node.dequantize) {
+    // Float written then quantized at one step: the attention and intensity outputs.
+    const bool float_then_quantized = op.kind == OpKind::kAttention ||
+                                      op.kind == OpKind::kIntensity;
+    if (knn || float_then_quantized || node.dequantize) {
       const int c = storage_channels(op);
       const int step = write_step(i);
       const int used_until = std::max(hi[i], step);
       float_ids_[i] = e_.planner.add(op.name, pixels * c * sizeof(float), first(step),
-                                     last(op.kind == OpKind::kAttention ? step : used_until));
+                                     last(float_then_quantized ? step : used_until));
       node.out = TensorView{nullptr, h, w, op.channels, c};
     }
   }
@@ -625,6 +633,28 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   });
 }
 
+// Each pixel's nearest return, as normalise_input() picks it, gives the features.
+void Engine::Impl::intensity_features(const TensorView& dst) noexcept {
+  const RangeImage& image = *frame;
+  const float scale = config.intensity_scale;
+  const float* intensity = image.intensity.data();
+  const std::size_t plane = image.geometry().pixels_per_layer();
+  pool->parallel_for(H, [&](int begin, int end, int) noexcept {
+    for (int y = begin; y < end; ++y)
+      for (int x = 0; x < W; ++x) {
+        float* d = dst.at(y, x);
+        const std::size_t p = static_cast<std::size_t>(y) * W + x;
+        const int layer = scale > 0.0f ? nearest_return_layer(image, p) : -1;
+        const float i = layer < 0 ? -1.0f : intensity[static_cast<std::size_t>(layer) * plane + p];
+        if (!(i >= 0.0f)) {  // no return, or no usable intensity (negative, NaN)
+          std::fill(d, d + kIntensityFeatures, 0.0f);
+          continue;
+        }
+        nn::intensity_features(i * scale, d);
+      }
+  });
+}
+
 void Engine::Impl::copy_channels(const TensorView& s, const TensorView& d) noexcept {
   pool->parallel_for(s.h, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y)
@@ -765,6 +795,7 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   auto t = Clock::now();
   const auto start = t;
   const TensorView& cur = input[current_slot];
+  frame = &image;
   normalise_input(image, cur);
   const TensorView& prev = first_frame ? cur : input[1 - current_slot];
   times.input = ms_since(t);
@@ -829,6 +860,10 @@ void Engine::Impl::run_node(Node& n, const TensorView& cur, const TensorView& pr
       if (observer) observe(n);
       return;
     case OpKind::kHead: logits_softmax(input(0)); return;
+    case OpKind::kIntensity:
+      intensity_features(n.out);
+      if (observer) observe(n);
+      return;
   }
 }
 
@@ -862,6 +897,12 @@ void Engine::Impl::run_node_int8(Node& n, const TensorView& cur, const TensorVie
       });
       return;
     case OpKind::kHead: logits_softmax(input(0).q); return;
+    case OpKind::kIntensity:
+      intensity_features(n.out);
+      pool->parallel_for(n.out.h, [&](int begin, int end, int) noexcept {
+        detail::quantize_rows(n.out, n.q, n.aq, begin, end);
+      });
+      return;
   }
   if (n.dequantize)
     pool->parallel_for(n.q.h, [&](int begin, int end, int) noexcept {

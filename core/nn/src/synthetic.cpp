@@ -36,17 +36,25 @@ void synthetic_scan(RangeImage& image, float ego_shift_m, std::uint32_t seed) no
       const float az = kPi - 2.0f * kPi * (static_cast<float>(c) + 0.5f) / static_cast<float>(cols);
       const float wall = 17.0f + 6.0f * std::sin(3.0f * az) + 4.0f * std::cos(7.0f * az);
       float range = wall / std::cos(elev);
-      if (elev < 0.0f) range = std::min(range, kSensorHeight / std::sin(-elev));
+      // Whole-byte intensities, as drivers give them: painted walls, a dark ground, dim flakes.
+      float intensity = std::floor(12.0f + 60.0f * std::fabs(std::sin(5.0f * az)));
+      if (elev < 0.0f && kSensorHeight / std::sin(-elev) < range) {
+        range = kSensorHeight / std::sin(-elev);
+        intensity = 6.0f;
+      }
       if (range * std::sin(elev) > 4.0f) continue;  // above the walls: sky, no return
       const float drop = rng.uniform();
       if (drop < 0.02f) continue;
-      if (drop > 0.97f) range = 0.6f + 7.0f * rng.uniform();  // a snowflake close to the sensor
+      if (drop > 0.97f) {  // a snowflake close to the sensor
+        range = 0.6f + 7.0f * rng.uniform();
+        intensity = 0.0f;
+      }
       range += 0.02f * (rng.uniform() - 0.5f);
       float x = range * std::cos(elev) * std::cos(az) - ego_shift_m;
       const float y = range * std::cos(elev) * std::sin(az);
       const float z = range * std::sin(elev);
       const float rr = std::sqrt(x * x + y * y + z * z);
-      image.set_pixel(image.index(0, r, c), rr, x, y, z, 10.0f, ReturnType::kSingle, 0);
+      image.set_pixel(image.index(0, r, c), rr, x, y, z, intensity, ReturnType::kSingle, 0);
     }
   }
 }

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -150,4 +151,59 @@ TEST(NnArchitecture, HalfWidthRunsInt8FromCalibratedRandomWeights) {
   ASSERT_EQ(stages.size(), 7u);
   EXPECT_STREQ(stages[0].name, "knn");
   EXPECT_STREQ(stages[6].name, "head");
+}
+
+// models/arch/4denoisenet-intensity.json: the intensity op and the input channel that goes
+// with it.
+TEST(NnArchitecture, IntensityDescriptionReadsTheIntensityChannelOnlyThroughItsOp) {
+  const std::string text =
+      read_text(ldn::test::source_file("models/arch/4denoisenet-intensity.json"));
+  const auto arch = nn::parse_architecture(text, "4denoisenet-intensity.json");
+  EXPECT_TRUE(arch->reads_intensity);
+  EXPECT_FALSE(nn::default_architecture()->reads_intensity);
+  const int op = arch->find("intensity");
+  ASSERT_GE(op, 0);
+  EXPECT_EQ(arch->ops[op].channels, 4);
+  // upBlock6.conv1 reads 4 channels more than 4DenoiseNet's; nothing else changes.
+  const auto params = nn::network_parameters(*arch);
+  const auto plain = nn::network_parameters();
+  ASSERT_EQ(params.size(), plain.size());
+  for (std::size_t i = 0; i < params.size(); ++i) {
+    auto want = plain[i].shape;
+    if (params[i].name == "upBlock6.conv1.weight") want[1] += 4;
+    EXPECT_EQ(params[i].shape, want) << params[i].name;
+  }
+  const auto activations = arch->quantized_activations();
+  EXPECT_NE(std::find(activations.begin(), activations.end(), "intensity"), activations.end());
+
+  const auto error = [&](const std::string& from, const std::string& to) {
+    std::string t = text;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return error_of(t.replace(at, from.size(), to));
+  };
+  const std::string channels = "\"channels\": [\"range\", \"x\", \"y\", \"z\", \"intensity\"]";
+  EXPECT_NE(error(channels, "\"channels\": [\"range\", \"x\", \"y\", \"z\"]")
+                .find("needs \"intensity\" in 'input.channels'"),
+            std::string::npos);
+  EXPECT_NE(error(channels, "\"channels\": [\"range\", \"x\", \"y\", \"z\", \"ambient\"]")
+                .find("optionally followed by \"intensity\""),
+            std::string::npos);
+  const std::string op_text =
+      "{\"name\": \"intensity\", \"op\": \"intensity\", \"inputs\": [\"input.current\"], "
+      "\"out\": 4";
+  EXPECT_NE(error(op_text,
+                  "{\"name\": \"intensity\", \"op\": \"intensity\", \"inputs\": "
+                  "[\"input.previous\"], \"out\": 4")
+                .find("reads [\"input.current\"]"),
+            std::string::npos);
+  EXPECT_NE(error(op_text,
+                  "{\"name\": \"intensity\", \"op\": \"intensity\", \"inputs\": "
+                  "[\"input.current\"], \"out\": 8")
+                .find("'out' must be 4"),
+            std::string::npos);
+  // Declared but never read.
+  EXPECT_NE(error_of(edited("\"channels\": [\"range\", \"x\", \"y\", \"z\"]", channels))
+                .find("lists \"intensity\" as an input but has no intensity op"),
+            std::string::npos);
 }

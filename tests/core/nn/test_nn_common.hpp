@@ -22,9 +22,12 @@ inline void image_from_golden(const core::nn::SafeTensorsFile& g, const std::str
   const auto& x = g.tensors.at("input." + which + ".x").data;
   const auto& y = g.tensors.at("input." + which + ".y").data;
   const auto& z = g.tensors.at("input." + which + ".z").data;
+  // Networks that read intensity have it in their golden files; the others see 0.
+  const auto intensity = g.tensors.find("input." + which + ".intensity");
   image.clear();
   for (std::size_t p = 0; p < r.size(); ++p) {
-    if (r[p] > 0.0f) image.set_pixel(p, r[p], x[p], y[p], z[p], 0.0f, core::ReturnType::kSingle, 0);
+    const float i = intensity == g.tensors.end() ? 0.0f : intensity->second.data[p];
+    if (r[p] > 0.0f) image.set_pixel(p, r[p], x[p], y[p], z[p], i, core::ReturnType::kSingle, 0);
   }
 }
 

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -16,6 +17,7 @@
 #include "ldn/core/nn/projection.hpp"
 #include "ldn/core/nn/synthetic.hpp"
 #include "ldn/core/nn/weights.hpp"
+#include "test_nn_common.hpp"
 
 namespace nn = ldn::core::nn;
 using ldn::core::RangeImage;
@@ -42,6 +44,72 @@ TEST(NnEngine, RejectsBadConfigurations) {
   c.threads = 1;
   c.snow_threshold = 1.5f;
   EXPECT_THROW(nn::Engine::create(weights(), c), std::invalid_argument);
+  c.snow_threshold = 0.5f;
+  c.intensity_scale = -1.0f;
+  EXPECT_THROW(nn::Engine::create(weights(), c), std::invalid_argument);
+  c.intensity_scale = std::numeric_limits<float>::infinity();
+  EXPECT_THROW(nn::Engine::create(weights(), c), std::invalid_argument);
+}
+
+// A network that reads intensity (models/arch/4denoisenet-intensity.json) sees each pixel's
+// intensity through EngineConfig::intensity_scale, and none of it at scale 0.
+TEST(NnEngine, IntensityReachesTheNetworkThroughItsScaleAndNotAtAll) {
+  const auto arch = nn::load_architecture(
+      ldn::test::source_file("models/arch/4denoisenet-intensity.json").string());
+  const auto w = nn::Weights::random(11, arch);
+  RangeImage bright({16, 64, 1}), dim({16, 64, 1});
+  nn::synthetic_scan(bright, 0.0f, 5);
+  nn::synthetic_scan(dim, 0.0f, 5);
+  for (auto& i : dim.intensity) i *= 0.5f;
+  const auto probabilities = [&](float scale, const RangeImage& image, nn::Precision precision) {
+    auto c = config(16, 64);
+    c.intensity_scale = scale;
+    c.precision = precision;
+    c.keep_intermediates = precision == nn::Precision::kFp32;
+    auto engine =
+        nn::Engine::create(precision == nn::Precision::kInt8
+                               ? ldn::test::quantized_random_weights(11, {16, 64, 1}, arch)
+                               : w,
+                           c);
+    EXPECT_EQ(engine->run(image), nn::RunStatus::kOk);
+    const auto p = engine->probabilities();
+    return std::make_pair(std::vector<float>(p.begin(), p.end()),
+                          c.keep_intermediates ? engine->intermediate("intensity")
+                                               : std::vector<float>());
+  };
+  const auto [p_bright, f_bright] = probabilities(1.0f, bright, nn::Precision::kFp32);
+  const auto [p_dim, f_dim] = probabilities(1.0f, dim, nn::Precision::kFp32);
+  EXPECT_NE(p_bright, p_dim) << "the network does not see intensity";
+  // Scale 2 on half the intensity is the same model input as scale 1 on all of it.
+  EXPECT_EQ(probabilities(2.0f, dim, nn::Precision::kFp32).first, p_bright);
+  // Scale 0: unknown intensity, whatever the sensor reports.
+  const auto [p_off, f_off] = probabilities(0.0f, bright, nn::Precision::kFp32);
+  EXPECT_EQ(probabilities(0.0f, dim, nn::Precision::kFp32).first, p_off);
+  EXPECT_NE(p_off, p_bright);
+  EXPECT_TRUE(std::all_of(f_off.begin(), f_off.end(), [](float v) { return v == 0.0f; }));
+  // The features of each pixel (planar [4][H][W]): NETWORK.md §7.
+  const std::size_t plane = 16 * 64;
+  ASSERT_EQ(f_bright.size(), 4 * plane);
+  std::size_t returns = 0, zeros = 0;
+  for (std::size_t p = 0; p < plane; ++p) {
+    const bool has_return = bright.valid(p);
+    const float i = bright.intensity[p];
+    returns += has_return;
+    EXPECT_EQ(f_bright[3 * plane + p], has_return ? 1.0f : 0.0f) << p;
+    if (!has_return) continue;
+    zeros += i == 0.0f;
+    EXPECT_NEAR(f_bright[p], std::log1p(i) / std::log1p(255.0f), 1e-6f) << p;
+    EXPECT_EQ(f_bright[plane + p], i < 0.5f ? 1.0f : 0.0f) << p;
+    EXPECT_EQ(f_bright[2 * plane + p], i < 8.0f ? 1.0f : 0.0f) << p;
+  }
+  EXPECT_GT(returns, plane / 2);
+  EXPECT_GT(zeros, 0u) << "the synthetic scan's flakes return 0";
+  // int8 quantizes the features and still follows the float network.
+  const auto p_int8 = probabilities(1.0f, bright, nn::Precision::kInt8).first;
+  float worst = 0.0f;
+  for (std::size_t k = 0; k < p_int8.size(); ++k)
+    worst = std::max(worst, std::fabs(p_int8[k] - p_bright[k]));
+  EXPECT_LT(worst, 0.35f);
 }
 
 TEST(NnEngine, ABackendMissingFromTheBuildIsRefusedByName) {

@@ -111,10 +111,10 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
       << "knn.temporal.index";
 
   int compared = 0;
-  for (const char* name :
-       {"knn.spatial", "knn.temporal", "resBlock1.skip", "resBlock1.out", "resBlock_pre.skip",
-        "resBlock_pre.out", "attentionBlock.spatial", "attentionBlock.channel",
-        "attentionBlock.out", "resBlock7.out", "upBlock6.out", "logits", "probabilities"}) {
+  for (const char* name : {"knn.spatial", "knn.temporal", "resBlock1.skip", "resBlock1.out",
+                           "resBlock_pre.skip", "resBlock_pre.out", "attentionBlock.spatial",
+                           "attentionBlock.channel", "attentionBlock.out", "resBlock7.out",
+                           "intensity", "upBlock6.out", "logits", "probabilities"}) {
     const auto it = golden.tensors.find(name);
     if (it == golden.tensors.end()) continue;
     expect_close(name, engine->intermediate(name), it->second.data, 1e-4f);
@@ -132,24 +132,32 @@ TEST_P(NnParity, MatchesGoldenLayerByLayer) {
 
 INSTANTIATE_TEST_SUITE_P(
     Golden, NnParity,
-    testing::Values(ParityCase{"golden_16x64.safetensors", nn::Backend::kPortable, 1},
-                    ParityCase{"golden_16x64.safetensors", nn::Backend::kOnednn, 1},
-                    ParityCase{"golden_16x64_previous_x.safetensors", nn::Backend::kPortable, 1},
-                    ParityCase{"golden_16x64_previous_x.safetensors", nn::Backend::kOnednn, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kPortable, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kPortable, 2},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kOnednn, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kOnednn, 2},
-                    ParityCase{"golden_16x64.safetensors", nn::Backend::kNative, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 1},
-                    ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 2},
-                    // models/arch/4denoisenet-half.json: no engine code of its own
-                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kPortable,
-                               1, "4denoisenet-half/random_weights.safetensors"},
-                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kOnednn, 1,
-                               "4denoisenet-half/random_weights.safetensors"},
-                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 1,
-                               "4denoisenet-half/random_weights.safetensors"},
-                    ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 2,
-                               "4denoisenet-half/random_weights.safetensors"}),
+    testing::Values(
+        ParityCase{"golden_16x64.safetensors", nn::Backend::kPortable, 1},
+        ParityCase{"golden_16x64.safetensors", nn::Backend::kOnednn, 1},
+        ParityCase{"golden_16x64_previous_x.safetensors", nn::Backend::kPortable, 1},
+        ParityCase{"golden_16x64_previous_x.safetensors", nn::Backend::kOnednn, 1},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kPortable, 1},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kPortable, 2},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kOnednn, 1},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kOnednn, 2},
+        ParityCase{"golden_16x64.safetensors", nn::Backend::kNative, 1},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 1},
+        ParityCase{"golden_64x256.safetensors", nn::Backend::kNative, 2},
+        // models/arch/4denoisenet-half.json: no engine code of its own
+        ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kPortable, 1,
+                   "4denoisenet-half/random_weights.safetensors"},
+        ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kOnednn, 1,
+                   "4denoisenet-half/random_weights.safetensors"},
+        ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 1,
+                   "4denoisenet-half/random_weights.safetensors"},
+        ParityCase{"4denoisenet-half/golden_16x64.safetensors", nn::Backend::kNative, 2,
+                   "4denoisenet-half/random_weights.safetensors"},
+        // models/arch/4denoisenet-intensity.json: the intensity op of the engine
+        ParityCase{"4denoisenet-intensity/golden_16x64.safetensors", nn::Backend::kPortable, 1,
+                   "4denoisenet-intensity/random_weights.safetensors"},
+        ParityCase{"4denoisenet-intensity/golden_16x64.safetensors", nn::Backend::kOnednn, 1,
+                   "4denoisenet-intensity/random_weights.safetensors"},
+        ParityCase{"4denoisenet-intensity/golden_16x64.safetensors", nn::Backend::kNative, 2,
+                   "4denoisenet-intensity/random_weights.safetensors"}),
     case_name);

@@ -33,6 +33,7 @@ struct AllocCase {
 class NnZeroAlloc : public testing::TestWithParam<AllocCase> {};
 
 constexpr const char* kHalf = "4denoisenet-half.json";
+constexpr const char* kIntensity = "4denoisenet-intensity.json";
 
 }  // namespace
 
@@ -177,9 +178,14 @@ INSTANTIATE_TEST_SUITE_P(
                     AllocCase{nn::Backend::kNative, 2, nn::Precision::kFp32, kHalf},
                     AllocCase{nn::Backend::kPortable, 2, nn::Precision::kInt8, kHalf},
                     AllocCase{nn::Backend::kNative, 1, nn::Precision::kInt8, kHalf},
-                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8, kHalf}),
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8, kHalf},
+                    // The intensity op: computed from the scan in place, no allocation either.
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kFp32, kIntensity},
+                    AllocCase{nn::Backend::kNative, 2, nn::Precision::kInt8, kIntensity},
+                    AllocCase{nn::Backend::kOnednn, 1, nn::Precision::kFp32, kIntensity}),
     [](const testing::TestParamInfo<AllocCase>& i) {
       return std::string(nn::to_string(i.param.backend)) + "_t" + std::to_string(i.param.threads) +
              (i.param.precision == nn::Precision::kInt8 ? "_int8" : "") +
-             (std::string(i.param.arch) == kHalf ? "_half" : "");
+             (std::string(i.param.arch) == kHalf ? "_half" : "") +
+             (std::string(i.param.arch) == kIntensity ? "_intensity" : "");
     });

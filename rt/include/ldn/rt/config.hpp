@@ -68,6 +68,9 @@ struct FilterConfig {
   core::nn::Backend backend = core::nn::Backend::kNative;
   std::uint32_t threads = 1;
   double threshold = 0.5;  ///< core::nn::is_snow(): removed when P(snow) is above it
+  /// Models that read intensity: core::nn::EngineConfig::intensity_scale (1: the drivers'
+  /// reflectivity byte is the model's 0..255; 0: do not use the sensor's intensity).
+  double intensity_scale = 1.0;
   /// Parameters of the classical filters, from the filter.dror, .dsor, .lior and .freespace
   /// sections (freespace+dror uses dror and freespace). `classical.dror` also configures the
   /// degraded-mode fallback.

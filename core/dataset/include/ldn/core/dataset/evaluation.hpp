@@ -133,6 +133,11 @@ struct EvalOptions {
   int threads = 1;                                 ///< 4dn: engine threads
   float snow_threshold = 0.5f;                     ///< 4dn: P(snow) above which a pixel is snow
   nn::Precision precision = nn::Precision::kFp32;  ///< 4dn: int8 needs a quantized model
+  /// 4dn, networks that read intensity: nn::EngineConfig::intensity_scale. Not set: the
+  /// SnowyKITTI layout's intensity is a simulation artefact and unknown (0); otherwise 255 when
+  /// no intensity of the first selected scan exceeds 1 (0..1 reflectance, as KITTI stores it),
+  /// else 1 (0..255).
+  std::optional<float> intensity_scale;
   /// 4dn, fp32: sees the network's activations of every scan (calibration for quantize).
   nn::ActivationObserver activation_observer;
   /// The positive class; default_snow_label(layout) when not set. Only this class is snow: 111
@@ -185,6 +190,7 @@ struct EvalResult {
   Layout layout = Layout::kSemanticKitti;
   std::uint16_t snow_label = 0;
   float jitter_m = 0;
+  float intensity_scale = 0;  ///< 4dn: the resolved EvalOptions::intensity_scale
   CollisionRule collisions = CollisionRule::kNearest;
   nn::ProjectionConfig projection;  ///< the projection used, derived rows and columns included
   bool rings_from_data = false, columns_from_data = false;

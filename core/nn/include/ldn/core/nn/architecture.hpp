@@ -19,6 +19,9 @@
 /// - pixel_shuffle: factor 2 (channels / 4, double resolution).
 /// - attention: MGA of inputs (x, guide) with parameters "param".conv1 / .conv2.
 /// - head: 1x1 logits to "classes" (3: empty, non-snow, snow), softmax and arg-max; the last op.
+/// - intensity: the current scan's intensity features (training/NETWORK.md §7), "out" 4, at
+///   full resolution, from ["input.current"]; only when "input" lists "intensity" after
+///   range, x, y, z (and then the description must read it).
 /// Optional on every op: "stage" (timing group; default the name up to its first '.'),
 /// "alias" (another name for its tensor), "dropout" (training only).
 
@@ -39,6 +42,7 @@ enum class OpKind : std::uint8_t {
   kPixelShuffle,
   kAttention,
   kHead,
+  kIntensity,
 };
 
 struct ArchOp {
@@ -61,12 +65,14 @@ inline constexpr int kInputPrevious = -2;
 struct Architecture {
   std::string name;
   std::string text;                  ///< the JSON it was parsed from
+  bool reads_intensity = false;      ///< "input" lists "intensity": an intensity op exists
   std::vector<std::string> modules;  ///< parameter groups in the reference's state-dict order
   std::vector<ArchOp> ops;           ///< in execution order
 
   /// Index of the op writing `name` (or aliased so); -1 if none.
   [[nodiscard]] int find(std::string_view name) const noexcept;
-  /// Activations the int8 engine stores quantized: kNN, conv and attention outputs in op order.
+  /// Activations the int8 engine stores quantized: kNN, conv, attention and intensity outputs
+  /// in op order.
   [[nodiscard]] std::vector<std::string> quantized_activations() const;
   /// The activation whose quantization op `i`'s output carries (pooling and pixel shuffle keep
   /// their input's; a conv with a residual its own).

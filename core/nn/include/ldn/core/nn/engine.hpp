@@ -70,6 +70,11 @@ struct EngineConfig {
   int threads = 1;              ///< worker threads (>= 1), created once at start-up
   RangeImageGeometry geometry;  ///< rows x cols of the network input (both even, >= 2)
   float snow_threshold = 0.5f;  ///< clean(): a pixel is removed when is_snow()
+  /// Networks that read intensity (Architecture::reads_intensity): the factor that takes the
+  /// range image's intensity to the model's 0..255 (intensity.hpp). 1 for every driver (the
+  /// reflectivity byte); 255 for 0..1 reflectance; 0: the sensor's intensity is not used (the
+  /// network then sees it as unknown). Ignored by networks that do not read it.
+  float intensity_scale = 1.0f;
   /// Keep every intermediate tensor alive after run() (no arena reuse) so tests can compare
   /// them layer by layer via intermediate(). Costs memory; off in production.
   bool keep_intermediates = false;
