@@ -268,6 +268,45 @@ TEST(CliEval, UnusableFieldOfViewIsOneClearErrorAndNonZeroExit) {
   std::filesystem::remove_all(dir);
 }
 
+// A network that reads intensity takes it in its 0..255: eval finds the factor from the data
+// (0..1 reflectance as KITTI stores it x 255; SnowyKITTI's artefact intensity unknown) or is
+// told it; anything else is one clear error.
+TEST(CliEval, IntensityScaleComesFromTheDataOrTheOption) {
+  const auto model = ldn::test::source_file(
+      "tests/core/nn/golden/4denoisenet-intensity/random_weights.safetensors");
+  const auto dir = std::filesystem::temp_directory_path() / "ldn_cli_eval_intensity";
+  std::filesystem::remove_all(dir);
+  namespace ds = ldn::core::dataset;
+  const auto write = [&](const std::filesystem::path& d, ds::Layout layout, float intensity) {
+    const std::vector<ds::Point> points = {
+        {10, 0, 0, intensity}, {0, 10, 1, 0}, {5, 5, 0, intensity}};
+    ds::write_scan(d, layout, 0, points, std::vector<std::uint32_t>{40, 110, 50});
+    ds::write_scan(d, layout, 1, points, std::vector<std::uint32_t>{40, 110, 50});
+  };
+  write(dir / "reflectance", ds::Layout::kSemanticKitti, 0.4f);
+  write(dir / "bytes", ds::Layout::kSemanticKitti, 40.0f);
+  write(dir / "snowykitti", ds::Layout::kSnowyKitti, 40.0f);
+  const auto scale_of = [&](const std::string& set, const std::string& option) {
+    const Result r = run_cli_stdout("eval --dataset " + quoted(dir / set) +
+                                    " --filter 4dn --height 16 --width 64 --model " +
+                                    quoted(model) + " --json " + option);
+    EXPECT_EQ(r.exit_code, 0) << set << " " << option << ": " << r.out;
+    return r.exit_code == 0 ? nlohmann::json::parse(r.out)["intensity_scale"].get<double>() : -1.0;
+  };
+  EXPECT_EQ(scale_of("reflectance", ""), 255.0);
+  EXPECT_EQ(scale_of("bytes", ""), 1.0);
+  EXPECT_EQ(scale_of("snowykitti", ""), 0.0);
+  EXPECT_EQ(scale_of("bytes", "--intensity-scale none"), 0.0);
+  EXPECT_EQ(scale_of("bytes", "--intensity-scale 2.5"), 2.5);
+  for (const char* bad : {"dim", "-1", "nan", "1e40"}) {
+    const Result r = run_cli("eval --dataset " + quoted(dir / "bytes") + " --filter 4dn --model " +
+                             quoted(model) + " --intensity-scale " + bad);
+    EXPECT_NE(r.exit_code, 0) << bad;
+    EXPECT_NE(r.out.find("--intensity-scale"), std::string::npos) << bad << ": " << r.out;
+  }
+  std::filesystem::remove_all(dir);
+}
+
 // models/real-snow-eval.args holds, on one line, the eval arguments of the real-snow figure
 // (paths relative to the repository root), for scripts and CI to run exactly that.
 TEST(CliEval, RealSnowArgsFileRunsAndScoresEveryPointOfBothReturns) {

@@ -82,6 +82,10 @@ TEST(ConfigExamples, MinimalConfigTakesDefaults) {
   EXPECT_EQ(c.dds.domain, 0u);
   EXPECT_EQ(c.dds.layout, CloudLayout::kOrganized);
   EXPECT_TRUE(c.dds.status);
+  EXPECT_DOUBLE_EQ(c.filter.intensity_scale, 1.0);
+  EXPECT_DOUBLE_EQ(parse_config("sensor: {model: VLP-16}\nfilter: {intensity_scale: 0}\n", "x.yaml")
+                       .filter.intensity_scale,
+                   0.0);
 }
 
 TEST(ConfigSensor, TimeSourceIsReceiveUnlessSensorIsAsked) {
@@ -139,6 +143,8 @@ TEST(ConfigErrors, OutOfRangeValuesAreNamed) {
   EXPECT_NE(e1.find("70000"), std::string::npos) << e1;
   const auto e2 = error_of("sensor: {model: VLP-16}\nfilter: {threshold: 1.5}\n");
   EXPECT_NE(e2.find("filter.threshold"), std::string::npos) << e2;
+  const auto e2b = error_of("sensor: {model: VLP-16}\nfilter: {intensity_scale: -1}\n");
+  EXPECT_NE(e2b.find("filter.intensity_scale"), std::string::npos) << e2b;
   const auto e3 = error_of("sensor: {model: VLP-16}\npipeline: {deadline_ms: -1}\n");
   EXPECT_NE(e3.find("pipeline.deadline_ms"), std::string::npos) << e3;
   const auto e4 =
