@@ -36,6 +36,8 @@ constexpr ShippedModel kShippedModels[] = {
     {"models/4denoisenet-vlp32c-int8.safetensors", "int8"},
     {"models/4denoisenet-lidar.safetensors", "fp32"},
     {"models/4denoisenet-lidar-int8.safetensors", "int8"},
+    {"models/4denoisenet-lidar-intensity.safetensors", "fp32"},
+    {"models/4denoisenet-lidar-intensity-int8.safetensors", "int8"},
 };
 
 // SemanticKITTI labels of the structures a few points wide that a vehicle must see.
