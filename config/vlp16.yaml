@@ -26,9 +26,11 @@ filter:
                              #   allocations inside every convolution); portable: plain C++/Eigen
   threads: 2                 # engine threads (4dn)
   threshold: 0.5             # snow probability above which a point is removed (4dn)
-  intensity_scale: 1.0       # 4dn models that read intensity (models/README.md): factor to their
-                             #   0..255 (1 for every driver's reflectivity byte); 0 = do not use
-                             #   the sensor's intensity. Models without it ignore the key
+  intensity_scale: 1.0       # 4dn models that read intensity (the opt-in
+                             #   ../models/4denoisenet-lidar-intensity-int8.safetensors,
+                             #   models/README.md): factor to their 0..255 (1 for every driver's
+                             #   reflectivity byte); 0 = do not use the sensor's intensity.
+                             #   Models without it ignore the key
   # Classical filters (core::filters). Every section has the neighbour search window:
   # (2 * half_window_rows + 1) x (2 * half_window_cols + 1) pixels of the range image, columns
   # wrapping around the rotation when wrap_columns is true.

@@ -23,9 +23,16 @@ Recipe (the reference trainer's, adapted to two CPU cores):
   information left;
 - checkpoints (model, optimiser, step, RNG state) every `--checkpoint-minutes` and at the end:
   rerunning the same command resumes; `--time-budget-min` stops cleanly when time is up;
-- validation IoU on held-out simulated sequences (`--val`) and, for monitoring only, on the
-  SnowyKITTI dev frames 30-39 with and without +-1 cm jitter (`--monitor`). Nothing is
-  selected or tuned on the monitor frames: the last checkpoint is the result.
+- validation IoU on held-out simulated sequences (`--val`, `--val-source`) and, for
+  monitoring only, on held-out SnowyKITTI dev frames (`--monitor`, frames 25-29 by default;
+  never the validation frames 30-39) with and without +-1 cm jitter. Nothing is selected or
+  tuned on the monitor frames: the last checkpoint is the result;
+- networks that read intensity (`--arch models/arch/4denoisenet-intensity.json`, NETWORK.md
+  §7): every source's intensity in the model's 0..255 (`intensity=auto` scales 0..1
+  reflectance by 255; SnowyKITTI's artefact intensity is unknown), `--intensity-dropout` of
+  the pairs given with unknown intensity, and `--dark-returns`, a share of non-snow points set
+  to 0 (real surfaces read 0 far more often than simulated ones). With `--init`, the file's
+  weights are widened to the description with zero weights for the new inputs.
 """
 
 from __future__ import annotations
