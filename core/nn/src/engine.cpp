@@ -143,7 +143,8 @@ struct Engine::Impl {
   void run_node(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void run_node_int8(Node& n, const TensorView& cur, const TensorView& prev) noexcept;
   void normalise_input(const RangeImage& image, const TensorView& dst) noexcept;
-  void intensity_features(const TensorView& dst) noexcept;
+  template <class Store>
+  void intensity_features(const Store& store) noexcept;
   void observe(const Node& n) const;
   void copy_channels(const TensorView& s, const TensorView& d) noexcept;
   void attention_block(const Attention& a, const TensorView& x, const TensorView& g,
@@ -479,9 +480,8 @@ void Plan::plan_int8() {
     if (!op.inputs.empty() && op.inputs[0] >= 0 && arch_.ops[op.inputs[0]].kind != OpKind::kConcat)
       node.in_aq = weights_.activation_quant(arch_.activation_of(op.inputs[0]));
     const bool knn = op.kind == OpKind::kKnnSpatial || op.kind == OpKind::kKnnTemporal;
-    // Float written then quantized at one step: the attention and intensity outputs.
-    const bool float_then_quantized = op.kind == OpKind::kAttention ||
-                                      op.kind == OpKind::kIntensity;
+    // Float written then quantized at one step: the attention output.
+    const bool float_then_quantized = op.kind == OpKind::kAttention;
     if (knn || float_then_quantized || node.dequantize) {
       const int c = storage_channels(op);
       const int step = write_step(i);
@@ -633,8 +633,10 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   });
 }
 
-// Each pixel's nearest return, as normalise_input() picks it, gives the features.
-void Engine::Impl::intensity_features(const TensorView& dst) noexcept {
+// Each pixel's nearest return, as normalise_input() picks it, gives the features;
+// `store(y, x, features)` writes them (float, or quantized straight into the u8 tensor).
+template <class Store>
+void Engine::Impl::intensity_features(const Store& store) noexcept {
   const RangeImage& image = *frame;
   const float scale = config.intensity_scale;
   const float* intensity = image.intensity.data();
@@ -642,15 +644,13 @@ void Engine::Impl::intensity_features(const TensorView& dst) noexcept {
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y)
       for (int x = 0; x < W; ++x) {
-        float* d = dst.at(y, x);
+        float f[kIntensityFeatures] = {};
         const std::size_t p = static_cast<std::size_t>(y) * W + x;
         const int layer = scale > 0.0f ? nearest_return_layer(image, p) : -1;
         const float i = layer < 0 ? -1.0f : intensity[static_cast<std::size_t>(layer) * plane + p];
-        if (!(i >= 0.0f)) {  // no return, or no usable intensity (negative, NaN)
-          std::fill(d, d + kIntensityFeatures, 0.0f);
-          continue;
-        }
-        nn::intensity_features(i * scale, d);
+        // No return, or no usable intensity (negative, NaN): all four stay 0.
+        if (i >= 0.0f) nn::intensity_features(i * scale, f);
+        store(y, x, f);
       }
   });
 }
@@ -861,7 +861,9 @@ void Engine::Impl::run_node(Node& n, const TensorView& cur, const TensorView& pr
       return;
     case OpKind::kHead: logits_softmax(input(0)); return;
     case OpKind::kIntensity:
-      intensity_features(n.out);
+      intensity_features([&](int y, int x, const float* f) noexcept {
+        std::copy(f, f + kIntensityFeatures, n.out.at(y, x));
+      });
       if (observer) observe(n);
       return;
   }
@@ -897,12 +899,15 @@ void Engine::Impl::run_node_int8(Node& n, const TensorView& cur, const TensorVie
       });
       return;
     case OpKind::kHead: logits_softmax(input(0).q); return;
-    case OpKind::kIntensity:
-      intensity_features(n.out);
-      pool->parallel_for(n.out.h, [&](int begin, int end, int) noexcept {
-        detail::quantize_rows(n.out, n.q, n.aq, begin, end);
+    case OpKind::kIntensity: {
+      const float inv = 1.0f / n.aq.scale;
+      intensity_features([&](int y, int x, const float* f) noexcept {
+        std::uint8_t* q = n.q.at(y, x);
+        for (int c = 0; c < kIntensityFeatures; ++c)
+          q[c] = detail::quantize_value(f[c], inv, n.aq.zero_point);
       });
       return;
+    }
   }
   if (n.dequantize)
     pool->parallel_for(n.q.h, [&](int begin, int end, int) noexcept {
