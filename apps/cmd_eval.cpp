@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -79,6 +80,18 @@ ds::RingTable velodyne_rings(const velodyne::Calibration& calibration) {
 
 }  // namespace
 
+std::optional<double> parse_finite_number(const std::string& text) {
+  std::size_t used = 0;
+  double value = 0.0;
+  try {
+    value = std::stod(text, &used);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  if (used != text.size() || !std::isfinite(value)) return std::nullopt;
+  return value;
+}
+
 void apply_intensity_scale_option(const std::string& value, ds::EvalOptions& options,
                                   const std::string& what) {
   if (value == "auto") {
@@ -89,17 +102,11 @@ void apply_intensity_scale_option(const std::string& value, ds::EvalOptions& opt
     options.intensity_scale = 0.0f;
     return;
   }
-  float scale = -1.0f;
-  std::size_t used = 0;
-  try {
-    scale = std::stof(value, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != value.size() || !(scale >= 0.0f) || !std::isfinite(scale))
+  const std::optional<double> scale = parse_finite_number(value);
+  if (!scale || *scale < 0.0 || *scale > std::numeric_limits<float>::max())
     throw std::invalid_argument(what + " '" + value +
                                 "': expected auto, none or a finite number >= 0");
-  options.intensity_scale = scale;
+  options.intensity_scale = static_cast<float>(*scale);
 }
 
 void apply_rings_option(const std::string& value, bool width_given, ds::EvalOptions& options,

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -34,18 +35,12 @@ struct ReplayArgs {
 /// "max" (as fast as possible) or a positive speed factor.
 double parse_rate(const std::string& text) {
   if (text == "max") return 0.0;
-  std::size_t used = 0;
-  double rate = 0.0;
-  try {
-    rate = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || !std::isfinite(rate) || rate <= 0.0 || rate > 1000.0) {
+  const std::optional<double> rate = parse_finite_number(text);
+  if (!rate || *rate <= 0.0 || *rate > 1000.0) {
     throw std::runtime_error("--rate: expected 'max' or a speed factor in (0, 1000], got '" + text +
                              "'");
   }
-  return rate;
+  return *rate;
 }
 
 }  // namespace

@@ -44,6 +44,10 @@ std::optional<rt::RecorderOptions> recorder_options(const RecordArgs& args);
 std::pair<std::uint32_t, std::uint32_t> parse_frame_range(const std::string& text,
                                                           const std::string& what);
 
+/// The whole of `text` read as a finite number; nothing for anything else (trailing
+/// characters, NaN, infinity, out of range).
+std::optional<double> parse_finite_number(const std::string& text);
+
 /// Applies `--rings VALUE` to `options`: "auto" derives the ring table from the scans; an
 /// Ouster metadata file (.json) gives its beam altitudes and columns; a Velodyne calibration
 /// file (ros-drivers YAML, db.xml, VeloView XML) or model name (VLP-16, VLP-32C, HDL-32E,

@@ -122,11 +122,13 @@ struct Engine::Impl {
   std::vector<float> head_w, head_b;
   std::vector<std::string> stage_names;
 
-  TensorView input[2];                // normalised (range, x, y, z), alternating current/previous
-  const RangeImage* frame = nullptr;  // the scan of the running forward()
-  float* logits = nullptr;            // planar [3][H*W]
-  float* probs = nullptr;             // planar [3][H*W]
-  std::uint8_t* label = nullptr;      // [H*W]
+  TensorView input[2];  // normalised (range, x, y, z), alternating current/previous
+  // Networks that read intensity: per pixel, its nearest return's intensity in model units, or
+  // -1 (none, unknown); written by normalise_input(), which picks that return anyway.
+  float* pixel_intensity = nullptr;
+  float* logits = nullptr;        // planar [3][H*W]
+  float* probs = nullptr;         // planar [3][H*W]
+  std::uint8_t* label = nullptr;  // [H*W]
   std::byte* conv_scratch = nullptr;
   bool int8 = false;
   bool dense_only = false;
@@ -357,6 +359,8 @@ class Plan {
     auto& P = e_.planner;
     input_ids_[0] = P.add("input0", full * 4 * sizeof(float), 0, forever);
     input_ids_[1] = P.add("input1", full * 4 * sizeof(float), 0, forever);
+    if (arch_.reads_intensity)
+      intensity_id_ = P.add("input.intensity", full * sizeof(float), 0, forever);
     e_.input[0] = e_.input[1] = TensorView{nullptr, e_.H, e_.W, 4, 4};
     const int head = static_cast<int>(arch_.ops.size()) - 1;
     logits_id_ = P.add("logits", full * 3 * sizeof(float), first(head), last(head));
@@ -428,6 +432,7 @@ class Plan {
   std::vector<int> float_ids_, q_ids_;  // arena buffers of each op's own tensors (-1: none)
   std::vector<int> q_root_;             // int8: whose u8 tensor an op writes
   int input_ids_[2] = {-1, -1};
+  int intensity_id_ = -1;
   int logits_id_ = -1, probs_id_ = -1, labels_id_ = -1, scratch_id_ = -1;
   struct AttentionIds {
     int spatial, channel, partial;
@@ -535,6 +540,7 @@ void Plan::bind() {
   auto fptr = [&](int id) { return reinterpret_cast<float*>(at(id)); };
   e_.input[0].data = fptr(input_ids_[0]);
   e_.input[1].data = fptr(input_ids_[1]);
+  if (intensity_id_ >= 0) e_.pixel_intensity = fptr(intensity_id_);
   e_.logits = fptr(logits_id_);
   e_.probs = fptr(probs_id_);
   e_.label = reinterpret_cast<std::uint8_t*>(at(labels_id_));
@@ -619,6 +625,13 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
       // The network sees each pixel's nearest return (returns.hpp). Non-finite coordinates
       // count as "no return": the kNN selection needs finite keys.
       const int layer = nearest_return_layer(image, p);
+      if (pixel_intensity) {
+        const float scale = config.intensity_scale;
+        const float v = layer < 0 ? -1.0f
+                                  : image.intensity[static_cast<std::size_t>(layer) * plane + p];
+        // Not used (scale 0), or no usable intensity (negative, NaN): unknown.
+        pixel_intensity[p] = scale > 0.0f && v >= 0.0f ? v * scale : -1.0f;
+      }
       if (layer < 0) {
         d[0] = d[1] = d[2] = d[3] = 0.0f;
         continue;
@@ -633,23 +646,16 @@ void Engine::Impl::normalise_input(const RangeImage& image, const TensorView& ds
   });
 }
 
-// Each pixel's nearest return, as normalise_input() picks it, gives the features;
+// The features of the intensity normalise_input() took from each pixel's nearest return;
 // `store(y, x, features)` writes them (float, or quantized straight into the u8 tensor).
 template <class Store>
 void Engine::Impl::intensity_features(const Store& store) noexcept {
-  const RangeImage& image = *frame;
-  const float scale = config.intensity_scale;
-  const float* intensity = image.intensity.data();
-  const std::size_t plane = image.geometry().pixels_per_layer();
   pool->parallel_for(H, [&](int begin, int end, int) noexcept {
     for (int y = begin; y < end; ++y)
       for (int x = 0; x < W; ++x) {
-        float f[kIntensityFeatures] = {};
-        const std::size_t p = static_cast<std::size_t>(y) * W + x;
-        const int layer = scale > 0.0f ? nearest_return_layer(image, p) : -1;
-        const float i = layer < 0 ? -1.0f : intensity[static_cast<std::size_t>(layer) * plane + p];
-        // No return, or no usable intensity (negative, NaN): all four stay 0.
-        if (i >= 0.0f) nn::intensity_features(i * scale, f);
+        float f[kIntensityFeatures] = {};  // unknown: all four stay 0
+        const float i = pixel_intensity[static_cast<std::size_t>(y) * W + x];
+        if (i >= 0.0f) nn::intensity_features(i, f);
         store(y, x, f);
       }
   });
@@ -795,7 +801,6 @@ void Engine::Impl::forward(const RangeImage& image) noexcept {
   auto t = Clock::now();
   const auto start = t;
   const TensorView& cur = input[current_slot];
-  frame = &image;
   normalise_input(image, cur);
   const TensorView& prev = first_frame ? cur : input[1 - current_slot];
   times.input = ms_since(t);
